@@ -1,0 +1,2 @@
+# w/o attention: F_r = F
+_target_: distinct.models.attention.NoAttention

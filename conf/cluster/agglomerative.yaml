@@ -1,0 +1,7 @@
+# Ward agglomerative clustering
+defaults:
+  - spectral
+  - _self_
+method:
+  _target_: distinct.clustering.agglomerative
+  _partial_: true

@@ -1,0 +1,8 @@
+# The authors' setting: SpectralClustering(gamma=1), dense RBF affinity (quadratic memory)
+defaults:
+  - spectral
+  - _self_
+method:
+  _target_: distinct.clustering.spectral_rbf
+  _partial_: true
+  gamma: 1.0

@@ -1,0 +1,54 @@
+# distinct: unsupervised distinctive-region detection. `python train.py --help` lists groups.
+defaults:
+  - _self_
+  - data: airplanes
+  - backbone: pointnet2
+  - attention: cbam
+  - loss: joint
+  - cluster: spectral
+  - trainer: default
+  - logger: tensorboard
+  - experiment: null
+  - hparams_search: null
+
+task_name: train
+seed: 0
+ckpt_path: null            # resume: ckpt_path=outputs/train/<run>/checkpoints/last.ckpt
+optimized_metric: gt_auroc # what train.py returns to a sweeper (hparams_search)
+
+optim:                     # Adam lr 0.01, beta (L2 weight decay) 1e-5, as the authors' code
+  _target_: torch.optim.Adam
+  _partial_: true
+  lr: 0.01
+  weight_decay: 1.0e-5
+
+scheduler:                 # x0.7 every 200k samples (staircase), floored at 1e-5
+  _target_: distinct.optim.staircase_exponential_decay
+  _partial_: true
+  samples_per_step: ${data.batch_size}
+  decay_samples: 200000
+  decay_rate: 0.7
+  min_lr: 1.0e-5
+
+evaluate:
+  reduce: max              # channel reduction for d: max | top3 | l2 | mean
+  curvature_k: 16          # neighbours of the PCA surface-variation baseline
+
+render:                    # TensorBoard images of a few shapes coloured by d
+  every_n_epochs: 10
+  num_shapes: 4
+  reduce: ${evaluate.reduce}
+
+checkpoint_every_n_epochs: 1
+
+paths:
+  output_dir: ${hydra:runtime.output_dir}
+
+hydra:
+  run:
+    dir: outputs/${task_name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: outputs/${task_name}/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -1,0 +1,234 @@
+"""Training callbacks: re-clustering of the memory bank, epoch summaries, TensorBoard renders."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+
+import lightning as L
+import numpy as np
+import torch
+from lightning.pytorch.callbacks import Callback
+from lightning.pytorch.loggers import TensorBoardLogger
+
+from distinct.clustering import cluster_sizes, unit_centroids
+from distinct.distinctiveness import predict_distinctiveness
+from distinct.evaluation.metrics import cluster_metrics
+
+log = logging.getLogger(__name__)
+
+
+def _tensorboard(trainer: L.Trainer):
+    for logger in trainer.loggers:
+        if isinstance(logger, TensorBoardLogger):
+            return logger.experiment
+    return None
+
+
+class ReclusterCallback(Callback):
+    """Owns the memory bank (one g per training shape) and the clusters derived from it.
+
+    At the start of every ``every_n_epochs``-th epoch it clusters the bank into
+    ``num_clusters`` clusters with ``method(bank, num_clusters, seed)``, computes unit
+    centroids and hands assignments + centroids to the module (``set_clusters``) and to the
+    triplet dataset (negatives come from other clusters). At the end of every epoch it
+    recomputes the whole bank with an eval-mode pass over one fixed cloud per shape.
+
+    Args:
+        num_clusters: C.
+        method: a clustering function from :mod:`distinct.clustering` (partial).
+        every_n_epochs: re-clustering period.
+        init_bank: ``"random"`` (random unit vectors, the authors' code) or ``"network"`` (g of
+            the untrained network, which already separates gross geometry).
+        bank_batch_size: clouds per forward pass during the bank refresh.
+        embedding_every_n_epochs: period of the bank PCA image in TensorBoard (0 = never).
+        seed: seeds the random bank and the clustering.
+    """
+
+    INIT_BANKS = ("random", "network")
+
+    def __init__(
+        self,
+        num_clusters: int,
+        method: Callable[..., np.ndarray],
+        every_n_epochs: int = 1,
+        init_bank: str = "random",
+        bank_batch_size: int = 64,
+        embedding_every_n_epochs: int = 5,
+        seed: int = 0,
+    ) -> None:
+        if init_bank not in self.INIT_BANKS:
+            raise ValueError(f"cluster.init_bank must be one of {self.INIT_BANKS}, got {init_bank!r}")
+        self.num_clusters = int(num_clusters)
+        self.method = method
+        self.every_n_epochs = max(1, int(every_n_epochs))
+        self.init_bank = init_bank
+        self.bank_batch_size = int(bank_batch_size)
+        self.embedding_every_n_epochs = int(embedding_every_n_epochs)
+        self.seed = int(seed)
+        self.bank: np.ndarray | None = None
+        self.assignments: np.ndarray | None = None
+        self.centroids: np.ndarray | None = None
+        self.history: list[dict[str, float]] = []
+
+    # ---------------------------------------------------------------- helpers
+    def check_num_clusters(self, num_shapes: int) -> None:
+        """Clear error before training when C is impossible for the data."""
+        if self.num_clusters < 2:
+            raise ValueError(f"cluster.num_clusters must be >= 2, got {self.num_clusters}")
+        if self.num_clusters > num_shapes:
+            raise ValueError(f"cluster.num_clusters={self.num_clusters} is larger than the "
+                             f"number of training shapes ({num_shapes})")
+
+    @torch.no_grad()
+    def compute_bank(self, trainer: L.Trainer, pl_module: L.LightningModule) -> np.ndarray:
+        """g of every training shape from an eval-mode pass over the fixed clouds, (S, M)."""
+        dm = trainer.datamodule
+        points = dm.bank_set.all_points()
+        res = predict_distinctiveness(pl_module.net, points, batch_size=self.bank_batch_size,
+                                      device=pl_module.device)
+        return res["g"].astype(np.float32)
+
+    def recluster(self, pl_module: L.LightningModule | None = None) -> None:
+        """Cluster the current bank and publish assignments + centroids."""
+        assert self.bank is not None
+        self.assignments = self.method(self.bank, self.num_clusters, seed=self.seed)
+        self.centroids = unit_centroids(self.bank, self.assignments, self.num_clusters)
+        if pl_module is not None:
+            pl_module.set_clusters(self.centroids, self.assignments)
+
+    def metrics(self, labels: np.ndarray | None) -> dict[str, float]:
+        """Cluster sizes and, when labels exist, NMI / ARI / Hungarian accuracy."""
+        sizes = cluster_sizes(self.assignments, self.num_clusters)
+        out = {"cluster/min_size": float(sizes.min()), "cluster/max_size": float(sizes.max()),
+               "cluster/empty": float((sizes == 0).sum())}
+        if labels is not None and (labels >= 0).all():
+            out.update({f"cluster/{k}": v for k, v in
+                        cluster_metrics(labels, self.assignments).items()})
+        return out
+
+    # ---------------------------------------------------------------- hooks
+    def on_fit_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        dm = trainer.datamodule
+        self.check_num_clusters(dm.num_shapes)
+        dm.with_negative = "negative" in pl_module.clouds
+        if self.bank is None:  # fresh run (a resumed one restored its bank)
+            if self.init_bank == "network":
+                self.bank = self.compute_bank(trainer, pl_module)
+            else:
+                rng = np.random.default_rng(self.seed)
+                bank = rng.normal(size=(dm.num_shapes, pl_module.net.feature_dim))
+                self.bank = (bank / np.linalg.norm(bank, axis=1, keepdims=True)).astype(np.float32)
+        elif len(self.bank) != dm.num_shapes:
+            raise ValueError(f"the checkpoint's memory bank has {len(self.bank)} shapes but the "
+                             f"data has {dm.num_shapes}: resume with the same data config")
+        if self.assignments is not None:
+            pl_module.set_clusters(self.centroids, self.assignments)
+            dm.train_set.set_assignments(self.assignments)
+
+    def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        dm = trainer.datamodule
+        dm.train_set.set_epoch(trainer.current_epoch)
+        if self.assignments is None or trainer.current_epoch % self.every_n_epochs == 0:
+            self.recluster(pl_module)
+            dm.train_set.set_assignments(self.assignments)
+        metrics = self.metrics(dm.train_collection.labels)
+        self.history.append({"epoch": trainer.current_epoch, **metrics})
+        for name, value in metrics.items():
+            pl_module.log(name, value, on_step=False, on_epoch=True, batch_size=1)
+        tb = _tensorboard(trainer)
+        if tb is not None:
+            sizes = cluster_sizes(self.assignments, self.num_clusters)
+            tb.add_histogram("cluster/sizes", np.repeat(np.arange(len(sizes)), sizes),
+                             trainer.current_epoch)
+            if self.embedding_every_n_epochs and \
+                    trainer.current_epoch % self.embedding_every_n_epochs == 0:
+                from distinct.rendering import render_embedding
+
+                tb.add_figure("bank/pca", render_embedding(self.bank, self.assignments,
+                                                           dm.train_collection.labels),
+                              trainer.current_epoch)
+
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        self.bank = self.compute_bank(trainer, pl_module)
+
+    def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        self.recluster(pl_module)  # the clustering of the final bank is what we report
+        tb = _tensorboard(trainer)
+        if tb is not None:
+            labels = trainer.datamodule.train_collection.labels
+            names = trainer.datamodule.train_collection.names
+            meta = [[n, str(c), str(labels[i]) if labels is not None else "-"]
+                    for i, (n, c) in enumerate(zip(names, self.assignments, strict=True))]
+            tb.add_embedding(torch.from_numpy(self.bank), metadata=meta,
+                             metadata_header=["name", "cluster", "label"],
+                             global_step=trainer.current_epoch, tag="memory_bank")
+
+    # ---------------------------------------------------------------- checkpointing
+    def state_dict(self) -> dict:
+        def as_t(a):
+            return (None if a is None else torch.from_numpy(np.asarray(a)))
+        return {"bank": as_t(self.bank), "assignments": as_t(self.assignments),
+                "centroids": as_t(self.centroids), "num_clusters": self.num_clusters}
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        def as_np(t):
+            return (None if t is None else t.cpu().numpy())
+        if state_dict.get("num_clusters", self.num_clusters) != self.num_clusters:
+            raise ValueError(f"checkpoint was trained with cluster.num_clusters="
+                             f"{state_dict['num_clusters']}, config asks {self.num_clusters}")
+        self.bank = as_np(state_dict["bank"])
+        self.assignments = as_np(state_dict["assignments"])
+        self.centroids = as_np(state_dict["centroids"])
+
+
+class EpochSummaryCallback(Callback):
+    """One log line per epoch: losses, cluster metrics, time."""
+
+    def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        self._t0 = time.perf_counter()
+
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        m = trainer.callback_metrics
+        parts = [f"epoch {trainer.current_epoch + 1}/{trainer.max_epochs}"]
+        for key in sorted(m):
+            if key.startswith(("train/", "cluster/nmi", "cluster/cluster_acc", "cluster/min")):
+                parts.append(f"{key.split('/')[-1]} {float(m[key]):.4f}")
+        parts.append(f"{time.perf_counter() - getattr(self, '_t0', time.perf_counter()):.1f}s")
+        if trainer.is_global_zero:
+            log.info(" | ".join(parts))
+
+
+class DistinctivenessRenderCallback(Callback):
+    """Every few epochs, render a few fixed shapes coloured by d into TensorBoard."""
+
+    def __init__(self, every_n_epochs: int = 5, num_shapes: int = 4, reduce: str = "max"):
+        self.every_n_epochs = int(every_n_epochs)
+        self.num_shapes = int(num_shapes)
+        self.reduce = reduce
+
+    def _render(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        tb = _tensorboard(trainer)
+        if tb is None or self.every_n_epochs <= 0:
+            return
+        from distinct.rendering import render_point_views
+
+        dm = trainer.datamodule
+        ds = dm.eval_set or dm.bank_set
+        n = min(self.num_shapes, len(ds))
+        # spread over the collection so several types appear
+        idx = np.linspace(0, len(ds) - 1, n).round().astype(int)
+        points = np.stack([ds[int(i)]["points"].numpy() for i in idx])
+        res = predict_distinctiveness(pl_module.net, points, reduce=self.reduce,
+                                      device=pl_module.device)
+        for k, i in enumerate(idx):
+            fig = render_point_views(points[k], res["d"][k], title=ds.collection.names[i])
+            tb.add_figure(f"distinctiveness/{ds.collection.names[i]}", fig,
+                          trainer.current_epoch)
+
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        last = trainer.current_epoch + 1 == trainer.max_epochs
+        if self.every_n_epochs > 0 and ((trainer.current_epoch + 1) % self.every_n_epochs == 0
+                                        or last):
+            self._render(trainer, pl_module)

@@ -1,0 +1,67 @@
+"""LightningDataModule: a training collection (triplets) and an optional held-out one."""
+
+from __future__ import annotations
+
+import lightning as L
+from torch.utils.data import DataLoader
+
+from distinct.data.augment import Augmentation
+from distinct.data.sources import ShapeCollection
+from distinct.data.triplets import FixedSampleDataset, TripletDataset
+
+
+class ShapeDataModule(L.LightningDataModule):
+    """Serves triplets of ``train`` shapes and fixed clouds for the bank and evaluation.
+
+    Args:
+        train: the collection the network is trained on (its labels are never used for
+            training unless the loss asks for them).
+        eval: a held-out collection for metrics (``gt_auroc``), or ``None``.
+        num_points: points per training cloud.
+        batch_size: anchors per step (each brings a positive and maybe a negative).
+        augmentation: applied independently to every cloud.
+        num_workers: DataLoader workers (0 on small CPUs: workers compete for the cores).
+        seed: sampling seed; the fixed bank clouds use it too.
+    """
+
+    def __init__(
+        self,
+        train: ShapeCollection,
+        num_points: int = 1024,
+        batch_size: int = 16,
+        augmentation: Augmentation | None = None,
+        eval: ShapeCollection | None = None,  # noqa: A002 - the config key users type
+        num_workers: int = 0,
+        seed: int = 0,
+        **_: object,
+    ) -> None:
+        super().__init__()
+        self.train_collection = train
+        self.eval_collection = eval
+        self.num_points = int(num_points)
+        self.batch_size = int(batch_size)
+        self.num_workers = int(num_workers)
+        self.seed = int(seed)
+        self.augmentation = augmentation or Augmentation()
+        self.with_negative = True
+        self.train_set = TripletDataset(train, self.num_points, self.augmentation, seed)
+        self.bank_set = FixedSampleDataset(train, self.num_points, seed)
+        self.eval_set = FixedSampleDataset(eval, self.num_points, seed) if eval else None
+
+    @property
+    def num_shapes(self) -> int:
+        return len(self.train_collection)
+
+    def train_dataloader(self) -> DataLoader:
+        self.train_set.with_negative = self.with_negative
+        return DataLoader(
+            self.train_set,
+            batch_size=min(self.batch_size, len(self.train_set)),
+            shuffle=True,
+            drop_last=len(self.train_set) > self.batch_size,  # BatchNorm needs > 1 sample
+            num_workers=self.num_workers,
+            persistent_workers=False,
+        )
+
+    def bank_dataloader(self, batch_size: int = 64) -> DataLoader:
+        return DataLoader(self.bank_set, batch_size=batch_size, shuffle=False)

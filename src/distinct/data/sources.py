@@ -1,0 +1,227 @@
+"""Shape collections: pre-sampled point pools per shape from HDF5, mesh folders or synthetics.
+
+Every loader returns a :class:`ShapeCollection`; the training pipeline only ever sees that.
+Points are pre-sampled once per shape (a pool larger than a training cloud) so anchor and
+positive can be independent random subsets of the same shape, as in the authors' code.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+MESH_EXTENSIONS = (".off", ".obj", ".ply", ".stl", ".glb", ".gltf")
+
+
+@dataclass
+class ShapeCollection:
+    """Pre-sampled points of a set of shapes.
+
+    Attributes:
+        points: (S, P, 3) float32, each shape normalised into the unit sphere.
+        names: S unique shape names.
+        labels: (S,) int64 class index, -1 where unknown; ``None`` when the source has none.
+        class_names: names for the label indices.
+        gt_mask: (S, P) bool ground-truth distinctive points (synthetic data only).
+        sources: the file each shape came from, when it came from a file.
+        skipped: ``(path, reason)`` for every input that could not be used.
+    """
+
+    points: np.ndarray
+    names: list[str]
+    labels: np.ndarray | None = None
+    class_names: list[str] = field(default_factory=list)
+    gt_mask: np.ndarray | None = None
+    sources: list[str] = field(default_factory=list)
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if self.points.ndim != 3 or self.points.shape[-1] != 3:
+            raise ValueError(f"points must be (S, P, 3), got {self.points.shape}")
+        if len(self.names) != len(self.points):
+            raise ValueError("one name per shape is required")
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @property
+    def pool_size(self) -> int:
+        return int(self.points.shape[1])
+
+    @property
+    def has_labels(self) -> bool:
+        return self.labels is not None and bool((self.labels >= 0).all())
+
+
+def normalize_unit_sphere(points: np.ndarray) -> np.ndarray:
+    """Centre on the mean and scale so the farthest point has norm 1."""
+    points = points - points.mean(axis=0, keepdims=True)
+    scale = np.linalg.norm(points, axis=1).max()
+    return points / (scale if scale > 0 else 1.0)
+
+
+def _resolve(path: str | Path) -> Path:
+    try:  # inside a Hydra app relative paths are relative to where the user launched it
+        from hydra.utils import to_absolute_path
+
+        return Path(to_absolute_path(str(path)))
+    except (ImportError, ValueError):
+        return Path(path).expanduser().resolve()
+
+
+def load_h5(
+    path: str | Path,
+    max_shapes: int | None = None,
+    class_names_file: str | Path | None = None,
+) -> ShapeCollection:
+    """Load a PointNet-style HDF5 file: ``data`` (S, P, 3), optional ``label``, ``name``.
+
+    ``class_names_file`` (one name per line) defaults to ``shape_names.txt`` beside the file.
+    """
+    path = _resolve(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"data.path: HDF5 file not found: {path}")
+    with h5py.File(path, "r") as f:
+        if "data" not in f:
+            raise KeyError(f"{path} has no 'data' dataset (keys: {sorted(f.keys())})")
+        sl = slice(None) if max_shapes is None else slice(0, int(max_shapes))
+        points = np.asarray(f["data"][sl], dtype=np.float32)
+        labels = np.asarray(f["label"][sl]).reshape(-1).astype(np.int64) if "label" in f else None
+        if "name" in f:
+            names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["name"][sl]]
+        else:
+            names = [f"{path.stem}_{i:05d}" for i in range(len(points))]
+    if points.ndim != 3 or points.shape[-1] != 3 or len(points) == 0:
+        raise ValueError(f"{path}: 'data' must be a non-empty (S, P, 3) array, got {points.shape}")
+    if not np.isfinite(points).all():
+        raise ValueError(f"{path}: 'data' contains NaN or inf")
+    names_file = _resolve(class_names_file) if class_names_file else path.parent / "shape_names.txt"
+    class_names = names_file.read_text().split() if names_file.is_file() else []
+    return ShapeCollection(points=points, names=names, labels=labels, class_names=class_names,
+                           sources=[str(path)] * len(points))
+
+
+def _sample_mesh_file(path: Path, pool_size: int, seed: int) -> np.ndarray:
+    import trimesh
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mesh = trimesh.load(path, force="mesh", process=False)
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ValueError("not a triangle mesh (no faces)")
+    if not np.isfinite(mesh.vertices).all():
+        raise ValueError("vertices contain NaN or inf")
+    if not mesh.area > 0:
+        raise ValueError("zero surface area")
+    pts, _ = trimesh.sample.sample_surface(mesh, pool_size, seed=seed)
+    return normalize_unit_sphere(np.asarray(pts, dtype=np.float64)).astype(np.float32)
+
+
+def load_mesh_folder(
+    root: str | Path,
+    pool_size: int = 2048,
+    split: str | None = None,
+    cache_dir: str | Path | None = "~/.cache/distinct/meshes",
+    strict: bool = False,
+    max_shapes: int | None = None,
+    seed: int = 0,
+) -> ShapeCollection:
+    """Sample every mesh under ``root`` (any depth) uniformly by area.
+
+    The class of a file is the first folder below ``root`` (``root/<class>/.../x.off``), so
+    both ``root/chair/x.off`` and ModelNet's ``root/chair/train/x.off`` work; files directly in
+    ``root`` have no class. ``split`` keeps only files with a folder of that name on their
+    path (e.g. ``train``). Samples are cached in ``cache_dir`` keyed by the file's content,
+    pool size and seed, so a second run does not resample. Unreadable, empty, zero-area or
+    NaN meshes are skipped with a warning and listed in ``collection.skipped``
+    (``strict=True`` raises instead).
+    """
+    root = _resolve(root)
+    if not root.exists():
+        raise FileNotFoundError(f"data.root: folder not found: {root}")
+    files = sorted(
+        p for p in root.rglob("*")
+        if p.is_file() and p.suffix.lower() in MESH_EXTENSIONS
+        and (split is None or split in p.relative_to(root).parts[:-1])
+    )
+    if max_shapes is not None:
+        files = files[: int(max_shapes)]
+    if not files:
+        raise FileNotFoundError(
+            f"data.root: no mesh files ({', '.join(MESH_EXTENSIONS)}) found under {root}"
+            + (f" in a '{split}' folder" if split else "")
+        )
+    cache = Path(cache_dir).expanduser() if cache_dir else None
+    if cache is not None:
+        cache.mkdir(parents=True, exist_ok=True)
+    clouds, names, classes, sources, skipped = [], [], [], [], []
+    for path in files:
+        try:
+            data = path.read_bytes()
+            key = hashlib.sha1(data + f"|{pool_size}|{seed}".encode()).hexdigest()
+            cached = cache / f"{key}.npy" if cache is not None else None
+            if cached is not None and cached.is_file():
+                pts = np.load(cached)
+            else:
+                pts = _sample_mesh_file(path, pool_size, seed)
+                if cached is not None:
+                    tmp = cached.with_suffix(".tmp.npy")
+                    np.save(tmp, pts)
+                    tmp.replace(cached)
+        except Exception as err:  # noqa: BLE001 - any broken file is skipped, not fatal
+            reason = f"{type(err).__name__}: {err}"
+            if strict:
+                raise ValueError(f"cannot use mesh {path}: {reason}") from err
+            warnings.warn(f"skipping mesh {path}: {reason}", stacklevel=2)
+            skipped.append((str(path), reason))
+            continue
+        rel = path.relative_to(root).parts
+        clouds.append(pts)
+        names.append(str(Path(*rel).with_suffix("")).replace("/", "__"))
+        classes.append(rel[0] if len(rel) > 1 else None)
+        sources.append(str(path))
+    if not clouds:
+        raise ValueError(f"data.root: none of the {len(files)} mesh files under {root} is usable")
+    if skipped:
+        log.warning("skipped %d of %d mesh files under %s", len(skipped), len(files), root)
+    class_names = sorted({c for c in classes if c is not None})
+    labels = None
+    if class_names:
+        labels = np.array([class_names.index(c) if c else -1 for c in classes], dtype=np.int64)
+    return ShapeCollection(points=np.stack(clouds), names=names, labels=labels,
+                           class_names=class_names, sources=sources, skipped=skipped)
+
+
+def load_synthetic(
+    family: str = "airplanes",
+    num_shapes: int = 64,
+    pool_size: int = 2048,
+    seed: int = 0,
+    proportions: list[float] | None = None,
+) -> ShapeCollection:
+    """Embedded procedural part-labelled shapes (see :mod:`distinct.data.synthetic`)."""
+    from distinct.data.synthetic import make_synthetic_set
+
+    s = make_synthetic_set(family, num_shapes, num_points=pool_size, seed=seed,
+                           proportions=proportions)
+    return ShapeCollection(points=s.points.astype(np.float32), names=list(s.names),
+                           labels=np.asarray(s.labels, dtype=np.int64),
+                           class_names=list(s.class_names), gt_mask=np.asarray(s.gt_mask))
+
+
+def maybe_load_h5(path: str | Path | None, max_shapes: int | None = None) -> ShapeCollection | None:
+    """:func:`load_h5`, or ``None`` when no path is given (an optional held-out set)."""
+    return None if path in (None, "") else load_h5(path, max_shapes=max_shapes)
+
+
+def maybe_load_mesh_folder(root: str | Path | None, **kwargs) -> ShapeCollection | None:
+    """:func:`load_mesh_folder`, or ``None`` when no root is given (an optional held-out set)."""
+    return None if root in (None, "") else load_mesh_folder(root, **kwargs)

@@ -1,0 +1,1 @@
+"""Evaluation: clustering metrics, ground-truth AUROC and importance baselines."""

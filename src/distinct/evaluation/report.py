@@ -1,0 +1,82 @@
+"""End-of-training report: distinctiveness of the training and held-out shapes, and metrics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from distinct.distinctiveness import REDUCERS, minmax_normalize, predict_distinctiveness
+from distinct.evaluation.baselines import random_importance, surface_variation
+from distinct.evaluation.metrics import cluster_metrics, gt_auroc
+
+
+@torch.no_grad()
+def distinctiveness_report(
+    net: torch.nn.Module,
+    points: np.ndarray,
+    masks: np.ndarray | None,
+    reduce: str = "max",
+    curvature_k: int = 16,
+    device: str | torch.device = "cpu",
+    prefix: str = "",
+) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    """Score (S, N, 3) clouds; with ground-truth masks also AUROC of d and of the baselines.
+
+    Returns ``(metrics, arrays)``; ``metrics`` has ``{prefix}gt_auroc`` for the chosen reduce,
+    ``{prefix}gt_auroc_<r>`` for every reduce rule, the spatial attention weights, PCA surface
+    variation (k = ``curvature_k``) and random scores on the same points.
+    """
+    res = predict_distinctiveness(net, points, reduce=reduce, device=device)
+    metrics: dict[str, float] = {}
+    if masks is not None:
+        metrics[f"{prefix}gt_auroc"] = gt_auroc(res["d"], masks)
+        net.eval()
+        refined = []
+        for start in range(0, len(points), 32):
+            chunk = torch.as_tensor(points[start : start + 32], dtype=torch.float32, device=device)
+            refined.append(net(chunk)["refined"].cpu())
+        refined_t = torch.cat(refined)
+        for name, fn in REDUCERS.items():
+            metrics[f"{prefix}gt_auroc_{name}"] = gt_auroc(
+                minmax_normalize(fn(refined_t)).numpy(), masks)
+        if "spatial_weights" in res:
+            metrics[f"{prefix}gt_auroc_spatial_attention"] = gt_auroc(res["spatial_weights"], masks)
+        metrics[f"{prefix}curvature_auroc"] = gt_auroc(surface_variation(points, curvature_k), masks)
+        rand = np.stack([random_importance(points.shape[1], i) for i in range(len(points))])
+        metrics[f"{prefix}random_auroc"] = gt_auroc(rand, masks)
+    return metrics, res
+
+
+def final_report(
+    net: torch.nn.Module,
+    datamodule,
+    assignments: np.ndarray,
+    run_dir: str | Path,
+    reduce: str = "max",
+    curvature_k: int = 16,
+    device: str | torch.device = "cpu",
+) -> dict[str, float]:
+    """Metrics of a finished run; writes ``distinctiveness.npz`` (training shapes) to run_dir."""
+    train = datamodule.train_collection
+    metrics: dict[str, float] = {}
+    if train.has_labels:
+        metrics.update(cluster_metrics(train.labels, assignments))
+    points = datamodule.bank_set.all_points()
+    m, res = distinctiveness_report(net, points, datamodule.bank_set.all_masks(), reduce,
+                                    curvature_k, device, prefix="train_")
+    metrics.update(m)
+    arrays = {"points": points, "d": res["d"], "raw": res["raw"], "g": res["g"],
+              "names": np.array(train.names), "clusters": np.asarray(assignments)}
+    if train.labels is not None:
+        arrays["labels"] = train.labels
+    if datamodule.bank_set.all_masks() is not None:
+        arrays["gt_mask"] = datamodule.bank_set.all_masks()
+    np.savez_compressed(Path(run_dir) / "distinctiveness.npz", **arrays)
+    if datamodule.eval_set is not None:
+        ev = datamodule.eval_set
+        m, _ = distinctiveness_report(net, ev.all_points(), ev.all_masks(), reduce, curvature_k,
+                                      device)
+        metrics.update(m)
+    return metrics

@@ -1,0 +1,81 @@
+"""The LightningModule: runs the network on triplet clouds and optimises the configured loss.
+
+Cluster centroids and assignments are not learnt here: :class:`ReclusterCallback` owns the
+memory bank, clusters it each epoch and hands the result over with :meth:`set_clusters`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import lightning as L
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+_OUTPUT_NAME = {"anchor": "g", "positive": "g_pos", "negative": "g_neg"}
+
+
+class DistinctModule(L.LightningModule):
+    """Unsupervised distinctiveness training.
+
+    Args:
+        net: :class:`distinct.models.network.DistinctNet`.
+        criterion: a loss from :mod:`distinct.losses` (its ``clouds`` says which clouds it needs).
+        optimizer: partial optimiser, called with the parameters.
+        scheduler: partial LR scheduler, called with the optimiser (stepped every step), or None.
+    """
+
+    def __init__(
+        self,
+        net: nn.Module,
+        criterion: nn.Module,
+        optimizer: Callable[..., torch.optim.Optimizer],
+        scheduler: Callable[..., object] | None = None,
+    ) -> None:
+        super().__init__()
+        self.net = net
+        self.criterion = criterion
+        self.optimizer_factory = optimizer
+        self.scheduler_factory = scheduler
+        self.centroids: Tensor | None = None
+        self.assignments: Tensor | None = None
+
+    @property
+    def clouds(self) -> tuple[str, ...]:
+        return tuple(getattr(self.criterion, "clouds", ("anchor", "positive", "negative")))
+
+    def set_clusters(self, centroids: np.ndarray, assignments: np.ndarray) -> None:
+        """Receive unit centroids (C, M) and per-shape assignments (S,) from the callback."""
+        self.centroids = torch.as_tensor(centroids, dtype=torch.float32, device=self.device)
+        self.assignments = torch.as_tensor(assignments, dtype=torch.long, device=self.device)
+
+    def forward(self, points: Tensor) -> dict[str, Tensor]:
+        return self.net(points)
+
+    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        if self.centroids is None or self.assignments is None:
+            raise RuntimeError("no clusters yet: DistinctModule needs a ReclusterCallback")
+        names = self.clouds
+        b = batch["anchor"].shape[0]
+        out = self.net(torch.cat([batch[n] for n in names]))  # one pass: shared BatchNorm stats
+        outputs = {_OUTPUT_NAME[n]: g for n, g in zip(names, out["g"].split(b), strict=True)}
+        terms = self.criterion(outputs, batch, self.centroids, self.assignments)
+        loss = terms["loss"]
+        if not torch.isfinite(loss):
+            raise FloatingPointError(
+                f"non-finite loss ({loss.item()}) at epoch {self.current_epoch}, step "
+                f"{self.global_step}: lower optim.lr or check the input data"
+            )
+        for name, value in terms.items():
+            self.log(f"train/{name}", value, on_step=False, on_epoch=True, batch_size=b,
+                     prog_bar=name == "loss")
+        return loss
+
+    def configure_optimizers(self) -> dict:
+        optimizer = self.optimizer_factory(params=self.parameters())
+        if self.scheduler_factory is None:
+            return {"optimizer": optimizer}
+        scheduler = self.scheduler_factory(optimizer)
+        return {"optimizer": optimizer,
+                "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}

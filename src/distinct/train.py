@@ -1,0 +1,120 @@
+"""Hydra entry point: ``python train.py [overrides]`` / ``distinct-train [overrides]``."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import time
+from pathlib import Path
+
+import hydra
+import lightning as L
+import torch
+from hydra.core.hydra_config import HydraConfig
+from hydra.utils import instantiate
+from lightning.pytorch.callbacks import ModelCheckpoint
+from omegaconf import DictConfig, OmegaConf
+
+from distinct.models.network import DistinctNet
+from distinct.module import DistinctModule
+
+log = logging.getLogger(__name__)
+
+CONFIG_DIR = os.environ.get(
+    "DISTINCT_CONFIG_DIR", str(Path(__file__).resolve().parents[2] / "conf")
+)
+
+
+def count_parameters(module: torch.nn.Module) -> int:
+    """Number of trainable parameters."""
+    return sum(p.numel() for p in module.parameters() if p.requires_grad)
+
+
+def build_module(cfg: DictConfig) -> DistinctModule:
+    """Network, loss, optimiser and schedule from the composed config."""
+    net = DistinctNet(backbone=instantiate(cfg.backbone), attention=instantiate(cfg.attention))
+    return DistinctModule(
+        net=net,
+        criterion=instantiate(cfg.loss),
+        optimizer=instantiate(cfg.optim),
+        scheduler=instantiate(cfg.scheduler) if cfg.get("scheduler") else None,
+    )
+
+
+def _json_safe(metrics: dict) -> dict:
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in metrics.items()}
+
+
+def train(cfg: DictConfig) -> dict[str, float]:
+    """Train, checkpoint, report. Returns the final metrics (also written to metrics.json)."""
+    from distinct.callbacks import DistinctivenessRenderCallback, EpochSummaryCallback
+    from distinct.evaluation.report import final_report
+
+    t0 = time.perf_counter()
+    run_dir = Path(cfg.paths.output_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    L.seed_everything(cfg.seed, workers=True)
+
+    datamodule = instantiate(cfg.data)
+    train_set = datamodule.train_collection
+    if train_set.skipped:
+        (run_dir / "skipped_inputs.txt").write_text(
+            "".join(f"{p}\t{why}\n" for p, why in train_set.skipped))
+    recluster = instantiate(cfg.cluster)
+    recluster.check_num_clusters(len(train_set))  # fail before any training
+    module = build_module(cfg)
+    num_params = count_parameters(module.net)
+    log.info("data: %d training shapes (%s), %d points per cloud; network: %s + %s, "
+             "%d parameters (%.3f M)", len(train_set), cfg.data.get("name", "?"),
+             datamodule.num_points, type(module.net.backbone).__name__,
+             type(module.net.attention).__name__, num_params, num_params / 1e6)
+
+    checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints", save_last=True,
+                                 every_n_epochs=cfg.get("checkpoint_every_n_epochs", 1),
+                                 save_top_k=0 if cfg.get("keep_only_last", True) else -1)
+    callbacks = [recluster, checkpoint, EpochSummaryCallback(),
+                 DistinctivenessRenderCallback(**cfg.get("render", {}))]
+    logger = instantiate(cfg.logger) if cfg.get("logger") else False
+    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=logger)
+    if logger:
+        logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
+    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+
+    metrics: dict[str, float] = {}
+    if trainer.is_global_zero:
+        metrics = {k.replace("train/", ""): float(v) for k, v in trainer.callback_metrics.items()
+                   if k.startswith("train/")}
+        metrics.update(final_report(module.net, datamodule, recluster.assignments, run_dir,
+                                    reduce=cfg.evaluate.reduce,
+                                    curvature_k=cfg.evaluate.curvature_k, device=module.device))
+        metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
+                        "wall_time_s": round(time.perf_counter() - t0, 1)})
+        (run_dir / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
+        if logger and hasattr(logger, "log_metrics"):
+            logger.log_metrics({f"final/{k}": v for k, v in metrics.items()
+                                if isinstance(v, float) and not math.isnan(v)},
+                               step=trainer.global_step)
+        shown = {k: round(v, 4) for k, v in metrics.items()
+                 if k in ("loss", "nmi", "ari", "cluster_acc", "gt_auroc", "curvature_auroc")}
+        log.info("final metrics: %s", shown)
+        log.info("results:    %s", run_dir)
+        log.info("checkpoint: %s", run_dir / "checkpoints" / "last.ckpt")
+        log.info("metrics:    %s", run_dir / "metrics.json")
+        log.info("tensorboard --logdir %s", run_dir)
+    return metrics
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="train")
+def main(cfg: DictConfig) -> float | None:
+    """Hydra app; returns ``cfg.optimized_metric`` for sweepers (Optuna)."""
+    if cfg.paths.get("output_dir") is None:
+        cfg.paths.output_dir = HydraConfig.get().runtime.output_dir
+    metrics = train(cfg)
+    name = cfg.get("optimized_metric")
+    return metrics.get(name) if name else None
+
+
+if __name__ == "__main__":
+    main()

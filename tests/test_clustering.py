@@ -1,0 +1,66 @@
+import numpy as np
+import pytest
+
+from distinct.clustering import (
+    agglomerative,
+    cluster_sizes,
+    kmeans,
+    spectral_knn,
+    spectral_rbf,
+    unit_centroids,
+)
+from distinct.evaluation.metrics import cluster_metrics, gt_auroc, hungarian_accuracy
+
+METHODS = [spectral_knn, spectral_rbf, kmeans, agglomerative]
+
+
+def blobs(n_per=20, dim=8, k=3, seed=0):
+    rng = np.random.default_rng(seed)
+    centres = np.eye(dim)[:k] * 3
+    x = np.concatenate([c + 0.1 * rng.normal(size=(n_per, dim)) for c in centres])
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    return x, np.repeat(np.arange(k), n_per)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_methods_recover_separated_clusters(method):
+    x, y = blobs()
+    labels = method(x, 3, seed=0)
+    assert labels.shape == (60,) and labels.dtype == np.int64
+    assert set(labels) <= {0, 1, 2}
+    assert cluster_metrics(y, labels)["nmi"] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_methods_reject_bad_num_clusters(method):
+    x, _ = blobs(n_per=2)
+    with pytest.raises(ValueError, match="num_clusters"):
+        method(x, 1)
+    with pytest.raises(ValueError, match="larger than the number of shapes"):
+        method(x, 7)
+
+
+def test_unit_centroids_are_normalised_means():
+    x, y = blobs()
+    c = unit_centroids(x, y, 3)
+    assert np.allclose(np.linalg.norm(c, axis=1), 1, atol=1e-6)
+    mean0 = x[y == 0].mean(0)
+    assert np.allclose(c[0], mean0 / np.linalg.norm(mean0), atol=1e-6)
+
+
+def test_empty_and_cancelling_clusters_give_finite_unit_centroids():
+    bank = np.array([[1.0, 0], [-1.0, 0], [0, 1.0], [0.6, 0.8]])
+    labels = np.array([0, 0, 1, 1])  # cluster 0 cancels out, cluster 2 is empty
+    c = unit_centroids(bank, labels, 3)
+    assert np.isfinite(c).all()
+    assert np.allclose(np.linalg.norm(c, axis=1), 1, atol=1e-6)
+    assert cluster_sizes(labels, 3).tolist() == [2, 2, 0]
+
+
+def test_hungarian_accuracy_and_auroc_hand_cases():
+    assert hungarian_accuracy([0, 0, 1, 1], [1, 1, 0, 0]) == 1.0
+    assert hungarian_accuracy([0, 0, 1, 1], [0, 1, 0, 1]) == 0.5
+    scores = np.array([[0.1, 0.9, 0.8, 0.2], [0.5, 0.5, 0.5, 0.5], [0.0, 1.0, 0.2, 0.3]])
+    masks = np.array([[0, 1, 1, 0], [0, 0, 0, 0], [1, 0, 0, 0]], dtype=bool)
+    # shape 0 perfect (1.0), shape 1 skipped (no positives), shape 2 worst (0.0)
+    assert gt_auroc(scores, masks) == pytest.approx(0.5)
