@@ -64,3 +64,10 @@ def test_hungarian_accuracy_and_auroc_hand_cases():
     masks = np.array([[0, 1, 1, 0], [0, 0, 0, 0], [1, 0, 0, 0]], dtype=bool)
     # shape 0 perfect (1.0), shape 1 skipped (no positives), shape 2 worst (0.0)
     assert gt_auroc(scores, masks) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_as_many_clusters_as_shapes(method):
+    x, _ = blobs(n_per=2, k=3)  # 6 shapes
+    labels = method(x, 6, seed=0)
+    assert labels.shape == (6,) and labels.max() < 6

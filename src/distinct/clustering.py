@@ -12,6 +12,7 @@ import warnings
 
 import numpy as np
 from sklearn.cluster import AgglomerativeClustering, KMeans, SpectralClustering
+from sklearn.neighbors import kneighbors_graph
 
 
 def _check(bank: np.ndarray, num_clusters: int) -> np.ndarray:
@@ -40,17 +41,20 @@ def spectral_knn(
     """
     bank = _check(bank, num_clusters)
     n_neighbors = max(1, min(n_neighbors, len(bank) - 1))
+    graph = kneighbors_graph(bank, n_neighbors, include_self=True)
+    affinity = 0.5 * (graph + graph.T)  # symmetrised connectivity, as sklearn does
+    if len(bank) <= max(2000, 2 * num_clusters):
+        affinity = affinity.toarray()  # dense eigensolver: also valid when C is close to S
     model = SpectralClustering(
         n_clusters=num_clusters,
-        affinity="nearest_neighbors",
-        n_neighbors=n_neighbors,
+        affinity="precomputed",
         assign_labels="cluster_qr",
         random_state=seed,
     )
     with warnings.catch_warnings():
         # a kNN graph of a random initial bank may be disconnected: that is fine here
         warnings.simplefilter("ignore", UserWarning)
-        return model.fit_predict(bank).astype(np.int64)
+        return model.fit_predict(affinity).astype(np.int64)
 
 
 def spectral_rbf(

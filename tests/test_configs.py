@@ -1,0 +1,139 @@
+"""Every option of every config group composes, and trains one step on tiny data."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from conftest import CONF, MODELNET, TINY, TINY_SYNTHETIC, compose_config
+from hydra.utils import instantiate
+
+from distinct.train import train
+
+
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (CONF / group).glob("*.yaml"))
+
+
+DATA_OVERRIDES = {
+    "airplanes": TINY_SYNTHETIC,
+    "airplanes_two": TINY_SYNTHETIC,
+    "tails": TINY_SYNTHETIC,
+    "synthetic_mix": TINY_SYNTHETIC,
+    "modelnet10": ["data.max_shapes=10", "data.num_clusters=3"],
+    "h5": [f"data.path={MODELNET}/test.h5", "data.max_shapes=10", "data.num_clusters=10"],
+    "meshes": [f"data.root={MODELNET}/meshes", "data.split=train", "data.max_shapes=10",
+               "data.pool_size=256", "data.num_clusters=3"],
+}
+
+
+def test_every_group_has_the_expected_options():
+    assert set(options("data")) == set(DATA_OVERRIDES)
+    assert {"pointnet", "pointnet2", "pointnet2_msg"} <= set(options("backbone"))
+    assert set(options("attention")) == {"cbam", "none"}
+    assert set(options("loss")) == {"joint", "no_contrastive", "center", "supervised"}
+    assert set(options("cluster")) == {"spectral", "spectral_rbf", "kmeans", "agglomerative"}
+    assert {"cpu", "gpu", "ddp", "default"} <= set(options("trainer"))
+    assert set(options("logger")) == {"tensorboard", "csv"}
+    assert set(options("experiment")) == {"paper", "wo_atten", "wo_cont", "center_cont",
+                                          "hier_b", "weak_sup"}
+
+
+def run_one_step(tmp_path, overrides):
+    cfg = compose_config([*TINY, *overrides], tmp_path)
+    metrics = train(cfg)
+    assert (tmp_path / "metrics.json").is_file()
+    assert (tmp_path / "checkpoints" / "last.ckpt").is_file()
+    assert math.isfinite(metrics["loss"])
+    return cfg, metrics
+
+
+@pytest.mark.parametrize("name", sorted(DATA_OVERRIDES))
+def test_data_options_train(tmp_path, name, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path))  # mesh cache under a throwaway home
+    cfg, metrics = run_one_step(tmp_path, [f"data={name}", *DATA_OVERRIDES[name]])
+    if name in ("airplanes", "tails", "synthetic_mix", "airplanes_two"):
+        assert 0.0 <= metrics["gt_auroc"] <= 1.0
+        assert 0.0 <= metrics["curvature_auroc"] <= 1.0
+    if name in ("modelnet10", "meshes", "airplanes"):
+        assert 0.0 <= metrics["nmi"] <= 1.0
+
+
+@pytest.mark.parametrize("group,name", [
+    *[("backbone", b) for b in options("backbone")],
+    *[("attention", a) for a in options("attention")],
+    *[("loss", x) for x in options("loss")],
+    *[("cluster", c) for c in options("cluster")],
+    *[("logger", lg) for lg in options("logger")],
+    ("trainer", "cpu"),
+    ("trainer", "default"),
+])
+def test_group_options_train(tmp_path, group, name):
+    run_one_step(tmp_path, [f"{group}={name}", *TINY_SYNTHETIC])
+
+
+@pytest.mark.parametrize("name", options("experiment"))
+def test_experiments_train(tmp_path, name):
+    # experiments set their own sizes (paper: 2,048 points, batch 50): shrink them back
+    cfg = compose_config([f"experiment={name}"], tmp_path)
+    assert cfg.task_name == name
+    run_one_step(tmp_path, [f"experiment={name}", *TINY_SYNTHETIC])
+
+
+def test_experiment_contents(tmp_path):
+    paper = compose_config(["experiment=paper"], tmp_path)
+    assert paper.data.num_points == 2048 and paper.data.batch_size == 50
+    assert paper.trainer.max_epochs == 200 and paper.optim.lr == 0.01
+    assert paper.cluster.method._target_.endswith("spectral_rbf")
+    assert paper.data.augmentation.rotation == "so3"
+    hb = compose_config(["experiment=hier_b"], tmp_path)
+    assert hb.attention._target_.endswith("NoAttention")
+    assert hb.loss._target_.endswith("ClusterOnlyLoss")
+    assert compose_config(["experiment=weak_sup"], tmp_path).loss._target_.endswith(
+        "SupervisedLoss")
+
+
+@pytest.mark.parametrize("name", ["gpu", "ddp"])
+def test_accelerator_trainers_compose(tmp_path, name):
+    cfg = compose_config([f"trainer={name}"], tmp_path)
+    assert cfg.trainer.accelerator == "gpu"
+    if name == "ddp":
+        assert cfg.trainer.strategy == "ddp"
+
+
+def test_hparams_search_composes(tmp_path):
+    cfg = compose_config(["hparams_search=optuna"], tmp_path, return_hydra_config=True)
+    assert cfg.hydra.sweeper.direction == "maximize"
+    assert set(cfg.hydra.sweeper.params) == {"loss.alpha", "optim.weight_decay"}
+    assert cfg.optimized_metric == "gt_auroc"
+
+
+def test_user_keys_reach_their_objects(tmp_path):
+    cfg = compose_config(["seed=5", "data.num_points=256", "loss.alpha=0.5", "loss.tau=0.1",
+                          "loss.margin=1.5", "optim.lr=0.002", "optim.weight_decay=1e-4",
+                          "cluster.num_clusters=3", "trainer.max_epochs=7"], tmp_path)
+    loss = instantiate(cfg.loss)
+    assert (loss.alpha, loss.tau, loss.margin) == (0.5, 0.1, 1.5)
+    assert instantiate(cfg.cluster).num_clusters == 3
+    opt = instantiate(cfg.optim)
+    assert opt.keywords == {"lr": 0.002, "weight_decay": 1e-4}
+    assert cfg.data.train.seed == 5 and cfg.trainer.max_epochs == 7
+
+
+def test_bad_num_clusters_fails_before_training(tmp_path):
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "cluster.num_clusters=50"], tmp_path)
+    with pytest.raises(ValueError, match="num_clusters=50 is larger than the number of"):
+        train(cfg)
+    assert not (tmp_path / "checkpoints").exists()
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "cluster.num_clusters=1"], tmp_path)
+    with pytest.raises(ValueError, match="num_clusters must be >= 2"):
+        train(cfg)
+
+
+def test_metrics_json_contents(tmp_path):
+    run_one_step(tmp_path, TINY_SYNTHETIC)
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    for key in ("loss", "cluster", "contrastive", "nmi", "ari", "gt_auroc", "curvature_auroc",
+                "gt_auroc_spatial_attention", "num_parameters", "epochs"):
+        assert key in m, key
