@@ -14,7 +14,7 @@ import lightning as L
 import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
-from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from distinct.models.network import DistinctNet
@@ -77,6 +77,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
     callbacks = [recluster, checkpoint, EpochSummaryCallback(),
                  DistinctivenessRenderCallback(**cfg.get("render", {}))]
     logger = instantiate(cfg.logger) if cfg.get("logger") else False
+    if logger:
+        callbacks.append(LearningRateMonitor(logging_interval="epoch"))
     trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=logger)
     if logger:
         logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))

@@ -1,0 +1,106 @@
+"""ReclusterCallback: bank life cycle, hand-over of clusters, checkpoint state."""
+
+from __future__ import annotations
+
+import functools
+
+import lightning as L
+import numpy as np
+import pytest
+import torch
+
+from distinct.callbacks import ReclusterCallback
+from distinct.clustering import kmeans
+from distinct.data.augment import NoAugmentation
+from distinct.data.datamodule import ShapeDataModule
+from distinct.data.sources import load_synthetic
+from distinct.losses import JointLoss
+from distinct.models.attention import CBAMAttention
+from distinct.models.backbones import PointNetBackbone
+from distinct.models.network import DistinctNet
+from distinct.module import DistinctModule
+
+
+class Recorder(L.Callback):
+    """Records what the module and dataset saw during each epoch."""
+
+    def __init__(self, recluster):
+        self.recluster = recluster
+        self.seen = []
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
+        ds = trainer.datamodule.train_set
+        self.seen.append({
+            "epoch": trainer.current_epoch,
+            "module_assign": pl_module.assignments.cpu().numpy().copy(),
+            "callback_assign": self.recluster.assignments.copy(),
+            "dataset_assign": ds.negatives.assignments.copy(),
+            "batch_index": batch["index"].numpy(),
+            "neg_index": batch["neg_index"].numpy(),
+            "bank": self.recluster.bank.copy(),
+            "centroids": pl_module.centroids.cpu().numpy(),
+        })
+
+
+def make(tmp_path, epochs=2, init_bank="random"):
+    col = load_synthetic("airplanes", num_shapes=12, pool_size=256, seed=0)
+    dm = ShapeDataModule(col, num_points=128, batch_size=4, augmentation=NoAugmentation())
+    net = DistinctNet(PointNetBackbone(out_channels=16, local_mlp=[16], global_mlp=[32],
+                                       seg_mlp=[32]), CBAMAttention(16))
+    module = DistinctModule(net, JointLoss(), functools.partial(torch.optim.Adam, lr=1e-3))
+    rc = ReclusterCallback(num_clusters=3, method=functools.partial(kmeans, n_init=2),
+                           init_bank=init_bank)
+    rec = Recorder(rc)
+    trainer = L.Trainer(max_epochs=epochs, logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False,
+                        default_root_dir=tmp_path, callbacks=[rc, rec])
+    return trainer, module, dm, rc, rec
+
+
+def test_bank_clusters_are_handed_over_and_refreshed(tmp_path):
+    trainer, module, dm, rc, rec = make(tmp_path)
+    trainer.fit(module, datamodule=dm)
+    for s in rec.seen:
+        # module, dataset and callback agree on the clusters in every batch
+        assert np.array_equal(s["module_assign"], s["callback_assign"])
+        assert np.array_equal(s["dataset_assign"], s["callback_assign"])
+        # negatives come from another cluster
+        a = s["callback_assign"]
+        assert (a[s["neg_index"]] != a[s["batch_index"]]).all()
+        assert np.allclose(np.linalg.norm(s["centroids"], axis=1), 1, atol=1e-5)
+    first = [s for s in rec.seen if s["epoch"] == 0][0]
+    second = [s for s in rec.seen if s["epoch"] == 1][0]
+    # epoch 0 starts from random unit vectors, epoch 1 from the network's refreshed bank
+    assert np.allclose(np.linalg.norm(first["bank"], axis=1), 1, atol=1e-5)
+    assert not np.allclose(first["bank"], second["bank"])
+    expected = module.net.eval()(torch.from_numpy(dm.bank_set.all_points()))["g"]
+    assert np.allclose(rc.bank, expected.detach().numpy(), atol=1e-4)  # final bank = eval pass
+
+
+def test_network_initialised_bank(tmp_path):
+    import copy
+
+    trainer, module, dm, rc, rec = make(tmp_path, epochs=1, init_bank="network")
+    initial = copy.deepcopy(module.net).eval()
+    expected = initial(torch.from_numpy(dm.bank_set.all_points()))["g"].detach().numpy()
+    trainer.fit(module, datamodule=dm)
+    assert np.allclose(rec.seen[0]["bank"], expected, atol=1e-4)
+
+
+def test_state_round_trip_and_mismatch(tmp_path):
+    trainer, module, dm, rc, _ = make(tmp_path, epochs=1)
+    trainer.fit(module, datamodule=dm)
+    state = rc.state_dict()
+    other = ReclusterCallback(num_clusters=3, method=kmeans)
+    other.load_state_dict(state)
+    assert np.array_equal(other.bank, rc.bank)
+    assert np.array_equal(other.assignments, rc.assignments)
+    with pytest.raises(ValueError, match="num_clusters=3"):
+        ReclusterCallback(num_clusters=4, method=kmeans).load_state_dict(state)
+
+
+def test_bad_init_bank_and_num_clusters():
+    with pytest.raises(ValueError, match="init_bank"):
+        ReclusterCallback(2, kmeans, init_bank="zeros")
+    with pytest.raises(ValueError, match="larger than the number of training shapes"):
+        ReclusterCallback(20, kmeans).check_num_clusters(10)

@@ -1,0 +1,65 @@
+"""The entry scripts end to end, as a user runs them."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from conftest import ROOT
+
+FAST = ["data.num_shapes=24", "data.num_eval_shapes=6", "data.num_points=256",
+        "data.pool_size=512", "data.batch_size=8", "trainer.max_epochs=2",
+        "trainer.enable_progress_bar=false", "render.every_n_epochs=1"]
+
+
+def run(args, tmp_path):
+    return subprocess.run([sys.executable, str(ROOT / "train.py"), *args], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_train_cli_writes_everything(tmp_path):
+    (tmp_path / "conf_dummy").mkdir()  # a run launched from another folder still works
+    proc = run([*FAST, "hydra.run.dir=outputs/run"], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    run_dir = tmp_path / "outputs" / "run"
+    assert (run_dir / "checkpoints" / "last.ckpt").is_file()
+    assert (run_dir / ".hydra" / "config.yaml").is_file()
+    assert list((run_dir / "tensorboard").glob("events.out.tfevents.*"))
+    assert (run_dir / "distinctiveness.npz").is_file()
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["epochs"] == 2 and 0 <= metrics["gt_auroc"] <= 1 and "nmi" in metrics
+    out = proc.stdout + proc.stderr
+    assert f"tensorboard --logdir {run_dir}" in out
+    assert "epoch 2/2" in out  # one summary line per epoch
+    check_tensorboard(run_dir / "tensorboard")
+
+
+def check_tensorboard(tb):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(tb), size_guidance={"images": 0, "scalars": 0})
+    acc.Reload()
+    tags = acc.Tags()
+    assert {"train/loss", "train/cluster", "train/contrastive", "cluster/nmi", "cluster/ari",
+            "lr-Adam", "final/gt_auroc"} <= set(tags["scalars"])
+    assert any(t.startswith("distinctiveness/") for t in tags["images"])
+    assert "bank/pca" in tags["images"]
+    assert (tb / "projector_config.pbtxt").is_file()  # the memory-bank embedding
+
+
+def test_multirun_two_jobs(tmp_path):
+    proc = run(["-m", *FAST, "trainer.max_epochs=1", "loss.alpha=0.1,3",
+                "hydra.sweep.dir=outputs/sweep"], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for job in ("0", "1"):
+        assert (tmp_path / "outputs" / "sweep" / job / "metrics.json").is_file()
+    overrides = [(tmp_path / "outputs" / "sweep" / j / ".hydra" / "overrides.yaml").read_text()
+                 for j in ("0", "1")]
+    assert "loss.alpha=0.1" in overrides[0] and "loss.alpha=3" in overrides[1]
+
+
+def test_unknown_key_is_hydras_error(tmp_path):
+    proc = run(["data.no_such_key=1"], tmp_path)
+    assert proc.returncode != 0
+    assert "no_such_key" in proc.stderr
