@@ -71,3 +71,16 @@ def test_as_many_clusters_as_shapes(method):
     x, _ = blobs(n_per=2, k=3)  # 6 shapes
     labels = method(x, 6, seed=0)
     assert labels.shape == (6,) and labels.max() < 6
+
+
+def test_per_shape_auroc_matches_sklearn_with_ties():
+    from sklearn.metrics import roc_auc_score
+
+    from distinct.evaluation.metrics import per_shape_auroc
+
+    rng = np.random.default_rng(0)
+    scores = rng.integers(0, 5, size=(6, 50)).astype(float)  # many ties
+    masks = rng.random((6, 50)) < 0.3
+    ours = per_shape_auroc(scores, masks)
+    ref = [roc_auc_score(m, s) for s, m in zip(scores, masks, strict=True)]
+    assert np.allclose(ours, ref)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score, roc_auc_score
+from scipy.stats import rankdata
+from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
 
 
 def hungarian_accuracy(labels: np.ndarray, clusters: np.ndarray) -> float:
@@ -36,14 +37,17 @@ def per_shape_auroc(scores: np.ndarray, masks: np.ndarray) -> np.ndarray:
     Returns:
         (S,) float, NaN for shapes whose mask is all False or all True (AUROC undefined).
     """
-    scores, masks = np.asarray(scores), np.asarray(masks, dtype=bool)
+    scores, masks = np.asarray(scores, dtype=np.float64), np.asarray(masks, dtype=bool)
     if scores.shape != masks.shape:
         raise ValueError(f"scores {scores.shape} and masks {masks.shape} differ in shape")
-    out = np.full(len(scores), np.nan)
-    for i, (s, m) in enumerate(zip(scores, masks, strict=True)):
-        if m.any() and not m.all():
-            out[i] = roc_auc_score(m, s)
-    return out
+    # Mann-Whitney U with average ranks for ties, vectorised over shapes
+    ranks = rankdata(scores, axis=-1)
+    n_pos = masks.sum(axis=-1)
+    n_neg = masks.shape[-1] - n_pos
+    u = (ranks * masks).sum(axis=-1) - n_pos * (n_pos + 1) / 2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        auc = u / (n_pos * n_neg)
+    return np.where((n_pos > 0) & (n_neg > 0), auc, np.nan)
 
 
 def gt_auroc(scores: np.ndarray, masks: np.ndarray) -> float:
