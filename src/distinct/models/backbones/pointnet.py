@@ -1,0 +1,273 @@
+"""PointNet segmentation backbone and the shared "Linear layout" MLP blocks.
+
+Layout convention used by every backbone in this package: features are
+channels-last tensors ``(B, N, C)`` or ``(B, S, K, C)``; a layer is an
+``nn.Linear`` on the last dimension followed by ``nn.BatchNorm1d`` applied on
+the flattened ``(-1, C)`` view and a non-in-place ReLU.  Linears that feed a
+BatchNorm have no bias (it would be cancelled by the normalisation).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+from torch.autograd.function import once_differentiable
+
+__all__ = ["HEADS", "PointHead", "PointNetBackbone", "SharedMLP", "bn_act", "bn_relu_max"]
+
+HEADS = ("bn_relu", "elu_bn", "linear")
+
+
+def bn_act(x: Tensor, bn: nn.BatchNorm1d, relu: bool = True) -> Tensor:
+    """BatchNorm over the last (channel) dim of a ``(..., C)`` tensor, then ReLU."""
+    y = bn(x.reshape(-1, x.shape[-1])).view(x.shape)
+    return F.relu(y) if relu else y
+
+
+class _BNReLUMaxFn(torch.autograd.Function):
+    """``amax_dim relu(a * y + b)`` with per-channel ``a, b`` from BatchNorm.
+
+    Uses ``max_k relu(a y_k + b) = relu(a * (max_k y if a >= 0 else min_k y) + b)``
+    (monotonicity), so the normalised and activated ``(..., K, C)`` tensors are
+    never materialised; the backward is the analytic BatchNorm backward: a
+    gradient that is sparse (the arg-max entries, split evenly among ties, as
+    for ``amax``) plus, with batch statistics, a dense per-channel affine
+    function of ``y``.
+    """
+
+    @staticmethod
+    def forward(ctx, y, weight, bias, mean, invstd, dim: int, batch_stats: bool):
+        a = weight * invstd
+        b = bias - mean * a
+        pos = a >= 0
+        if bool(pos.all()):
+            sel = y.amax(dim)
+        elif not bool(pos.any()):
+            sel = y.amin(dim)
+        else:
+            sel = torch.where(pos, y.amax(dim), y.amin(dim))
+        pre = torch.addcmul(b, sel, a)
+        ctx.dim = dim
+        ctx.batch_stats = batch_stats
+        ctx.save_for_backward(y, sel, pre, a, mean, invstd)
+        return F.relu(pre)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, grad):
+        y, sel, pre, a, mean, invstd = ctx.saved_tensors
+        dim = ctx.dim
+        g = torch.where(pre > 0, grad, 0.0)  # grad w.r.t. the BN output at the arg-max
+        red = tuple(range(g.dim() - 1))
+        dbeta = g.sum(red)
+        dgamma = (g * ((sel - mean) * invstd)).sum(red)
+        mask = y == sel.unsqueeze(dim)
+        # number of tied maxima (uint8 accumulation is ~20x faster than a float sum)
+        cnt_dtype = torch.uint8 if y.shape[dim] <= 255 else torch.int32
+        cnt = mask.view(torch.uint8).sum(dim, dtype=cnt_dtype).to(y.dtype).clamp_min_(1)
+        coef = a * g / cnt  # sparse part, shared among ties
+        if ctx.batch_stats:
+            # dense part of the BatchNorm backward: coef_y * y + const (per channel)
+            m = y.numel() // y.shape[-1]
+            coef_y = -a * invstd * dgamma / m
+            const = -a * dbeta / m - coef_y * mean
+            dy = torch.where(mask, (coef + const).unsqueeze(dim), const)
+            dy.addcmul_(y, coef_y)
+        else:
+            dy = torch.where(mask, coef.unsqueeze(dim), 0.0)
+        return dy.to(y.dtype), dgamma, dbeta, None, None, None, None
+
+
+def bn_relu_max(y: Tensor, bn: nn.BatchNorm1d, dim: int) -> Tensor:
+    """Equivalent to ``bn_act(y, bn).amax(dim)`` (BatchNorm over the last dim).
+
+    Same forward values (up to float rounding), running-statistics update
+    and gradients (ties split evenly, as ``amax``), with much less memory
+    traffic: nothing of the size of ``y`` is written in the forward, only
+    ``y`` is kept for backward, and the backward writes one tensor of that
+    size instead of four.  ``dim`` must not be the channel dim.  Not twice
+    differentiable.
+    """
+    c = y.shape[-1]
+    dim = dim % y.dim()
+    if dim == y.dim() - 1:
+        raise ValueError("cannot pool over the channel dim")
+    use_batch_stats = bn.training or not bn.track_running_stats
+    if use_batch_stats:
+        with torch.no_grad():
+            flat = y.detach().reshape(-1, c)
+            if bn.training and flat.shape[0] < 2:
+                raise ValueError(
+                    f"Expected more than 1 value per channel when training, got {tuple(y.shape)}"
+                )
+            if bn.training and bn.track_running_stats:
+                bn.num_batches_tracked.add_(1)
+                mom = 1.0 / float(bn.num_batches_tracked) if bn.momentum is None else bn.momentum
+                mean, var = torch.batch_norm_update_stats(
+                    flat, bn.running_mean, bn.running_var, mom
+                )
+            else:
+                mean, var = torch.batch_norm_update_stats(flat, None, None, 0.0)
+    else:
+        mean, var = bn.running_mean, bn.running_var
+    invstd = torch.rsqrt(var + bn.eps)
+    weight = bn.weight if bn.affine else torch.ones_like(mean)
+    bias = bn.bias if bn.affine else torch.zeros_like(mean)
+    return _BNReLUMaxFn.apply(y, weight, bias, mean, invstd, dim, use_batch_stats)
+
+
+def _int_list(xs: Sequence, name: str) -> list[int]:
+    out = [int(v) for v in xs]
+    if not out or any(v <= 0 for v in out):
+        raise ValueError(f"{name} must be a non-empty list of positive ints, got {list(xs)}")
+    return out
+
+
+class _Layer(nn.Module):
+    """``Linear(bias=False) -> BatchNorm1d -> ReLU`` on channels-last tensors."""
+
+    def __init__(self, in_channels: int, out_channels: int, bn_momentum: float) -> None:
+        super().__init__()
+        self.linear = nn.Linear(in_channels, out_channels, bias=False)
+        self.bn = nn.BatchNorm1d(out_channels, momentum=bn_momentum)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return bn_act(self.linear(x), self.bn)
+
+
+class SharedMLP(nn.Module):
+    """Per-point MLP (``Linear -> BN -> ReLU`` per layer) in the Linear layout.
+
+    The first layer acts on the channel-concatenation of several inputs
+    (sizes ``in_channels``), but is evaluated as a sum of per-input
+    projections with broadcasting (:meth:`project`), so a concat with a
+    broadcast global feature, or with grouped neighbour features, never has to
+    be materialised.  Parameters are identical to a plain MLP on the concat
+    (``layers.0.linear.weight`` has shape ``(C1, sum(in_channels))``).
+
+    Use ``forward(*inputs, pool_dim=None)`` for the plain case; the PointNet++
+    set-abstraction / feature-propagation layers apply the blocks of
+    :meth:`input_weights` per point before gathering / interpolating and then
+    call :meth:`post`.
+    """
+
+    def __init__(
+        self, in_channels: int | Sequence[int], channels: Sequence[int], bn_momentum: float = 0.1
+    ) -> None:
+        super().__init__()
+        ins = [int(in_channels)] if isinstance(in_channels, int) else [int(c) for c in in_channels]
+        if not ins or any(c < 0 for c in ins) or sum(ins) == 0:
+            raise ValueError(f"invalid in_channels {in_channels}")
+        chans = _int_list(channels, "channels")
+        self.in_channels = ins
+        self.out_channels = chans[-1]
+        dims = [sum(ins), *chans]
+        self.layers = nn.ModuleList(
+            _Layer(a, b, bn_momentum) for a, b in zip(dims[:-1], dims[1:], strict=True)
+        )
+
+    def input_weights(self) -> list[Tensor]:
+        """Column blocks of the first Linear weight, one per input."""
+        return list(torch.split(self.layers[0].linear.weight, self.in_channels, dim=1))
+
+    def project(self, *inputs: Tensor | None) -> Tensor:
+        """First Linear on the (virtual) concat of ``inputs`` (broadcast sum).
+
+        ``None`` entries are allowed only for zero-width inputs.
+        """
+        if len(inputs) != len(self.in_channels):
+            raise ValueError(f"expected {len(self.in_channels)} inputs, got {len(inputs)}")
+        out = None
+        for x, w in zip(inputs, self.input_weights(), strict=True):
+            if w.shape[1] == 0:
+                continue
+            y = F.linear(x, w)
+            out = y if out is None else out + y
+        return out
+
+    def post(self, y: Tensor, pool_dim: int | None = None) -> Tensor:
+        """Rest of the MLP after :meth:`project`: BN+ReLU of layer 0, layers 1...
+
+        With ``pool_dim`` the output is max-pooled over that dim; the last
+        layer's BN+ReLU+max is then fused (:func:`bn_relu_max`).
+        """
+        last = len(self.layers) - 1
+        for i, layer in enumerate(self.layers):
+            if i > 0:
+                y = layer.linear(y)
+            if i == last and pool_dim is not None:
+                return bn_relu_max(y, layer.bn, pool_dim)
+            y = bn_act(y, layer.bn)
+        return y
+
+    def forward(self, *inputs: Tensor | None, pool_dim: int | None = None) -> Tensor:
+        return self.post(self.project(*inputs), pool_dim)
+
+
+class PointHead(nn.Module):
+    """Final per-point layer.
+
+    ``head``:
+      * ``"bn_relu"``: ``Linear(bias=False) -> BN -> ReLU`` (non-negative);
+      * ``"elu_bn"``: ``Linear -> ELU -> BN`` (signed; the authors' TF decoder);
+      * ``"linear"``: ``Linear`` with bias.
+    """
+
+    def __init__(
+        self, in_channels: int, out_channels: int, head: str = "bn_relu", bn_momentum: float = 0.1
+    ) -> None:
+        super().__init__()
+        if head not in HEADS:
+            raise ValueError(f"head must be one of {HEADS}, got {head!r}")
+        self.head = head
+        self.linear = nn.Linear(in_channels, out_channels, bias=head != "bn_relu")
+        self.bn = nn.BatchNorm1d(out_channels, momentum=bn_momentum) if head != "linear" else None
+
+    def forward(self, x: Tensor) -> Tensor:
+        y = self.linear(x)
+        if self.head == "bn_relu":
+            return bn_act(y, self.bn)
+        if self.head == "elu_bn":
+            return bn_act(F.elu(y), self.bn, relu=False)
+        return y
+
+
+class PointNetBackbone(nn.Module):
+    """Segmentation-style PointNet (no T-Nets) producing per-point features.
+
+    ``xyz (B, N, 3)`` -> MLP ``local_mlp`` (local feature, last width ``Cl``) ->
+    MLP ``global_mlp`` -> max over points (global feature ``Cg``) ->
+    MLP ``seg_mlp`` on ``concat(local, global)`` -> :class:`PointHead` ->
+    ``(B, N, out_channels)``.
+
+    Every output depends on the whole cloud only through the max-pooled
+    global feature, so in eval mode it is exactly permutation equivariant.
+    """
+
+    def __init__(
+        self,
+        out_channels: int = 128,
+        local_mlp: Sequence[int] = (64, 64),
+        global_mlp: Sequence[int] = (64, 128, 1024),
+        seg_mlp: Sequence[int] = (512, 256),
+        head: str = "bn_relu",
+        bn_momentum: float = 0.1,
+    ) -> None:
+        super().__init__()
+        self.out_channels = int(out_channels)
+        self.local_mlp = SharedMLP(3, local_mlp, bn_momentum)
+        self.global_mlp = SharedMLP(self.local_mlp.out_channels, global_mlp, bn_momentum)
+        self.seg_mlp = SharedMLP(
+            [self.local_mlp.out_channels, self.global_mlp.out_channels], seg_mlp, bn_momentum
+        )
+        self.head = PointHead(self.seg_mlp.out_channels, self.out_channels, head, bn_momentum)
+
+    def forward(self, xyz: Tensor) -> Tensor:
+        if xyz.dim() != 3 or xyz.shape[-1] != 3:
+            raise ValueError(f"xyz must be (B, N, 3), got {tuple(xyz.shape)}")
+        local = self.local_mlp(xyz)  # (B, N, Cl)
+        glob = self.global_mlp(local, pool_dim=1).unsqueeze(1)  # (B, 1, Cg)
+        return self.head(self.seg_mlp(local, glob))

@@ -1,0 +1,328 @@
+"""Point-cloud operators: sampling, neighbourhoods, gathering and interpolation.
+
+All functions are pure, batched and vectorised PyTorch (CPU or GPU), in the
+spirit of PyTorch3D's ``ops``.  Conventions shared by every function:
+
+* Point clouds are dense, batch-first tensors ``(B, N, 3)`` (channels last).
+  There is no ragged batching: every cloud in a batch has ``N`` points.
+* Indices are ``torch.long`` tensors of positions along the point dimension
+  of the tensor they index (``0 <= idx < N``); they are never ``-1``: wherever
+  a neighbourhood has fewer than the requested number of points the rule for
+  *padding* is stated explicitly below, so any returned index can be used for
+  gathering without a mask.
+* Index-producing functions (:func:`farthest_point_sample`,
+  :func:`ball_query`, :func:`knn`) run under :func:`torch.no_grad`; their
+  outputs carry no autograd history.  :func:`gather_points` and
+  :func:`three_nn_interpolate` are differentiable with respect to features.
+* Squared Euclidean distances are computed coordinate-wise as
+  ``sum_c (a_c - b_c) ** 2`` (not with the ``|a|^2 + |b|^2 - 2ab`` expansion),
+  so they are exact up to one rounding per term, never negative, exactly zero
+  for coincident points and independent of the order of the other points.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+__all__ = [
+    "FPS_STARTS",
+    "ball_query",
+    "ball_query_from_knn",
+    "farthest_point_sample",
+    "gather_points",
+    "knn",
+    "square_distance",
+    "three_nn_interpolate",
+]
+
+FPS_STARTS = ("farthest_from_centroid", "first", "random")
+
+# Upper bound on the number of elements of one (B, chunk, N) distance block
+# materialised by the neighbour searches (float32: 4 bytes per element).  Small
+# blocks stay cache resident, which is faster on CPU than one big block.
+_MAX_BLOCK_ELEMENTS = 1 << 19
+
+
+def _check_points(name: str, x: Tensor, dim: int | None = 3) -> None:
+    if x.dim() != 3 or (dim is not None and x.shape[-1] != dim):
+        want = f"(B, P, {dim})" if dim is not None else "(B, P, C)"
+        raise ValueError(f"{name} must have shape {want}, got {tuple(x.shape)}")
+
+
+def square_distance(a: Tensor, b: Tensor) -> Tensor:
+    """Pairwise squared Euclidean distances.
+
+    Args:
+        a: ``(B, S, D)`` points.
+        b: ``(B, N, D)`` points.
+
+    Returns:
+        ``(B, S, N)`` tensor with ``out[b, s, n] = ||a[b, s] - b[b, n]||^2``,
+        accumulated coordinate by coordinate (exact for coincident points,
+        never negative).  Memory: one ``(B, S, N)`` tensor plus one temporary.
+    """
+    if a.dim() != 3 or b.dim() != 3 or a.shape[0] != b.shape[0] or a.shape[2] != b.shape[2]:
+        raise ValueError(f"incompatible shapes {tuple(a.shape)} and {tuple(b.shape)}")
+    out = None
+    for c in range(a.shape[2]):
+        diff = a[:, :, None, c] - b[:, None, :, c]
+        out = diff.square_() if out is None else out.addcmul_(diff, diff)
+    if out is None:  # D == 0
+        out = a.new_zeros(a.shape[0], a.shape[1], b.shape[1])
+    return out
+
+
+def _chunk_size(batch: int, num_ref: int, num_query: int) -> int:
+    return max(1, min(num_query, _MAX_BLOCK_ELEMENTS // max(1, batch * num_ref)))
+
+
+@torch.no_grad()
+def farthest_point_sample(
+    xyz: Tensor, num_samples: int, start: str = "farthest_from_centroid"
+) -> Tensor:
+    """Iterative farthest point sampling (FPS).
+
+    Picks ``num_samples`` points per cloud; each new point is the one whose
+    squared distance to the already selected set is largest (ties: lowest
+    index, i.e. ``torch.argmax`` semantics).
+
+    Args:
+        xyz: ``(B, N, 3)`` point clouds (any float dtype).
+        num_samples: ``S`` with ``1 <= S <= N``; ``ValueError`` otherwise.
+        start: how the first point is chosen:
+
+            * ``"farthest_from_centroid"`` (default): the point farthest from
+              the cloud's centroid.  Deterministic, and invariant to permuting
+              the input points (the *sequence* of selected points is the same;
+              the returned indices follow the permutation), provided there
+              are no exact distance ties.
+            * ``"first"``: point 0 (the classic CUDA-kernel convention).
+            * ``"random"``: a uniformly random point per cloud, drawn with
+              ``torch.randint`` (respects ``torch.manual_seed``).
+
+    Returns:
+        ``(B, S)`` ``long`` indices into the point dimension, in selection
+        order; no autograd history.  Indices are distinct as long as the cloud
+        has at least ``S`` distinct points; with duplicates (fewer distinct
+        positions than ``S``) the remaining picks are repeated positions, with
+        no error.
+
+    Complexity: ``S`` iterations, each vectorised over ``B x N``.
+    """
+    _check_points("xyz", xyz)
+    bsz, n, _ = xyz.shape
+    if not 1 <= num_samples <= n:
+        raise ValueError(f"num_samples must be in [1, N={n}], got {num_samples}")
+    if start not in FPS_STARTS:
+        raise ValueError(f"start must be one of {FPS_STARTS}, got {start!r}")
+    device = xyz.device
+    pts = xyz.float() if xyz.dtype in (torch.float16, torch.bfloat16) else xyz
+    if start == "farthest_from_centroid":
+        centroid = pts.mean(dim=1, keepdim=True)
+        first = (pts - centroid).square().sum(-1).argmax(dim=1)
+    elif start == "first":
+        first = torch.zeros(bsz, dtype=torch.long, device=device)
+    else:
+        first = torch.randint(0, n, (bsz,), device=device)
+
+    # Channels-first copy so that the per-iteration reduction over the 3
+    # coordinates is vectorised along N; buffers are reused across iterations.
+    pts_t = pts.transpose(1, 2).contiguous()  # (B, 3, N)
+    out = torch.empty(bsz, num_samples, dtype=torch.long, device=device)
+    min_d2 = torch.full((bsz, n), float("inf"), dtype=pts.dtype, device=device)
+    d2 = torch.empty_like(min_d2)
+    diff = torch.empty_like(pts_t)
+    cur = first
+    for i in range(num_samples):
+        out[:, i] = cur
+        if i + 1 == num_samples:
+            break
+        last = torch.gather(pts_t, 2, cur.view(bsz, 1, 1).expand(bsz, 3, 1))  # (B, 3, 1)
+        torch.sub(pts_t, last, out=diff)
+        diff.square_()
+        torch.sum(diff, dim=1, out=d2)
+        torch.minimum(min_d2, d2, out=min_d2)
+        cur = min_d2.argmax(dim=1)
+    return out
+
+
+@torch.no_grad()
+def knn(query: Tensor, ref: Tensor, k: int) -> tuple[Tensor, Tensor]:
+    """k nearest neighbours of every query point among the reference points.
+
+    Args:
+        query: ``(B, S, 3)`` query points.
+        ref: ``(B, N, 3)`` reference points.
+        k: number of neighbours, ``1 <= k <= N`` (``ValueError`` otherwise).
+
+    Returns:
+        ``(dist2, idx)``, both ``(B, S, k)``: squared distances in ascending
+        order and the matching ``long`` indices into ``ref``'s point dimension.
+        The order among exactly equidistant points is unspecified.  No
+        autograd history (recompute distances from the indices if gradients
+        w.r.t. positions are needed).
+
+    Memory: processed in chunks of queries so that at most ``~2^19`` distances
+    are materialised at once (cache-sized blocks).
+    """
+    _check_points("query", query)
+    _check_points("ref", ref)
+    if query.shape[0] != ref.shape[0]:
+        raise ValueError("query and ref must have the same batch size")
+    bsz, s, _ = query.shape
+    n = ref.shape[1]
+    if not 1 <= k <= n:
+        raise ValueError(f"k must be in [1, N={n}], got {k}")
+    step = _chunk_size(bsz, n, s)
+    dists, idxs = [], []
+    for lo in range(0, s, step):
+        d2 = square_distance(query[:, lo : lo + step], ref)
+        if k == 1:
+            d, i = d2.min(dim=-1, keepdim=True)
+        else:
+            d, i = d2.topk(k, dim=-1, largest=False, sorted=True)
+        dists.append(d)
+        idxs.append(i)
+    if len(dists) == 1:
+        return dists[0], idxs[0]
+    return torch.cat(dists, dim=1), torch.cat(idxs, dim=1)
+
+
+@torch.no_grad()
+def ball_query_from_knn(dist2: Tensor, idx: Tensor, radius: float, k: int) -> Tensor:
+    """Turn a sorted k-NN result into a ball-query result.
+
+    Args:
+        dist2, idx: ``(B, S, K)`` output of :func:`knn` (ascending distances).
+        radius: ball radius ``r > 0``; a point is inside if ``dist2 <= r^2``.
+        k: ``1 <= k``; if ``k > K`` the result is still ``(B, S, k)``, the
+            extra slots are padding.
+
+    Returns:
+        ``(B, S, k)`` indices following the :func:`ball_query` padding rule.
+        Exact when ``K >= k`` (or ``K`` is the total number of points), which
+        allows several ball queries of different radii / sizes to share one
+        k-NN search with ``K = max(k)``.
+    """
+    if dist2.shape != idx.shape or dist2.dim() != 3:
+        raise ValueError("dist2 and idx must both be (B, S, K)")
+    if k < 1:
+        raise ValueError(f"k must be >= 1, got {k}")
+    if radius <= 0:
+        raise ValueError(f"radius must be positive, got {radius}")
+    kk = min(k, idx.shape[-1])
+    d2, out = dist2[..., :kk], idx[..., :kk]
+    nearest = out[..., :1]
+    out = torch.where(d2 <= radius * radius, out, nearest)
+    if kk < k:
+        out = torch.cat([out, nearest.expand(-1, -1, k - kk)], dim=-1)
+    return out.contiguous()
+
+
+@torch.no_grad()
+def ball_query(xyz: Tensor, centers: Tensor, radius: float, k: int) -> Tensor:
+    """Up to ``k`` nearest points within ``radius`` of each center.
+
+    Args:
+        xyz: ``(B, N, 3)`` points to search.
+        centers: ``(B, S, 3)`` query centers (need not belong to ``xyz``).
+        radius: ``r > 0``; point ``n`` is inside the ball of center ``s`` iff
+            ``||xyz[n] - centers[s]||^2 <= r^2``.
+        k: number of neighbours returned per center, ``k >= 1`` (``k`` may
+            exceed ``N``; the extra slots are padding).
+
+    Returns:
+        ``(B, S, k)`` ``long`` indices into ``xyz``'s point dimension, no
+        autograd history:
+
+        * slots ``0 .. m-1`` hold the ``m = min(k, #inside)`` nearest inside
+          points, in ascending distance (equidistant points in unspecified
+          order);
+        * padding: if ``m < k`` the remaining slots repeat slot 0, the nearest
+          point;
+        * empty ball (``#inside == 0``): every slot holds the nearest point
+          overall, so an isolated center still gets a valid neighbour.
+
+        Hence every entry is a valid index and ``out[..., 0]`` is always the
+        nearest point.
+
+    Implementation: one ``topk`` (not a full sort) over ``min(k, N)`` of the
+    squared distances, chunked over centers to bound memory.
+    """
+    _check_points("xyz", xyz)
+    _check_points("centers", centers)
+    dist2, idx = knn(centers, xyz, min(k, xyz.shape[1]))
+    return ball_query_from_knn(dist2, idx, radius, k)
+
+
+def gather_points(x: Tensor, idx: Tensor) -> Tensor:
+    """Batched gather along the point dimension.
+
+    Args:
+        x: ``(B, N, C)`` per-point values.
+        idx: ``(B, *)`` ``long`` indices in ``[0, N)`` (any trailing shape,
+            e.g. ``(B, S)`` or ``(B, S, K)``).  Not range-checked beyond what
+            ``index_select`` does.
+
+    Returns:
+        ``(B, *, C)`` with ``out[b, i..., :] = x[b, idx[b, i...], :]``.
+        Differentiable w.r.t. ``x`` (backward is an ``index_add``).
+    """
+    if x.dim() != 3:
+        raise ValueError(f"x must be (B, N, C), got {tuple(x.shape)}")
+    if idx.shape[0] != x.shape[0]:
+        raise ValueError("x and idx must have the same batch size")
+    bsz, n, c = x.shape
+    offset = torch.arange(bsz, device=idx.device, dtype=idx.dtype) * n
+    flat = (idx.reshape(bsz, -1) + offset[:, None]).reshape(-1)
+    out = x.reshape(bsz * n, c).index_select(0, flat)
+    return out.view(*idx.shape, c)
+
+
+def three_nn_interpolate(coarse_xyz: Tensor, coarse_feats: Tensor, fine_xyz: Tensor) -> Tensor:
+    """Inverse-distance interpolation from the 3 nearest coarse points.
+
+    For each fine point, with ``d_j`` the *squared* Euclidean distance to its
+    ``j``-th nearest coarse point (i.e. inverse-distance weighting with power
+    2, as in PointNet++):
+
+    ``w_j = 1 / (d_j + 1e-8)``, ``out = sum_j w_j f_j / sum_j w_j``.
+
+    Args:
+        coarse_xyz: ``(B, S, 3)`` positions carrying features.
+        coarse_feats: ``(B, S, C)`` features to interpolate.
+        fine_xyz: ``(B, N, 3)`` positions to interpolate at.
+
+    Returns:
+        ``(B, N, C)``.  If ``S < 3`` the ``S`` available neighbours are used
+        (``S == 1`` broadcasts the single feature).  A fine point coinciding
+        with a coarse point receives (almost exactly) that point's feature.
+        Differentiable w.r.t. ``coarse_feats``; neighbours and weights are
+        computed without autograd (no gradient w.r.t. positions).
+    """
+    _check_points("coarse_xyz", coarse_xyz)
+    _check_points("fine_xyz", fine_xyz)
+    _check_points("coarse_feats", coarse_feats, dim=None)
+    if coarse_feats.shape[:2] != coarse_xyz.shape[:2]:
+        raise ValueError("coarse_feats must be (B, S, C) matching coarse_xyz")
+    bsz, s, c = coarse_feats.shape
+    n = fine_xyz.shape[1]
+    if s == 1:
+        return coarse_feats.expand(bsz, n, c).contiguous()
+    with torch.no_grad():
+        d2, idx = knn(fine_xyz, coarse_xyz, min(3, s))
+        w = 1.0 / (d2 + 1e-8)
+        w = (w / w.sum(dim=-1, keepdim=True)).to(coarse_feats.dtype)
+    # Weighted sum of the gathered rows in one fused kernel (and a fast
+    # index-add backward): embedding_bag over the flattened batch.
+    offset = torch.arange(bsz, device=idx.device, dtype=idx.dtype) * s
+    flat = (idx + offset[:, None, None]).reshape(bsz * n, -1)
+    out = F.embedding_bag(
+        flat,
+        coarse_feats.reshape(bsz * s, c),
+        per_sample_weights=w.reshape(bsz * n, -1),
+        mode="sum",
+    )
+    return out.view(bsz, n, c)

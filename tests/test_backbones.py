@@ -1,0 +1,271 @@
+"""Fast behavioural tests of the per-point backbones (small clouds)."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+import torch
+
+from distinct.models.backbones import (
+    PointNet2MSGBackbone,
+    PointNet2SSGBackbone,
+    PointNetBackbone,
+)
+
+N = 256
+BACKBONES = [PointNetBackbone, PointNet2SSGBackbone, PointNet2MSGBackbone]
+IDS = [c.__name__ for c in BACKBONES]
+
+
+def _small(cls, **kw):
+    """Reduced widths so the whole file stays fast; same code paths as the defaults."""
+    if cls is PointNetBackbone:
+        cfg = dict(local_mlp=[16, 16], global_mlp=[16, 32, 64], seg_mlp=[32, 32])
+    elif cls is PointNet2SSGBackbone:
+        cfg = dict(
+            mlps=[[16, 16, 32], [32, 32, 64]],
+            global_mlp=[64, 64, 128],
+            fp_mlps=[[64, 64], [64, 32], [32, 32]],
+            num_neighbors=[16, 32],
+        )
+    else:
+        cfg = dict(
+            mlps=[[[8, 16], [16, 16], [16, 24]], [[16, 32], [32, 32], [32, 48]]],
+            global_mlp=[64, 128],
+            fp_mlps=[[64, 64], [64, 32], [32, 32]],
+            num_neighbors=[[8, 16, 32], [8, 16, 32]],
+        )
+    cfg.update(kw)
+    return cls(out_channels=24, **cfg)
+
+
+def _cloud(b, n=N, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    x = torch.randn(b, n, 3, generator=g)
+    return x / x.norm(dim=-1, keepdim=True).amax(dim=1, keepdim=True)  # unit sphere
+
+
+def _warm_bn(model, b=3):
+    """A few train-mode passes so eval uses non-trivial running statistics."""
+    model.train()
+    with torch.no_grad():
+        for s in range(3):
+            model(_cloud(b, seed=100 + s))
+    model.eval()
+
+
+@pytest.mark.parametrize("cls", BACKBONES, ids=IDS)
+def test_default_construction(cls):
+    m = cls()
+    assert m.out_channels == 128
+    with torch.no_grad():
+        y = m.eval()(_cloud(1, 1024))
+    assert y.shape == (1, 1024, 128)
+
+
+@pytest.mark.parametrize("cls", BACKBONES, ids=IDS)
+def test_shape_and_all_parameters_get_gradients(cls):
+    torch.manual_seed(0)
+    m = _small(cls).train()
+    x = _cloud(3)
+    y = m(x)
+    assert y.shape == (3, N, m.out_channels) == (3, N, 24)
+    (y * torch.randn_like(y)).sum().backward()
+    for name, p in m.named_parameters():
+        assert p.grad is not None, name
+        assert torch.isfinite(p.grad).all(), name
+        assert p.grad.abs().sum() > 0, name
+
+
+@pytest.mark.parametrize("cls", BACKBONES, ids=IDS)
+def test_eval_permutation_equivariance(cls):
+    torch.manual_seed(1)
+    m = _small(cls)
+    _warm_bn(m)
+    x = _cloud(2, seed=7)
+    perm = torch.randperm(N, generator=torch.Generator().manual_seed(3))
+    with torch.no_grad():
+        y = m(x)
+        yp = m(x[:, perm])
+    torch.testing.assert_close(yp, y[:, perm], atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(yp.mean(1), y.mean(1), atol=1e-5, rtol=1e-4)
+    with torch.no_grad():  # deterministic
+        torch.testing.assert_close(m(x), y, atol=0, rtol=0)
+
+
+@pytest.mark.parametrize("cls", BACKBONES, ids=IDS)
+def test_batch_size_one_eval_and_other_sizes(cls):
+    m = _small(cls)
+    _warm_bn(m)
+    x = _cloud(2, seed=9)
+    with torch.no_grad():
+        y1 = m(x[:1])
+        y2 = m(x)
+        assert y1.shape == (1, N, 24)
+        torch.testing.assert_close(y1[0], y2[0], atol=1e-5, rtol=1e-4)  # per-shape in eval
+        assert m(_cloud(1, n=100)).shape == (1, 100, 24)
+
+
+def _degenerate_clouds():
+    dup = _cloud(2, n=16, seed=11).repeat(1, N // 16, 1)  # every point 16 times
+    same = torch.zeros(1, N, 3) + 0.3  # a single position
+    g = torch.Generator().manual_seed(12)
+    cluster = torch.randn(2, N - 6, 3, generator=g) * 1e-3
+    outliers = torch.randn(2, 6, 3, generator=g)
+    outliers = 5 * outliers / outliers.norm(dim=-1, keepdim=True)  # isolated: balls of one point
+    return {
+        "duplicates": dup,
+        "single_position": same,
+        "cluster_outliers": torch.cat([cluster, outliers], 1),
+    }
+
+
+@pytest.mark.parametrize("cls", BACKBONES, ids=IDS)
+def test_no_nan_on_degenerate_clouds(cls):
+    torch.manual_seed(2)
+    m = _small(cls)
+    for name, x in _degenerate_clouds().items():
+        m.train()
+        y = m(x)
+        (y * torch.randn_like(y)).sum().backward()
+        assert torch.isfinite(y).all(), name
+        for pname, p in m.named_parameters():
+            assert p.grad is None or torch.isfinite(p.grad).all(), (name, pname)
+        m.zero_grad()
+        m.eval()
+        with torch.no_grad():
+            assert torch.isfinite(m(x)).all(), name
+
+
+@pytest.mark.parametrize("cls", BACKBONES, ids=IDS)
+@pytest.mark.parametrize("head", ["bn_relu", "elu_bn", "linear"])
+def test_heads(cls, head):
+    torch.manual_seed(3)
+    m = _small(cls, head=head, bn_momentum=0.5)
+    x = _cloud(2, seed=13)
+    y = m.train()(x)
+    assert y.shape == (2, N, 24)
+    if head == "bn_relu":
+        assert (y >= 0).all()
+    elif head == "elu_bn":
+        assert (y < 0).any() and (y > 0).any()
+        # train-mode BN output: per-channel zero mean over all points of the batch
+        torch.testing.assert_close(y.mean((0, 1)), torch.zeros(24), atol=1e-4, rtol=0)
+    else:
+        assert (y < 0).any() and (y > 0).any()
+    _warm_bn(m)
+    with torch.no_grad():
+        assert torch.isfinite(m(x)).all()
+    bns = [mod for mod in m.modules() if isinstance(mod, torch.nn.BatchNorm1d)]
+    assert bns and all(b.momentum == 0.5 for b in bns)
+
+
+def test_invalid_arguments():
+    with pytest.raises(ValueError):
+        PointNetBackbone(head="relu")
+    with pytest.raises(ValueError):
+        PointNet2SSGBackbone(fp_mlps=[[64], [64]])
+    with pytest.raises(ValueError):
+        PointNet2MSGBackbone(radii=[[0.1, 0.2], [0.2, 0.4, 0.8]])
+    with pytest.raises(ValueError):
+        PointNetBackbone()(torch.zeros(2, 10, 2))
+
+
+def test_pointnet2_normalize_xyz_and_sample_counts():
+    m = _small(PointNet2SSGBackbone, normalize_xyz=True)
+    y = m.train()(_cloud(2))
+    assert torch.isfinite(y).all()
+    from distinct.models.backbones.pointnet2 import num_samples_for
+
+    assert [num_samples_for(r, 1024, 1024) for r in (0.5, 0.125)] == [512, 128]
+    assert [num_samples_for(r, 2048, 2048) for r in (0.5, 0.125)] == [1024, 256]
+    assert num_samples_for(0.125, 3, 2) == 1
+    assert m.train()(_cloud(2, n=5)).shape == (2, 5, 24)  # tiny clouds: >= 1 point per level
+
+
+def test_first_layer_decomposition_matches_concat_formulation():
+    """The SA first layer equals Linear(concat(rel_xyz, feats)) on the grouped tensor."""
+    from distinct.models.backbones.pointnet2 import SetAbstraction
+    from distinct.ops import ball_query, farthest_point_sample, gather_points
+
+    torch.manual_seed(4)
+    sa = SetAbstraction(5, 0.25, [0.3], [8], [[16, 16]], normalize_xyz=True).eval()
+    with torch.no_grad():
+        for mod in sa.modules():
+            if isinstance(mod, torch.nn.BatchNorm1d):
+                mod.running_mean.uniform_(-1, 1)
+                mod.running_var.uniform_(0.5, 2)
+    xyz, feats = _cloud(2, n=64), torch.randn(2, 64, 5)
+    with torch.no_grad():
+        new_xyz, out = sa(xyz, feats)
+        c_idx = farthest_point_sample(xyz, 16)
+        centers = gather_points(xyz, c_idx)
+        idx = ball_query(xyz, centers, 0.3, 8)
+        rel = (gather_points(xyz, idx) - centers[:, :, None]) / 0.3
+        grouped = torch.cat([rel, gather_points(feats, idx)], -1)
+        h = grouped
+        for layer in sa.mlps[0].layers:
+            z = layer.linear(h)
+            h = torch.relu(layer.bn(z.reshape(-1, z.shape[-1])).view(z.shape))
+        ref = h.max(2).values
+    torch.testing.assert_close(new_xyz, centers)
+    torch.testing.assert_close(out, ref, atol=1e-5, rtol=1e-5)
+
+
+@pytest.mark.parametrize("training", [True, False])
+def test_fused_bn_relu_max_matches_reference(training):
+    from distinct.models.backbones.pointnet import bn_act, bn_relu_max
+
+    torch.manual_seed(5)
+    y = torch.randn(3, 5, 6, 4, dtype=torch.float64)
+    y[0, 1, 2:] = y[0, 1, 1]  # ties along the pooled dim (padded neighbours)
+    bn_ref = torch.nn.BatchNorm1d(4, momentum=0.3).double()
+    with torch.no_grad():
+        bn_ref.weight.copy_(torch.tensor([1.5, -0.7, 0.0, 0.3]))
+        bn_ref.bias.copy_(torch.tensor([0.1, 0.2, -0.3, 0.5]))
+        bn_ref.running_mean.uniform_(-1, 1)
+        bn_ref.running_var.uniform_(0.5, 2)
+    bn_new = copy.deepcopy(bn_ref)
+    bn_ref.train(training)
+    bn_new.train(training)
+    g = torch.randn(3, 5, 4, dtype=torch.float64)
+    y1 = y.clone().requires_grad_()
+    y2 = y.clone().requires_grad_()
+    ref = bn_act(y1, bn_ref).amax(dim=2)
+    out = bn_relu_max(y2, bn_new, dim=2)
+    torch.testing.assert_close(out, ref)
+    (ref * g).sum().backward()
+    (out * g).sum().backward()
+    torch.testing.assert_close(y2.grad, y1.grad)
+    torch.testing.assert_close(bn_new.weight.grad, bn_ref.weight.grad)
+    torch.testing.assert_close(bn_new.bias.grad, bn_ref.bias.grad)
+    for name in ("running_mean", "running_var", "num_batches_tracked"):
+        torch.testing.assert_close(getattr(bn_new, name), getattr(bn_ref, name))
+
+
+@pytest.mark.parametrize("name", ["pointnet", "pointnet2", "pointnet2_msg"])
+def test_instantiate_from_backbone_yaml(name):
+    """The conf/backbone/*.yaml files build (OmegaConf lists as constructor args)."""
+    from pathlib import Path
+
+    hydra_utils = pytest.importorskip("hydra.utils")
+    omegaconf = pytest.importorskip("omegaconf")
+    path = Path(__file__).resolve().parents[1] / "conf" / "backbone" / f"{name}.yaml"
+    if not path.exists():
+        pytest.skip(f"{path} not present")
+    m = hydra_utils.instantiate(omegaconf.OmegaConf.load(path))
+    assert isinstance(m, tuple(BACKBONES))
+    with torch.no_grad():
+        y = m.eval()(_cloud(1, n=N))
+    assert y.shape == (1, N, m.out_channels)
+
+
+@pytest.mark.parametrize("cls", BACKBONES, ids=IDS)
+def test_runs_under_cpu_bf16_autocast(cls):
+    m = _small(cls).train()
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        y = m(_cloud(2, n=64))
+    y.float().square().mean().backward()
+    assert torch.isfinite(y.float()).all()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in m.parameters())
