@@ -86,3 +86,15 @@ def test_predict_distinctiveness_ranges_and_restores_mode():
     assert res["d"].shape == (5, 40) and res["g"].shape == (5, 8)
     assert np.allclose(res["d"].min(1), 0) and np.allclose(res["d"].max(1), 1)
     assert res["spatial_weights"].shape == (5, 40)
+
+
+def test_contrast_rule_hand_computed():
+    from distinct.distinctiveness import contrast_distinctiveness
+
+    f = torch.tensor([[[1.0, 0.0], [0.0, 1.0], [2.0, 0.0]]])
+    c = torch.tensor([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]])
+    # g ~ (1, 1/3) -> cluster 0; others' mean = (-0.5, 0.5); direction = (1.5, -0.5)
+    assert torch.allclose(contrast_distinctiveness(f, c), torch.tensor([[1.5, -0.5, 3.0]]))
+    with pytest.raises(ValueError, match="needs the cluster centroids"):
+        raw_distinctiveness(f, "contrast")
+    assert torch.allclose(raw_distinctiveness(f, "contrast", c), contrast_distinctiveness(f, c))

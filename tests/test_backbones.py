@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+from pathlib import Path
 
 import pytest
 import torch
@@ -244,17 +245,27 @@ def test_fused_bn_relu_max_matches_reference(training):
         torch.testing.assert_close(getattr(bn_new, name), getattr(bn_ref, name))
 
 
-@pytest.mark.parametrize("name", ["pointnet", "pointnet2", "pointnet2_msg"])
-def test_instantiate_from_backbone_yaml(name):
-    """The conf/backbone/*.yaml files build (OmegaConf lists as constructor args)."""
-    from pathlib import Path
+BACKBONE_CONFS = sorted(
+    p.stem for p in (Path(__file__).resolve().parents[1] / "conf" / "backbone").glob("*.yaml"))
 
-    hydra_utils = pytest.importorskip("hydra.utils")
-    omegaconf = pytest.importorskip("omegaconf")
-    path = Path(__file__).resolve().parents[1] / "conf" / "backbone" / f"{name}.yaml"
-    if not path.exists():
-        pytest.skip(f"{path} not present")
-    m = hydra_utils.instantiate(omegaconf.OmegaConf.load(path))
+
+def _from_yaml(name):
+    """Compose conf/backbone/<name>.yaml (in-group defaults included) and build it."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.utils import instantiate
+
+    GlobalHydra.instance().clear()
+    conf = Path(__file__).resolve().parents[1] / "conf"
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        cfg = compose("train", overrides=[f"backbone={name}", "paths.output_dir=."])
+    return instantiate(cfg.backbone)
+
+
+@pytest.mark.parametrize("name", BACKBONE_CONFS)
+def test_instantiate_from_backbone_yaml(name):
+    """Every conf/backbone/*.yaml builds and maps (1, N, 3) -> (1, N, M)."""
+    m = _from_yaml(name)
     assert isinstance(m, tuple(BACKBONES))
     with torch.no_grad():
         y = m.eval()(_cloud(1, n=N))
@@ -269,3 +280,36 @@ def test_runs_under_cpu_bf16_autocast(cls):
     y.float().square().mean().backward()
     assert torch.isfinite(y.float()).all()
     assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in m.parameters())
+
+
+def test_pointnet2_without_global_level_is_local():
+    """global_mlp=[] drops the global level: a far-away change leaves a point's feature alone."""
+    m = PointNet2SSGBackbone(out_channels=16, sample_ratios=[0.25, 0.0625], radii=[0.15, 0.3],
+                             num_neighbors=[8, 16], mlps=[[16, 16], [16, 32]], global_mlp=[],
+                             fp_mlps=[[32, 32], [32, 32]])
+    assert not m.has_global
+    x = _cloud(2, n=256)
+    out = m(x)
+    assert out.shape == (2, 256, 16)
+    out.sum().backward()
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in m.parameters())
+    with pytest.raises(ValueError, match="fp_mlps needs 2 entries"):
+        PointNet2SSGBackbone(global_mlp=[], fp_mlps=[[8], [8], [8]])
+
+
+@pytest.mark.parametrize("name", BACKBONE_CONFS)
+def test_every_config_trains_and_is_permutation_equivariant(name):
+    """The shipped sizes (not only the reduced test sizes): gradients everywhere, and eval
+    outputs permute with the input points."""
+    torch.manual_seed(0)
+    m = _from_yaml(name).train()
+    out = m(_cloud(2, n=N))
+    out.square().mean().backward()
+    dead = [n for n, p in m.named_parameters() if p.grad is None or p.grad.abs().sum() == 0]
+    assert not dead, dead
+    _warm_bn(m)
+    x = _cloud(1, n=N, seed=5)
+    perm = torch.randperm(N)
+    with torch.no_grad():
+        y, y_perm = m(x), m(x[:, perm])
+    assert torch.allclose(y[:, perm], y_perm, atol=1e-4)

@@ -6,6 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 
@@ -37,10 +38,48 @@ REDUCERS: dict[str, Callable[[Tensor], Tensor]] = {
 }
 
 
-def raw_distinctiveness(refined: Tensor, reduce: str = "max") -> Tensor:
-    """(..., N, M) refined per-point features -> (..., N) raw scores."""
+def contrast_distinctiveness(refined: Tensor, centroids: Tensor) -> Tensor:
+    """Each point's contribution to its shape's cluster margin (a class-activation map).
+
+    With g = normalize(mean_i f_i), the logit of cluster c is ``c . g``, i.e. the mean over
+    points of ``c . f_i`` up to a per-shape scale. The shape's cluster q is the centroid
+    nearest to g; the score of point i is ``f_i . (c_q - mean_{c != q} c)``: how much the
+    point pulls its shape toward its own type and away from the others.
+
+    Args:
+        refined: (B, N, M) refined per-point features.
+        centroids: (C, M) unit cluster centroids, C >= 2.
+    Returns:
+        (B, N) raw scores.
+    """
+    if centroids.ndim != 2 or centroids.shape[0] < 2:
+        raise ValueError(f"centroids must be (C >= 2, M), got {tuple(centroids.shape)}")
+    centroids = centroids.to(refined)
+    g = F.normalize(refined.mean(dim=-2), dim=-1)  # (B, M)
+    q = (g @ centroids.t()).argmax(dim=-1)  # (B,)
+    c = centroids.shape[0]
+    others = (centroids.sum(0, keepdim=True) - centroids[q]) / (c - 1)  # (B, M)
+    direction = centroids[q] - others
+    return torch.einsum("bnm,bm->bn", refined, direction)
+
+
+RULES = (*REDUCERS, "contrast")
+
+
+def raw_distinctiveness(
+    refined: Tensor, reduce: str = "max", centroids: Tensor | None = None
+) -> Tensor:
+    """(B, N, M) refined per-point features -> (B, N) raw scores.
+
+    ``reduce`` is a channel reduction (max, top3, l2, mean) or ``contrast``, which needs the
+    cluster ``centroids`` the network was trained with.
+    """
+    if reduce == "contrast":
+        if centroids is None:
+            raise ValueError("reduce='contrast' needs the cluster centroids of the checkpoint")
+        return contrast_distinctiveness(refined, centroids)
     if reduce not in REDUCERS:
-        raise ValueError(f"reduce must be one of {sorted(REDUCERS)}, got {reduce!r}")
+        raise ValueError(f"reduce must be one of {list(RULES)}, got {reduce!r}")
     return REDUCERS[reduce](refined)
 
 
@@ -61,8 +100,11 @@ def predict_distinctiveness(
     reduce: str = "max",
     batch_size: int = 32,
     device: str | torch.device = "cpu",
+    centroids: np.ndarray | Tensor | None = None,
 ) -> dict[str, np.ndarray]:
     """Run ``net`` in eval mode over (S, N, 3) clouds.
+
+    ``centroids`` (C, M) are needed by ``reduce="contrast"`` only.
 
     Returns ``d`` (S, N) normalised, ``raw`` (S, N), ``g`` (S, M) and, when the network has
     attention, ``spatial_weights`` (S, N).
@@ -73,7 +115,8 @@ def predict_distinctiveness(
     for start in range(0, len(points), batch_size):
         chunk = torch.as_tensor(points[start : start + batch_size], dtype=torch.float32)
         res = net(chunk.to(device))
-        out["raw"].append(raw_distinctiveness(res["refined"], reduce).cpu().numpy())
+        cent = None if centroids is None else torch.as_tensor(centroids, device=res["g"].device)
+        out["raw"].append(raw_distinctiveness(res["refined"], reduce, cent).cpu().numpy())
         out["g"].append(res["g"].cpu().numpy())
         if "spatial_weights" in res:
             out["spatial_weights"].append(res["spatial_weights"][..., 0].cpu().numpy())

@@ -89,6 +89,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
         metrics = {k.replace("train/", ""): float(v) for k, v in trainer.callback_metrics.items()
                    if k.startswith("train/")}
         metrics.update(final_report(module.net, datamodule, recluster.assignments, run_dir,
+                                    centroids=recluster.centroids,
                                     reduce=cfg.evaluate.reduce,
                                     curvature_k=cfg.evaluate.curvature_k, device=module.device))
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,

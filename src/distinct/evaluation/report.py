@@ -7,7 +7,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from distinct.distinctiveness import REDUCERS, minmax_normalize, predict_distinctiveness
+from distinct.distinctiveness import (
+    RULES,
+    minmax_normalize,
+    predict_distinctiveness,
+    raw_distinctiveness,
+)
 from distinct.evaluation.baselines import random_importance, surface_variation
 from distinct.evaluation.metrics import cluster_metrics, gt_auroc
 
@@ -21,6 +26,7 @@ def distinctiveness_report(
     curvature_k: int = 16,
     device: str | torch.device = "cpu",
     prefix: str = "",
+    centroids: np.ndarray | None = None,
 ) -> tuple[dict[str, float], dict[str, np.ndarray]]:
     """Score (S, N, 3) clouds; with ground-truth masks also AUROC of d and of the baselines.
 
@@ -28,7 +34,7 @@ def distinctiveness_report(
     ``{prefix}gt_auroc_<r>`` for every reduce rule, the spatial attention weights, PCA surface
     variation (k = ``curvature_k``) and random scores on the same points.
     """
-    res = predict_distinctiveness(net, points, reduce=reduce, device=device)
+    res = predict_distinctiveness(net, points, reduce=reduce, device=device, centroids=centroids)
     metrics: dict[str, float] = {}
     if masks is not None:
         metrics[f"{prefix}gt_auroc"] = gt_auroc(res["d"], masks)
@@ -38,9 +44,12 @@ def distinctiveness_report(
             chunk = torch.as_tensor(points[start : start + 32], dtype=torch.float32, device=device)
             refined.append(net(chunk)["refined"].cpu())
         refined_t = torch.cat(refined)
-        for name, fn in REDUCERS.items():
-            metrics[f"{prefix}gt_auroc_{name}"] = gt_auroc(
-                minmax_normalize(fn(refined_t)).numpy(), masks)
+        for name in RULES:
+            if name == "contrast" and centroids is None:
+                continue
+            cent = None if centroids is None else torch.as_tensor(centroids)
+            raw = raw_distinctiveness(refined_t, name, cent)
+            metrics[f"{prefix}gt_auroc_{name}"] = gt_auroc(minmax_normalize(raw).numpy(), masks)
         if "spatial_weights" in res:
             metrics[f"{prefix}gt_auroc_spatial_attention"] = gt_auroc(res["spatial_weights"], masks)
         metrics[f"{prefix}curvature_auroc"] = gt_auroc(surface_variation(points, curvature_k), masks)
@@ -54,6 +63,7 @@ def final_report(
     datamodule,
     assignments: np.ndarray,
     run_dir: str | Path,
+    centroids: np.ndarray | None = None,
     reduce: str = "max",
     curvature_k: int = 16,
     device: str | torch.device = "cpu",
@@ -65,7 +75,7 @@ def final_report(
         metrics.update(cluster_metrics(train.labels, assignments))
     points = datamodule.bank_set.all_points()
     m, res = distinctiveness_report(net, points, datamodule.bank_set.all_masks(), reduce,
-                                    curvature_k, device, prefix="train_")
+                                    curvature_k, device, prefix="train_", centroids=centroids)
     metrics.update(m)
     arrays = {"points": points, "d": res["d"], "raw": res["raw"], "g": res["g"],
               "names": np.array(train.names), "clusters": np.asarray(assignments)}
@@ -77,6 +87,6 @@ def final_report(
     if datamodule.eval_set is not None:
         ev = datamodule.eval_set
         m, _ = distinctiveness_report(net, ev.all_points(), ev.all_masks(), reduce, curvature_k,
-                                      device)
+                                      device, centroids=centroids)
         metrics.update(m)
     return metrics

@@ -211,9 +211,11 @@ class _PointNet2Backbone(nn.Module):
             raise ValueError(
                 "sample_ratios, radii, num_neighbors and mlps need one entry per SA level"
             )
-        if len(fp_mlps) != n_levels + 1:
+        self.has_global = len(global_mlp) > 0
+        if len(fp_mlps) != n_levels + int(self.has_global):
             raise ValueError(
-                f"fp_mlps needs {n_levels + 1} entries (global level + {n_levels} SA levels)"
+                f"fp_mlps needs {n_levels + int(self.has_global)} entries (one per SA level"
+                + (" plus the global level)" if self.has_global else "; no global level)")
             )
         self.out_channels = int(out_channels)
         self.sa = nn.ModuleList()
@@ -224,11 +226,14 @@ class _PointNet2Backbone(nn.Module):
             self.sa.append(sa)
             in_ch = sa.out_channels
             level_channels.append(in_ch)
-        self.global_sa = GlobalSetAbstraction(in_ch, global_mlp, bn_momentum)
+        # without a global level the features stay local (receptive field = the last radius)
+        self.global_sa = GlobalSetAbstraction(in_ch, global_mlp, bn_momentum) \
+            if self.has_global else None
         self.fp = nn.ModuleList()
-        coarse = self.global_sa.out_channels
+        coarse = self.global_sa.out_channels if self.global_sa is not None else in_ch
+        first = n_levels if self.has_global else n_levels - 1
         for i, m in enumerate(fp_mlps):
-            level = n_levels - i
+            level = first - i
             fp = FeaturePropagation(coarse, level_channels[level], m, bn_momentum)
             self.fp.append(fp)
             coarse = fp.out_channels
@@ -245,11 +250,15 @@ class _PointNet2Backbone(nn.Module):
             new_xyz, new_feats = sa(xyzs[-1], feats[-1], n)
             xyzs.append(new_xyz)
             feats.append(new_feats)
-        cur = self.global_sa(xyzs[-1], feats[-1])
-        cur_xyz: Tensor | None = None
         n_levels = len(self.sa)
+        if self.global_sa is not None:
+            cur = self.global_sa(xyzs[-1], feats[-1])
+            cur_xyz: Tensor | None = None
+            first = n_levels
+        else:
+            cur, cur_xyz, first = feats[-1], xyzs[-1], n_levels - 1
         for i, fp in enumerate(self.fp):
-            level = n_levels - i
+            level = first - i
             skip = feats[level] if level > 0 else xyz
             cur = fp(cur_xyz, cur, xyzs[level], skip)
             cur_xyz = xyzs[level]
