@@ -2,7 +2,7 @@
 defaults:
   - _self_
   - data: airplanes
-  - backbone: pointnet2
+  - backbone: pointnet2_local
   - attention: cbam
   - loss: joint
   - cluster: spectral

@@ -313,3 +313,20 @@ def test_every_config_trains_and_is_permutation_equivariant(name):
     with torch.no_grad():
         y, y_perm = m(x), m(x[:, perm])
     assert torch.allclose(y[:, perm], y_perm, atol=1e-4)
+
+
+def test_pointnet2_without_xyz_skip_is_translation_invariant():
+    """Only relative coordinates reach the features: shifting the cloud changes nothing."""
+    m = PointNet2SSGBackbone(out_channels=16, sample_ratios=[0.25, 0.0625], radii=[0.15, 0.3],
+                             num_neighbors=[8, 16], mlps=[[16, 16], [16, 32]], global_mlp=[],
+                             fp_mlps=[[32, 32], [32, 32]], xyz_skip=False)
+    _warm_bn(m)
+    x = _cloud(1, n=256, seed=3)
+    with torch.no_grad():
+        y, y_shift = m(x), m(x + torch.tensor([0.3, -0.2, 0.1]))
+    assert torch.allclose(y, y_shift, atol=1e-4)
+    with_skip = PointNet2SSGBackbone(out_channels=16, xyz_skip=True)
+    _warm_bn(with_skip)
+    with torch.no_grad():
+        a, b = with_skip(x), with_skip(x + 0.3)
+    assert not torch.allclose(a, b, atol=1e-3)  # absolute xyz does reach the output

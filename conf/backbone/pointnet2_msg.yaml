@@ -13,3 +13,4 @@ normalize_xyz: false
 head: bn_relu
 bn_momentum: 0.1
 fps_start: farthest_from_centroid
+xyz_skip: true

@@ -204,6 +204,7 @@ class _PointNet2Backbone(nn.Module):
         head: str,
         bn_momentum: float,
         fps_start: str,
+        xyz_skip: bool = True,
     ) -> None:
         super().__init__()
         n_levels = len(sample_ratios)
@@ -220,7 +221,9 @@ class _PointNet2Backbone(nn.Module):
         self.out_channels = int(out_channels)
         self.sa = nn.ModuleList()
         in_ch = 0
-        level_channels = [3]  # skip features per level; level 0 uses the input xyz
+        # skip features per level; level 0 optionally uses the absolute input xyz
+        self.xyz_skip = bool(xyz_skip)
+        level_channels = [3 if self.xyz_skip else 0]
         for ratio, r, k, m in zip(sample_ratios, radii, num_neighbors, mlps, strict=True):
             sa = SetAbstraction(in_ch, ratio, r, k, m, normalize_xyz, bn_momentum, fps_start)
             self.sa.append(sa)
@@ -259,7 +262,7 @@ class _PointNet2Backbone(nn.Module):
             cur, cur_xyz, first = feats[-1], xyzs[-1], n_levels - 1
         for i, fp in enumerate(self.fp):
             level = first - i
-            skip = feats[level] if level > 0 else xyz
+            skip = feats[level] if level > 0 else (xyz if self.xyz_skip else None)
             cur = fp(cur_xyz, cur, xyzs[level], skip)
             cur_xyz = xyzs[level]
         return self.head(cur)
@@ -289,6 +292,7 @@ class PointNet2SSGBackbone(_PointNet2Backbone):
         head: str = "bn_relu",
         bn_momentum: float = 0.1,
         fps_start: str = "farthest_from_centroid",
+        xyz_skip: bool = True,
     ) -> None:
         super().__init__(
             out_channels=out_channels,
@@ -302,6 +306,7 @@ class PointNet2SSGBackbone(_PointNet2Backbone):
             head=head,
             bn_momentum=bn_momentum,
             fps_start=fps_start,
+            xyz_skip=xyz_skip,
         )
 
 
@@ -334,6 +339,7 @@ class PointNet2MSGBackbone(_PointNet2Backbone):
         head: str = "bn_relu",
         bn_momentum: float = 0.1,
         fps_start: str = "farthest_from_centroid",
+        xyz_skip: bool = True,
     ) -> None:
         super().__init__(
             out_channels=out_channels,
@@ -347,4 +353,5 @@ class PointNet2MSGBackbone(_PointNet2Backbone):
             head=head,
             bn_momentum=bn_momentum,
             fps_start=fps_start,
+            xyz_skip=xyz_skip,
         )
