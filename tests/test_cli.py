@@ -63,3 +63,14 @@ def test_unknown_key_is_hydras_error(tmp_path):
     proc = run(["data.no_such_key=1"], tmp_path)
     assert proc.returncode != 0
     assert "no_such_key" in proc.stderr
+
+
+def test_optuna_search_runs_and_reports_best(tmp_path):
+    tiny = ["data.num_shapes=8", "data.num_eval_shapes=4", "data.num_points=128",
+            "data.pool_size=256", "data.batch_size=4", "trainer.max_epochs=1",
+            "trainer.enable_progress_bar=false", "render.every_n_epochs=0"]
+    proc = run(["hparams_search=optuna", "hydra.sweeper.n_trials=2", *tiny,
+                "hydra.sweep.dir=outputs/optuna"], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    best = (tmp_path / "outputs" / "optuna" / "optimization_results.yaml").read_text()
+    assert "loss.alpha" in best and "best_value" in best

@@ -137,3 +137,20 @@ def test_metrics_json_contents(tmp_path):
     for key in ("loss", "cluster", "contrastive", "nmi", "ari", "gt_auroc", "curvature_auroc",
                 "gt_auroc_spatial_attention", "num_parameters", "epochs"):
         assert key in m, key
+
+
+def test_resume_from_last_checkpoint(tmp_path):
+    first = tmp_path / "first"
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC], first)
+    train(cfg)
+    ckpt = first / "checkpoints" / "last.ckpt"
+    import torch
+
+    state = torch.load(ckpt, map_location="cpu", weights_only=False)
+    bank_state = next(v for k, v in state["callbacks"].items() if "ReclusterCallback" in k)
+    assert bank_state["bank"].shape == (8, 128) and bank_state["assignments"].shape == (8,)
+    second = tmp_path / "second"
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "trainer.max_epochs=2",
+                          f"ckpt_path={ckpt}"], second)
+    metrics = train(cfg)
+    assert metrics["epochs"] == 2
