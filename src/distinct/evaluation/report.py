@@ -27,6 +27,8 @@ def distinctiveness_report(
     device: str | torch.device = "cpu",
     prefix: str = "",
     centroids: np.ndarray | None = None,
+    labels: np.ndarray | None = None,
+    class_names: list[str] | None = None,
 ) -> tuple[dict[str, float], dict[str, np.ndarray]]:
     """Score (S, N, 3) clouds; with ground-truth masks also AUROC of d and of the baselines.
 
@@ -38,6 +40,11 @@ def distinctiveness_report(
     metrics: dict[str, float] = {}
     if masks is not None:
         metrics[f"{prefix}gt_auroc"] = gt_auroc(res["d"], masks)
+        if labels is not None and class_names:
+            for c, name in enumerate(class_names):  # per shape type: where d works, where not
+                sel = np.asarray(labels) == c
+                if sel.any() and masks[sel].any():
+                    metrics[f"{prefix}gt_auroc_type_{name}"] = gt_auroc(res["d"][sel], masks[sel])
         net.eval()
         refined = []
         for start in range(0, len(points), 32):
@@ -75,7 +82,8 @@ def final_report(
         metrics.update(cluster_metrics(train.labels, assignments))
     points = datamodule.bank_set.all_points()
     m, res = distinctiveness_report(net, points, datamodule.bank_set.all_masks(), reduce,
-                                    curvature_k, device, prefix="train_", centroids=centroids)
+                                    curvature_k, device, prefix="train_", centroids=centroids,
+                                    labels=train.labels, class_names=train.class_names)
     metrics.update(m)
     arrays = {"points": points, "d": res["d"], "raw": res["raw"], "g": res["g"],
               "names": np.array(train.names), "clusters": np.asarray(assignments)}
@@ -87,6 +95,8 @@ def final_report(
     if datamodule.eval_set is not None:
         ev = datamodule.eval_set
         m, _ = distinctiveness_report(net, ev.all_points(), ev.all_masks(), reduce, curvature_k,
-                                      device, centroids=centroids)
+                                      device, centroids=centroids,
+                                      labels=ev.collection.labels,
+                                      class_names=ev.collection.class_names)
         metrics.update(m)
     return metrics
