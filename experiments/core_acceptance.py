@@ -45,7 +45,10 @@ def main() -> None:
                 raise SystemExit(f"run failed: {' '.join(cmd)}")
             m = json.loads((run_dir / "metrics.json").read_text())
             row = {"pair": pair, "seed": seed, "process_s": round(time.perf_counter() - t0, 1),
-                   **{k: m.get(k) for k in COLUMNS}}
+                   **{k: m.get(k) for k in COLUMNS},
+                   # per shape type: which side of the pair d works on
+                   "per_type": ";".join(f"{k[len('gt_auroc_type_'):]}={v:.3f}" for k, v in m.items()
+                                        if k.startswith("gt_auroc_type_"))}
             rows.append(row)
             print(" ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}"
                            for k, v in row.items()), flush=True)
