@@ -8,6 +8,7 @@ defaults:
   - cluster: spectral
   - trainer: default
   - logger: tensorboard
+  - bn_schedule: null       # bn_schedule=code: the code's BatchNorm momentum 0.5 -> 0.01
   - experiment: null
   - hparams_search: null
 

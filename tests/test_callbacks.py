@@ -104,3 +104,19 @@ def test_bad_init_bank_and_num_clusters():
         ReclusterCallback(2, kmeans, init_bank="zeros")
     with pytest.raises(ValueError, match="larger than the number of training shapes"):
         ReclusterCallback(20, kmeans).check_num_clusters(10)
+
+
+def test_batchnorm_momentum_schedule_hand_computed(tmp_path):
+    from distinct.callbacks import BatchNormMomentumScheduler
+
+    s = BatchNormMomentumScheduler(samples_per_step=50, decay_samples=1000)
+    assert s.momentum(0) == pytest.approx(0.5)  # TF decay 0.5
+    assert s.momentum(19) == pytest.approx(0.5)  # 950 samples: still the first stair
+    assert s.momentum(20) == pytest.approx(0.25)  # 1 - (1 - 0.25)
+    assert s.momentum(40) == pytest.approx(0.125)
+    assert s.momentum(10_000) == pytest.approx(0.01)  # floored at decay 0.99
+    trainer, module, dm, rc, _ = make(tmp_path, epochs=1)
+    trainer.callbacks.append(BatchNormMomentumScheduler(samples_per_step=4))
+    trainer.fit(module, datamodule=dm)
+    bns = [m for m in module.modules() if isinstance(m, torch.nn.BatchNorm1d)]
+    assert bns and all(m.momentum == pytest.approx(0.5) for m in bns)

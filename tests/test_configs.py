@@ -35,6 +35,7 @@ def test_every_group_has_the_expected_options():
     assert set(options("loss")) == {"joint", "no_contrastive", "center", "supervised"}
     assert set(options("cluster")) == {"spectral", "spectral_rbf", "kmeans", "agglomerative"}
     assert {"cpu", "gpu", "ddp", "default"} <= set(options("trainer"))
+    assert set(options("bn_schedule")) == {"code"}
     assert set(options("logger")) == {"tensorboard", "csv"}
     assert set(options("experiment")) == {"paper", "wo_atten", "wo_cont", "center_cont",
                                           "hier_b", "weak_sup"}
@@ -66,6 +67,7 @@ def test_data_options_train(tmp_path, name, monkeypatch):
     *[("loss", x) for x in options("loss")],
     *[("cluster", c) for c in options("cluster")],
     *[("logger", lg) for lg in options("logger")],
+    ("bn_schedule", "code"),
     ("trainer", "cpu"),
     ("trainer", "default"),
 ])

@@ -232,3 +232,37 @@ class DistinctivenessRenderCallback(Callback):
         if self.every_n_epochs > 0 and ((trainer.current_epoch + 1) % self.every_n_epochs == 0
                                         or last):
             self._render(trainer, pl_module)
+
+
+class BatchNormMomentumScheduler(Callback):
+    """The code's BatchNorm schedule: TF decay from ``initial_decay`` up to ``final_decay``.
+
+    ``decay = min(final_decay, 1 - (1 - initial_decay) * decay_rate ** floor(samples /
+    decay_samples))`` with ``samples = step * samples_per_step``; PyTorch momentum is
+    ``1 - decay`` (0.5 at the start, 0.01 at the end). Applied to every BatchNorm of the net.
+    """
+
+    def __init__(
+        self,
+        samples_per_step: int,
+        initial_decay: float = 0.5,
+        final_decay: float = 0.99,
+        decay_rate: float = 0.5,
+        decay_samples: int = 200_000,
+    ) -> None:
+        self.samples_per_step = int(samples_per_step)
+        self.initial_decay, self.final_decay = float(initial_decay), float(final_decay)
+        self.decay_rate, self.decay_samples = float(decay_rate), int(decay_samples)
+
+    def momentum(self, step: int) -> float:
+        """PyTorch BatchNorm momentum at optimiser step ``step``."""
+        k = (step * self.samples_per_step) // self.decay_samples
+        decay = min(self.final_decay, 1.0 - (1.0 - self.initial_decay) * self.decay_rate**k)
+        return 1.0 - decay
+
+    def on_train_batch_start(self, trainer: L.Trainer, pl_module: L.LightningModule,
+                             batch: object, batch_idx: int) -> None:
+        m = self.momentum(trainer.global_step)
+        for module in pl_module.modules():
+            if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
+                module.momentum = m
