@@ -101,23 +101,27 @@ def predict_distinctiveness(
     batch_size: int = 32,
     device: str | torch.device = "cpu",
     centroids: np.ndarray | Tensor | None = None,
+    keep_refined: bool = False,
 ) -> dict[str, np.ndarray]:
     """Run ``net`` in eval mode over (S, N, 3) clouds.
 
-    ``centroids`` (C, M) are needed by ``reduce="contrast"`` only.
+    ``centroids`` (C, M) are needed by ``reduce="contrast"`` only. ``keep_refined`` also
+    returns the refined per-point features ``refined`` (S, N, M).
 
     Returns ``d`` (S, N) normalised, ``raw`` (S, N), ``g`` (S, M) and, when the network has
     attention, ``spatial_weights`` (S, N).
     """
     was_training = net.training
     net.eval()
-    out: dict[str, list[np.ndarray]] = {"raw": [], "g": [], "spatial_weights": []}
+    out: dict[str, list[np.ndarray]] = {"raw": [], "g": [], "spatial_weights": [], "refined": []}
     for start in range(0, len(points), batch_size):
         chunk = torch.as_tensor(points[start : start + batch_size], dtype=torch.float32)
         res = net(chunk.to(device))
         cent = None if centroids is None else torch.as_tensor(centroids, device=res["g"].device)
         out["raw"].append(raw_distinctiveness(res["refined"], reduce, cent).cpu().numpy())
         out["g"].append(res["g"].cpu().numpy())
+        if keep_refined:
+            out["refined"].append(res["refined"].cpu().numpy())
         if "spatial_weights" in res:
             out["spatial_weights"].append(res["spatial_weights"][..., 0].cpu().numpy())
     net.train(was_training)

@@ -56,6 +56,15 @@ def center_loss(g: Tensor, centroids: Tensor, targets: Tensor) -> Tensor:
     return 0.5 * ((g - centroids[targets]) ** 2).sum(dim=1).mean()
 
 
+def _dropout_cluster_term(
+    outputs: dict, batch: dict, centroids: Tensor, assignments: Tensor, tau: float,
+    dropout: float, training: bool,
+) -> Tensor:
+    """Cluster softmax on TF-style dropped-out g (rescaled by 1/keep) of the anchors."""
+    g = F.dropout(outputs["g"], p=dropout, training=training)
+    return cluster_softmax_loss(g, centroids, assignments[batch["index"]], tau)
+
+
 class JointLoss(nn.Module):
     """L_cluster + alpha * L_contrastive (the full method; ``alpha=0`` is never special-cased).
 
@@ -84,9 +93,8 @@ class JointLoss(nn.Module):
     def forward(
         self, outputs: dict, batch: dict, centroids: Tensor, assignments: Tensor
     ) -> dict[str, Tensor]:
-        targets = assignments[batch["index"]]
-        g = F.dropout(outputs["g"], p=self.dropout, training=self.training)
-        l_cluster = cluster_softmax_loss(g, centroids, targets, self.tau)
+        l_cluster = _dropout_cluster_term(outputs, batch, centroids, assignments, self.tau,
+                                          self.dropout, self.training)
         l_cont = contrastive_loss(
             outputs["g"], outputs["g_pos"], outputs["g_neg"], self.margin, self.contrastive_form
         )
@@ -109,9 +117,8 @@ class ClusterOnlyLoss(nn.Module):
     def forward(
         self, outputs: dict, batch: dict, centroids: Tensor, assignments: Tensor
     ) -> dict[str, Tensor]:
-        targets = assignments[batch["index"]]
-        g = F.dropout(outputs["g"], p=self.dropout, training=self.training)
-        l_cluster = cluster_softmax_loss(g, centroids, targets, self.tau)
+        l_cluster = _dropout_cluster_term(outputs, batch, centroids, assignments, self.tau,
+                                          self.dropout, self.training)
         return {"loss": l_cluster, "cluster": l_cluster}
 
 

@@ -62,6 +62,3 @@ class ShapeDataModule(L.LightningDataModule):
             num_workers=self.num_workers,
             persistent_workers=False,
         )
-
-    def bank_dataloader(self, batch_size: int = 64) -> DataLoader:
-        return DataLoader(self.bank_set, batch_size=batch_size, shuffle=False)

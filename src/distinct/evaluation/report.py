@@ -36,7 +36,8 @@ def distinctiveness_report(
     ``{prefix}gt_auroc_<r>`` for every reduce rule, the spatial attention weights, PCA surface
     variation (k = ``curvature_k``) and random scores on the same points.
     """
-    res = predict_distinctiveness(net, points, reduce=reduce, device=device, centroids=centroids)
+    res = predict_distinctiveness(net, points, reduce=reduce, device=device, centroids=centroids,
+                                  keep_refined=masks is not None)
     metrics: dict[str, float] = {}
     if masks is not None:
         metrics[f"{prefix}gt_auroc"] = gt_auroc(res["d"], masks)
@@ -45,12 +46,7 @@ def distinctiveness_report(
                 sel = np.asarray(labels) == c
                 if sel.any() and masks[sel].any():
                     metrics[f"{prefix}gt_auroc_type_{name}"] = gt_auroc(res["d"][sel], masks[sel])
-        net.eval()
-        refined = []
-        for start in range(0, len(points), 32):
-            chunk = torch.as_tensor(points[start : start + 32], dtype=torch.float32, device=device)
-            refined.append(net(chunk)["refined"].cpu())
-        refined_t = torch.cat(refined)
+        refined_t = torch.from_numpy(res.pop("refined"))
         for name in RULES:
             if name == "contrast" and centroids is None:
                 continue
@@ -81,7 +77,8 @@ def final_report(
     if train.has_labels:
         metrics.update(cluster_metrics(train.labels, assignments))
     points = datamodule.bank_set.all_points()
-    m, res = distinctiveness_report(net, points, datamodule.bank_set.all_masks(), reduce,
+    masks = datamodule.bank_set.all_masks()
+    m, res = distinctiveness_report(net, points, masks, reduce,
                                     curvature_k, device, prefix="train_", centroids=centroids,
                                     labels=train.labels, class_names=train.class_names)
     metrics.update(m)
@@ -89,8 +86,8 @@ def final_report(
               "names": np.array(train.names), "clusters": np.asarray(assignments)}
     if train.labels is not None:
         arrays["labels"] = train.labels
-    if datamodule.bank_set.all_masks() is not None:
-        arrays["gt_mask"] = datamodule.bank_set.all_masks()
+    if masks is not None:
+        arrays["gt_mask"] = masks
     np.savez_compressed(Path(run_dir) / "distinctiveness.npz", **arrays)
     if datamodule.eval_set is not None:
         ev = datamodule.eval_set
