@@ -13,6 +13,8 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+CHECKPOINT_KEY = "distinct"
+CHECKPOINT_FORMAT = 1
 _OUTPUT_NAME = {"anchor": "g", "positive": "g_pos", "negative": "g_neg"}
 
 
@@ -24,6 +26,8 @@ class DistinctModule(L.LightningModule):
         criterion: a loss from :mod:`distinct.losses` (its ``clouds`` says which clouds it needs).
         optimizer: partial optimiser, called with the parameters.
         scheduler: partial LR scheduler, called with the optimiser (stepped every step), or None.
+        config: the resolved network/data settings, stored in every checkpoint (key
+            ``"distinct"``) so that :class:`distinct.detector.Detector` can rebuild the network.
     """
 
     def __init__(
@@ -32,12 +36,14 @@ class DistinctModule(L.LightningModule):
         criterion: nn.Module,
         optimizer: Callable[..., torch.optim.Optimizer],
         scheduler: Callable[..., object] | None = None,
+        config: dict | None = None,
     ) -> None:
         super().__init__()
         self.net = net
         self.criterion = criterion
         self.optimizer_factory = optimizer
         self.scheduler_factory = scheduler
+        self.config = config or {}
         self.centroids: Tensor | None = None
         self.assignments: Tensor | None = None
 
@@ -71,6 +77,9 @@ class DistinctModule(L.LightningModule):
             self.log(f"train/{name}", value, on_step=False, on_epoch=True, batch_size=b,
                      prog_bar=name == "loss")
         return loss
+
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint[CHECKPOINT_KEY] = {"format": CHECKPOINT_FORMAT, "config": self.config}
 
     def configure_optimizers(self) -> dict:
         optimizer = self.optimizer_factory(params=self.parameters())

@@ -31,6 +31,17 @@ def count_parameters(module: torch.nn.Module) -> int:
     return sum(p.numel() for p in module.parameters() if p.requires_grad)
 
 
+def checkpoint_config(cfg: DictConfig) -> dict:
+    """The resolved settings a checkpoint needs to rebuild its network for prediction."""
+    def part(key: str):
+        node = OmegaConf.select(cfg, key)
+        return OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
+
+    return {"backbone": part("backbone"), "attention": part("attention"),
+            "num_points": part("data.num_points"), "data_name": part("data.name"),
+            "num_clusters": part("data.num_clusters"), "reduce": part("evaluate.reduce")}
+
+
 def build_module(cfg: DictConfig) -> DistinctModule:
     """Network, loss, optimiser and schedule from the composed config."""
     net = DistinctNet(backbone=instantiate(cfg.backbone), attention=instantiate(cfg.attention))
@@ -39,6 +50,7 @@ def build_module(cfg: DictConfig) -> DistinctModule:
         criterion=instantiate(cfg.loss),
         optimizer=instantiate(cfg.optim),
         scheduler=instantiate(cfg.scheduler) if cfg.get("scheduler") else None,
+        config=checkpoint_config(cfg),
     )
 
 

@@ -1,0 +1,51 @@
+"""Detector: a training checkpoint rebuilds the same network and scores clouds safely."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from conftest import TINY, TINY_SYNTHETIC, compose_config
+
+from distinct.detector import CheckpointError, Detector
+from distinct.distinctiveness import predict_distinctiveness
+from distinct.train import train
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC], out)
+    train(cfg)
+    return out / "checkpoints" / "last.ckpt"
+
+
+def test_checkpoint_rebuilds_network_and_matches_direct_prediction(trained):
+    det = Detector.from_checkpoint(trained, device="cpu")
+    assert det.num_points == 128
+    assert det.centroids is not None and det.centroids.shape[0] == 2
+    clouds = np.random.default_rng(0).normal(size=(3, 128, 3)).astype(np.float32)
+    out = det.predict_batch(clouds, keep_refined=True)
+    assert out["d"].shape == (3, 128) and out["g"].shape[0] == 3
+    assert out["refined"].shape[:2] == (3, 128)
+    np.testing.assert_allclose(out["d"].min(1), 0) and np.testing.assert_allclose(out["d"].max(1), 1)
+    # the same weights used directly give the same scores
+    ref = predict_distinctiveness(det.net, clouds)
+    np.testing.assert_allclose(out["raw"], ref["raw"], rtol=1e-5, atol=1e-6)
+    one = det.predict_batch(clouds[0])
+    np.testing.assert_allclose(one["raw"], out["raw"][0], rtol=1e-4, atol=1e-5)
+
+
+def test_bad_checkpoints_name_the_file(tmp_path, trained):
+    with pytest.raises(CheckpointError, match="not found"):
+        Detector.from_checkpoint(tmp_path / "missing.ckpt")
+    junk = tmp_path / "junk.ckpt"
+    junk.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(CheckpointError, match="junk.ckpt"):
+        Detector.from_checkpoint(junk)
+    foreign = tmp_path / "foreign.ckpt"
+    torch.save({"state_dict": {"w": torch.zeros(2)}}, foreign)
+    with pytest.raises(CheckpointError, match="foreign.ckpt.*not a distinct checkpoint"):
+        Detector.from_checkpoint(foreign)
+    with pytest.raises(ValueError, match=r"\(B, N, 3\)"):
+        Detector.from_checkpoint(trained).predict_batch(np.zeros((2, 5)))
