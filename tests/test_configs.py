@@ -143,6 +143,22 @@ def test_metrics_json_contents(tmp_path):
     assert 0.4 < m["random_auroc"] < 0.6  # the chance reference is at chance
 
 
+def test_last_checkpoint_is_written_every_epoch(tmp_path, monkeypatch):
+    from distinct import callbacks
+
+    seen = []
+
+    class SummaryWithProbe(callbacks.EpochSummaryCallback):
+        # Lightning runs ModelCheckpoint last, so look at the start of the next epoch
+        def on_train_epoch_start(self, trainer, pl_module):
+            super().on_train_epoch_start(trainer, pl_module)
+            seen.append((tmp_path / "checkpoints" / "last.ckpt").is_file())
+
+    monkeypatch.setattr(callbacks, "EpochSummaryCallback", SummaryWithProbe)
+    train(compose_config([*TINY, *TINY_SYNTHETIC, "trainer.max_epochs=2"], tmp_path))
+    assert seen == [False, True]
+
+
 def test_resume_from_last_checkpoint(tmp_path):
     first = tmp_path / "first"
     cfg = compose_config([*TINY, *TINY_SYNTHETIC], first)

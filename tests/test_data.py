@@ -101,6 +101,11 @@ def test_load_modelnet_h5():
     assert col.names[0] and col.has_labels
 
 
+def test_h5_max_shapes_spans_the_file_not_its_first_class():
+    col = load_h5(f"{MODELNET}/train.h5", max_shapes=50)  # the file is sorted by class
+    assert len(col) == 50 and len(np.unique(col.labels)) == 10
+
+
 def test_load_h5_errors_name_the_file(tmp_path):
     with pytest.raises(FileNotFoundError, match="nope.h5"):
         load_h5(tmp_path / "nope.h5")

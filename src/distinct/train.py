@@ -84,7 +84,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
 
     checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints", save_last=True,
                                  every_n_epochs=cfg.get("checkpoint_every_n_epochs", 1),
-                                 save_top_k=0 if cfg.get("keep_only_last", True) else -1)
+                                 # top_k=1 without a monitor keeps the newest epoch; with 0,
+                                 # Lightning would write last.ckpt only when training ends
+                                 save_top_k=1 if cfg.get("keep_only_last", True) else -1)
     callbacks = [recluster, checkpoint, EpochSummaryCallback(),
                  DistinctivenessRenderCallback(**cfg.get("render", {}))]
     logger = instantiate(cfg.logger) if cfg.get("logger") else False

@@ -85,6 +85,8 @@ def load_h5(
     """Load a PointNet-style HDF5 file: ``data`` (S, P, 3), optional ``label``, ``name``.
 
     ``class_names_file`` (one name per line) defaults to ``shape_names.txt`` beside the file.
+    ``max_shapes`` keeps an evenly spaced subset (files are often sorted by class, so the
+    first N shapes would be one or two classes only).
     """
     path = _resolve(path)
     if not path.is_file():
@@ -92,7 +94,9 @@ def load_h5(
     with h5py.File(path, "r") as f:
         if "data" not in f:
             raise KeyError(f"{path} has no 'data' dataset (keys: {sorted(f.keys())})")
-        sl = slice(None) if max_shapes is None else slice(0, int(max_shapes))
+        total = f["data"].shape[0]
+        sl = slice(None) if max_shapes is None or int(max_shapes) >= total else \
+            np.unique(np.linspace(0, total - 1, int(max_shapes)).round().astype(np.int64))
         points = np.asarray(f["data"][sl], dtype=np.float32)
         labels = np.asarray(f["label"][sl]).reshape(-1).astype(np.int64) if "label" in f else None
         if "name" in f:
