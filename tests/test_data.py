@@ -109,5 +109,7 @@ def test_load_h5_errors_name_the_file(tmp_path):
     bad = tmp_path / "bad.h5"
     with h5py.File(bad, "w") as f:
         f["points"] = np.zeros((2, 4, 3))
-    with pytest.raises(KeyError, match="no 'data'"):
+    from distinct.data.sources import ShapeLoadError
+
+    with pytest.raises(ShapeLoadError, match="no 'data'"):
         load_h5(bad)

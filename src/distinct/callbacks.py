@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import logging
+import random
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import lightning as L
 import numpy as np
@@ -26,6 +28,15 @@ def _tensorboard(trainer: L.Trainer):
     return None
 
 
+def _distributed(trainer: L.Trainer | None) -> bool:
+    return trainer is not None and trainer.world_size > 1 and torch.distributed.is_initialized()
+
+
+def shard_indices(num_shapes: int, world_size: int, rank: int) -> np.ndarray:
+    """The contiguous block of shape indices whose bank rows ``rank`` computes."""
+    return np.array_split(np.arange(num_shapes), world_size)[rank]
+
+
 class ReclusterCallback(Callback):
     """Owns the memory bank (one g per training shape) and the clusters derived from it.
 
@@ -34,6 +45,11 @@ class ReclusterCallback(Callback):
     centroids and hands assignments + centroids to the module (``set_clusters``) and to the
     triplet dataset (negatives come from other clusters). At the end of every epoch it
     recomputes the whole bank with an eval-mode pass over one fixed cloud per shape.
+
+    Under DDP every rank embeds only its shard of the shapes and the rows are all-gathered,
+    so every rank holds the same complete bank; rank 0 clusters it and broadcasts
+    assignments + centroids, so every rank trains against the same clusters and draws
+    negatives from the whole dataset.
 
     Args:
         num_clusters: C.
@@ -44,6 +60,9 @@ class ReclusterCallback(Callback):
         bank_batch_size: clouds per forward pass during the bank refresh.
         embedding_every_n_epochs: period of the bank PCA image in TensorBoard (0 = never).
         seed: seeds the random bank and the clustering.
+        dump_rank_state: write ``rank_state/rank<r>_epoch<e>.npz`` (bank, assignments,
+            centroids) under the run folder on every rank after every epoch, and
+            ``rank<r>_final.npz`` at the end: shows that DDP ranks agree.
     """
 
     INIT_BANKS = ("random", "network")
@@ -57,6 +76,7 @@ class ReclusterCallback(Callback):
         bank_batch_size: int = 64,
         embedding_every_n_epochs: int = 5,
         seed: int = 0,
+        dump_rank_state: bool = False,
     ) -> None:
         if init_bank not in self.INIT_BANKS:
             raise ValueError(f"cluster.init_bank must be one of {self.INIT_BANKS}, got {init_bank!r}")
@@ -67,6 +87,7 @@ class ReclusterCallback(Callback):
         self.bank_batch_size = int(bank_batch_size)
         self.embedding_every_n_epochs = int(embedding_every_n_epochs)
         self.seed = int(seed)
+        self.dump_rank_state = bool(dump_rank_state)
         self.bank: np.ndarray | None = None
         self.assignments: np.ndarray | None = None
         self.centroids: np.ndarray | None = None
@@ -83,20 +104,57 @@ class ReclusterCallback(Callback):
 
     @torch.no_grad()
     def compute_bank(self, trainer: L.Trainer, pl_module: L.LightningModule) -> np.ndarray:
-        """g of every training shape from an eval-mode pass over the fixed clouds, (S, M)."""
-        dm = trainer.datamodule
-        points = dm.bank_set.all_points()
-        res = predict_distinctiveness(pl_module.net, points, batch_size=self.bank_batch_size,
-                                      device=pl_module.device)
-        return res["g"].astype(np.float32)
+        """g of every training shape from an eval-mode pass over the fixed clouds, (S, M).
 
-    def recluster(self, pl_module: L.LightningModule | None = None) -> None:
-        """Cluster the current bank and publish assignments + centroids."""
+        Under DDP each rank embeds its shard and the shards are all-gathered (a collective:
+        every rank must call this). BatchNorm statistics are first taken from rank 0, so the
+        bank is what one process computes from the checkpointed weights.
+        """
+        dm = trainer.datamodule
+        world, rank = (trainer.world_size, trainer.global_rank) if _distributed(trainer) else (1, 0)
+        if world > 1:
+            for buffer in pl_module.net.buffers():  # DDP syncs weights, not BN running stats
+                torch.distributed.broadcast(buffer.data, src=0)
+        mine = shard_indices(dm.num_shapes, world, rank)
+        dim = pl_module.net.feature_dim
+        g = np.zeros((0, dim), np.float32)
+        if len(mine):
+            g = predict_distinctiveness(pl_module.net, dm.bank_set.points(mine),
+                                        batch_size=self.bank_batch_size,
+                                        device=pl_module.device)["g"].astype(np.float32)
+        if world == 1:
+            return g
+        rows = max(len(shard_indices(dm.num_shapes, world, r)) for r in range(world))
+        padded = torch.zeros(rows, dim, device=pl_module.device)
+        padded[: len(g)] = torch.from_numpy(g)
+        gathered = pl_module.all_gather(padded).cpu().numpy()  # (world, rows, M)
+        return np.concatenate([gathered[r][: len(shard_indices(dm.num_shapes, world, r))]
+                               for r in range(world)]).astype(np.float32)
+
+    def recluster(self, pl_module: L.LightningModule | None = None,
+                  trainer: L.Trainer | None = None) -> None:
+        """Cluster the current bank and publish assignments + centroids.
+
+        Under DDP only rank 0 clusters; the result is broadcast to the other ranks.
+        """
         assert self.bank is not None
-        self.assignments = self.method(self.bank, self.num_clusters, seed=self.seed)
-        self.centroids = unit_centroids(self.bank, self.assignments, self.num_clusters)
+        result = None
+        if not _distributed(trainer) or trainer.is_global_zero:
+            assignments = self.method(self.bank, self.num_clusters, seed=self.seed)
+            result = (assignments, unit_centroids(self.bank, assignments, self.num_clusters))
+        if _distributed(trainer):
+            result = trainer.strategy.broadcast(result, src=0)
+        self.assignments, self.centroids = result
         if pl_module is not None:
             pl_module.set_clusters(self.centroids, self.assignments)
+
+    def _dump(self, trainer: L.Trainer, tag: str) -> None:
+        if not self.dump_rank_state:
+            return
+        folder = Path(trainer.default_root_dir) / "rank_state"
+        folder.mkdir(parents=True, exist_ok=True)
+        np.savez(folder / f"rank{trainer.global_rank}_{tag}.npz", bank=self.bank,
+                 assignments=self.assignments, centroids=self.centroids)
 
     def metrics(self, labels: np.ndarray | None) -> dict[str, float]:
         """Cluster sizes and, when labels exist, NMI / ARI / Hungarian accuracy."""
@@ -131,12 +189,13 @@ class ReclusterCallback(Callback):
         dm = trainer.datamodule
         dm.train_set.set_epoch(trainer.current_epoch)
         if self.assignments is None or trainer.current_epoch % self.every_n_epochs == 0:
-            self.recluster(pl_module)
+            self.recluster(pl_module, trainer)
             dm.train_set.set_assignments(self.assignments)
         metrics = self.metrics(dm.train_collection.labels)
         self.history.append({"epoch": trainer.current_epoch, **metrics})
         for name, value in metrics.items():
-            pl_module.log(name, value, on_step=False, on_epoch=True, batch_size=1)
+            pl_module.log(name, value, on_step=False, on_epoch=True, batch_size=1,
+                          sync_dist=True)  # identical on every rank under DDP
         tb = _tensorboard(trainer)
         if tb is not None:
             sizes = cluster_sizes(self.assignments, self.num_clusters)
@@ -152,9 +211,11 @@ class ReclusterCallback(Callback):
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         self.bank = self.compute_bank(trainer, pl_module)
+        self._dump(trainer, f"epoch{trainer.current_epoch}")
 
     def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        self.recluster(pl_module)  # the clustering of the final bank is what we report
+        self.recluster(pl_module, trainer)  # the clustering of the final bank is what we report
+        self._dump(trainer, "final")
         tb = _tensorboard(trainer)
         if tb is not None:
             labels = trainer.datamodule.train_collection.labels
@@ -181,6 +242,36 @@ class ReclusterCallback(Callback):
         self.bank = as_np(state_dict["bank"])
         self.assignments = as_np(state_dict["assignments"])
         self.centroids = as_np(state_dict["centroids"])
+
+
+class RNGStateCallback(Callback):
+    """Stores the Python, NumPy and torch (CPU + CUDA) RNG states in every checkpoint.
+
+    Restoring them on resume makes a resumed run draw the same dropout masks (and any other
+    global random numbers) as an uninterrupted one. Everything is a tensor or a plain
+    number, so checkpoints stay loadable with ``torch.load(weights_only=True)``.
+    """
+
+    def state_dict(self) -> dict:
+        kind, keys, pos, has_gauss, cached = np.random.get_state()
+        version, internal, gauss = random.getstate()
+        state = {"torch": torch.get_rng_state(),
+                 "numpy": {"kind": kind, "keys": torch.from_numpy(keys.astype(np.int64)),
+                           "pos": int(pos), "has_gauss": int(has_gauss), "cached": float(cached)},
+                 "python": {"version": version, "internal": list(internal), "gauss": gauss}}
+        if torch.cuda.is_available() and torch.cuda.is_initialized():
+            state["cuda"] = torch.cuda.get_rng_state_all()
+        return state
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        torch.set_rng_state(state_dict["torch"])
+        n = state_dict["numpy"]
+        np.random.set_state((n["kind"], n["keys"].numpy().astype(np.uint32), n["pos"],
+                             n["has_gauss"], n["cached"]))
+        p = state_dict["python"]
+        random.setstate((p["version"], tuple(p["internal"]), p["gauss"]))
+        if "cuda" in state_dict and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(state_dict["cuda"])
 
 
 class EpochSummaryCallback(Callback):

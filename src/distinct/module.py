@@ -18,6 +18,15 @@ CHECKPOINT_FORMAT = 1
 _OUTPUT_NAME = {"anchor": "g", "positive": "g_pos", "negative": "g_neg"}
 
 
+class NonFiniteLossError(FloatingPointError):
+    """The loss became NaN or inf; carries where (epoch, step) it happened."""
+
+    def __init__(self, loss: float, epoch: int, step: int) -> None:
+        self.loss, self.epoch, self.step = loss, epoch, step
+        super().__init__(f"non-finite loss ({loss}) at epoch {epoch + 1}, step {step}: "
+                         "lower optim.lr or check the input data")
+
+
 class DistinctModule(L.LightningModule):
     """Unsupervised distinctiveness training.
 
@@ -68,14 +77,11 @@ class DistinctModule(L.LightningModule):
         outputs = {_OUTPUT_NAME[n]: g for n, g in zip(names, out["g"].split(b), strict=True)}
         terms = self.criterion(outputs, batch, self.centroids, self.assignments)
         loss = terms["loss"]
-        if not torch.isfinite(loss):
-            raise FloatingPointError(
-                f"non-finite loss ({loss.item()}) at epoch {self.current_epoch}, step "
-                f"{self.global_step}: lower optim.lr or check the input data"
-            )
+        if not torch.isfinite(loss):  # stop before the optimiser step spreads NaN to the weights
+            raise NonFiniteLossError(loss.item(), self.current_epoch, self.global_step)
         for name, value in terms.items():
             self.log(f"train/{name}", value, on_step=False, on_epoch=True, batch_size=b,
-                     prog_bar=name == "loss")
+                     prog_bar=name == "loss", sync_dist=True)  # DDP: mean over all ranks
         return loss
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:

@@ -16,8 +16,9 @@ from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
+from distinct.checkpointing import AtomicCheckpointIO, check_resume_checkpoint
 from distinct.models.network import DistinctNet
-from distinct.module import DistinctModule
+from distinct.module import DistinctModule, NonFiniteLossError
 
 log = logging.getLogger(__name__)
 
@@ -58,9 +59,42 @@ def _json_safe(metrics: dict) -> dict:
     return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in metrics.items()}
 
 
+def write_skipped_inputs(datamodule, run_dir: Path) -> int:
+    """List every input file that was skipped in ``skipped_inputs.txt``; returns the count."""
+    skipped = [item for col in (datamodule.train_collection, datamodule.eval_collection)
+               if col is not None for item in col.skipped]
+    if skipped:
+        (run_dir / "skipped_inputs.txt").write_text(
+            "".join(f"{p}\t{why}\n" for p, why in skipped))
+        log.warning("skipped %d unusable input files, listed in %s", len(skipped),
+                    run_dir / "skipped_inputs.txt")
+    return len(skipped)
+
+
+def fit_or_explain(trainer: L.Trainer, module: DistinctModule, datamodule, ckpt_path,
+                   run_dir: Path) -> None:
+    """``trainer.fit``; a NaN loss stops with where it happened and the last good checkpoint.
+
+    Checkpoints are written at epoch ends only (never on an exception), so ``last.ckpt`` is
+    the state before the epoch that diverged.
+    """
+    try:
+        trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
+    except NonFiniteLossError as err:
+        last = run_dir / "checkpoints" / "last.ckpt"
+        good = last if last.is_file() else ckpt_path
+        where = (f"the last good checkpoint is {good} (resume with ckpt_path={good})"
+                 if good else "no checkpoint was written yet")
+        raise FloatingPointError(f"training stopped: {err}; {where}") from None
+
+
 def train(cfg: DictConfig) -> dict[str, float]:
     """Train, checkpoint, report. Returns the final metrics (also written to metrics.json)."""
-    from distinct.callbacks import DistinctivenessRenderCallback, EpochSummaryCallback
+    from distinct.callbacks import (
+        DistinctivenessRenderCallback,
+        EpochSummaryCallback,
+        RNGStateCallback,
+    )
     from distinct.evaluation.report import final_report
 
     t0 = time.perf_counter()
@@ -68,11 +102,10 @@ def train(cfg: DictConfig) -> dict[str, float]:
     run_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True)
 
+    ckpt_path = check_resume_checkpoint(cfg.ckpt_path) if cfg.get("ckpt_path") else None
     datamodule = instantiate(cfg.data)
     train_set = datamodule.train_collection
-    if train_set.skipped:
-        (run_dir / "skipped_inputs.txt").write_text(
-            "".join(f"{p}\t{why}\n" for p, why in train_set.skipped))
+    num_skipped = write_skipped_inputs(datamodule, run_dir)
     recluster = instantiate(cfg.cluster)
     recluster.check_num_clusters(len(train_set))  # fail before any training
     module = build_module(cfg)
@@ -85,17 +118,18 @@ def train(cfg: DictConfig) -> dict[str, float]:
     checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints", save_last=True,
                                  every_n_epochs=cfg.get("checkpoint_every_n_epochs", 1),
                                  save_top_k=0 if cfg.get("keep_only_last", True) else -1)
-    callbacks = [recluster, checkpoint, EpochSummaryCallback(),
+    callbacks = [recluster, checkpoint, RNGStateCallback(), EpochSummaryCallback(),
                  DistinctivenessRenderCallback(**cfg.get("render", {}))]
     logger = instantiate(cfg.logger) if cfg.get("logger") else False
     if logger:
         callbacks.append(LearningRateMonitor(logging_interval="epoch"))
     if cfg.get("bn_schedule"):
         callbacks.append(instantiate(cfg.bn_schedule))
-    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=logger)
+    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=logger,
+                                     plugins=[AtomicCheckpointIO()])
     if logger:
         logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
-    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    fit_or_explain(trainer, module, datamodule, ckpt_path, run_dir)
 
     metrics: dict[str, float] = {}
     if trainer.is_global_zero:
@@ -106,6 +140,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
                                     reduce=cfg.evaluate.reduce,
                                     curvature_k=cfg.evaluate.curvature_k, device=module.device))
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
+                        "skipped_inputs": num_skipped,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})
         (run_dir / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
         if logger and hasattr(logger, "log_metrics"):

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import lightning as L
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, DistributedSampler
 
 from distinct.data.augment import Augmentation
 from distinct.data.sources import ShapeCollection
@@ -53,12 +53,25 @@ class ShapeDataModule(L.LightningDataModule):
         return len(self.train_collection)
 
     def train_dataloader(self) -> DataLoader:
+        """Shuffled triplets; under DDP each rank gets a disjoint shard of the anchors.
+
+        The order is a pure function of ``(seed, epoch)`` (a :class:`DistributedSampler`,
+        one replica without DDP; Lightning calls its ``set_epoch``), so it does not depend on
+        the global RNG and a resumed run sees the same batches. Negatives are still drawn
+        from the whole collection.
+        """
         self.train_set.with_negative = self.with_negative
+        trainer = self.trainer
+        world, rank = (trainer.world_size, trainer.global_rank) if trainer else (1, 0)
+        sampler = DistributedSampler(self.train_set, num_replicas=world, rank=rank,
+                                     shuffle=True, seed=self.seed)
+        per_rank = len(sampler)
+        batch_size = min(self.batch_size, per_rank)
         return DataLoader(
             self.train_set,
-            batch_size=min(self.batch_size, len(self.train_set)),
-            shuffle=True,
-            drop_last=len(self.train_set) > self.batch_size,  # BatchNorm needs > 1 sample
+            batch_size=batch_size,
+            sampler=sampler,
+            drop_last=per_rank > batch_size,  # BatchNorm needs > 1 sample
             num_workers=self.num_workers,
             persistent_workers=False,
         )

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import os
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +20,14 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 MESH_EXTENSIONS = (".off", ".obj", ".ply", ".stl", ".glb", ".gltf")
+
+
+class ShapeLoadError(ValueError):
+    """An input file exists but cannot be used as a shape (corrupt, empty, not a mesh, NaN...).
+
+    The only error type the loaders raise for bad file *contents*; a missing path or an empty
+    folder is a :class:`FileNotFoundError`.
+    """
 
 
 @dataclass
@@ -89,24 +98,43 @@ def load_h5(
     path = _resolve(path)
     if not path.is_file():
         raise FileNotFoundError(f"data.path: HDF5 file not found: {path}")
-    with h5py.File(path, "r") as f:
-        if "data" not in f:
-            raise KeyError(f"{path} has no 'data' dataset (keys: {sorted(f.keys())})")
-        sl = slice(None) if max_shapes is None else slice(0, int(max_shapes))
-        points = np.asarray(f["data"][sl], dtype=np.float32)
-        labels = np.asarray(f["label"][sl]).reshape(-1).astype(np.int64) if "label" in f else None
-        if "name" in f:
-            names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["name"][sl]]
-        else:
-            names = [f"{path.stem}_{i:05d}" for i in range(len(points))]
-    if points.ndim != 3 or points.shape[-1] != 3 or len(points) == 0:
-        raise ValueError(f"{path}: 'data' must be a non-empty (S, P, 3) array, got {points.shape}")
-    if not np.isfinite(points).all():
-        raise ValueError(f"{path}: 'data' contains NaN or inf")
+    try:
+        points, labels, names = _read_h5(path, max_shapes)
+    except ShapeLoadError:
+        raise
+    except Exception as err:  # noqa: BLE001 - h5py raises OSError/KeyError/TypeError/... on junk
+        raise ShapeLoadError(f"{path}: not a readable point-cloud HDF5 file "
+                             f"({type(err).__name__}: {err})") from err
     names_file = _resolve(class_names_file) if class_names_file else path.parent / "shape_names.txt"
     class_names = names_file.read_text().split() if names_file.is_file() else []
     return ShapeCollection(points=points, names=names, labels=labels, class_names=class_names,
                            sources=[str(path)] * len(points))
+
+
+def _read_h5(path: Path, max_shapes: int | None
+              ) -> tuple[np.ndarray, np.ndarray | None, list[str]]:
+    with h5py.File(path, "r") as f:
+        if "data" not in f:
+            raise ShapeLoadError(f"{path} has no 'data' dataset (keys: {sorted(f.keys())})")
+        sl = slice(None) if max_shapes is None else slice(0, int(max_shapes))
+        points = np.asarray(f["data"][sl], dtype=np.float32)
+        if points.ndim != 3 or points.shape[-1] != 3 or len(points) == 0:
+            raise ShapeLoadError(f"{path}: 'data' must be a non-empty (S, P, 3) array, "
+                                 f"got {points.shape}")
+        labels = None
+        if "label" in f:
+            labels = np.asarray(f["label"][sl]).reshape(-1).astype(np.int64)
+            if len(labels) != len(points):
+                raise ShapeLoadError(f"{path}: {len(labels)} labels for {len(points)} shapes")
+        if "name" in f:
+            names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["name"][sl]]
+            if len(names) != len(points):
+                raise ShapeLoadError(f"{path}: {len(names)} names for {len(points)} shapes")
+        else:
+            names = [f"{path.stem}_{i:05d}" for i in range(len(points))]
+    if not np.isfinite(points).all():
+        raise ShapeLoadError(f"{path}: 'data' contains NaN or inf")
+    return points, labels, names
 
 
 def _sample_mesh_file(path: Path, pool_size: int, seed: int) -> np.ndarray:
@@ -116,13 +144,37 @@ def _sample_mesh_file(path: Path, pool_size: int, seed: int) -> np.ndarray:
         warnings.simplefilter("ignore")
         mesh = trimesh.load(path, force="mesh", process=False)
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError("not a triangle mesh (no faces)")
+        raise ShapeLoadError("not a triangle mesh (no faces)")
+    faces = np.asarray(mesh.faces)
+    if faces.min() < 0 or faces.max() >= len(mesh.vertices):
+        raise ShapeLoadError("face indices out of range of the vertices")
     if not np.isfinite(mesh.vertices).all():
-        raise ValueError("vertices contain NaN or inf")
-    if not mesh.area > 0:
-        raise ValueError("zero surface area")
+        raise ShapeLoadError("vertices contain NaN or inf")
+    with np.errstate(all="ignore"):  # huge coordinates overflow to inf: caught just below
+        area = float(mesh.area)
+    if not (np.isfinite(area) and area > 0):
+        raise ShapeLoadError(f"surface area is {area} (must be finite and > 0)")
     pts, _ = trimesh.sample.sample_surface(mesh, pool_size, seed=seed)
-    return normalize_unit_sphere(np.asarray(pts, dtype=np.float64)).astype(np.float32)
+    pts = normalize_unit_sphere(np.asarray(pts, dtype=np.float64)).astype(np.float32)
+    if not np.isfinite(pts).all():
+        raise ShapeLoadError("sampled points are not finite (coordinates too large)")
+    return pts
+
+
+def _read_cached(path: Path, pool_size: int) -> np.ndarray | None:
+    """A cached sample, or ``None`` when it is missing or damaged (then we resample).
+
+    ``allow_pickle=False``: a cache file can never execute code when loaded.
+    """
+    if not path.is_file():
+        return None
+    try:
+        pts = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError):
+        return None
+    if pts.shape != (pool_size, 3) or pts.dtype != np.float32 or not np.isfinite(pts).all():
+        return None
+    return pts
 
 
 def load_mesh_folder(
@@ -168,18 +220,18 @@ def load_mesh_folder(
             data = path.read_bytes()
             key = hashlib.sha1(data + f"|{pool_size}|{seed}".encode()).hexdigest()
             cached = cache / f"{key}.npy" if cache is not None else None
-            if cached is not None and cached.is_file():
-                pts = np.load(cached)
-            else:
+            pts = _read_cached(cached, pool_size) if cached is not None else None
+            if pts is None:
                 pts = _sample_mesh_file(path, pool_size, seed)
-                if cached is not None:
-                    tmp = cached.with_suffix(".tmp.npy")
+                if cached is not None:  # temp file + rename: a killed run leaves no half file
+                    tmp = cached.with_name(f"{key}.{os.getpid()}.tmp.npy")
                     np.save(tmp, pts)
                     tmp.replace(cached)
         except Exception as err:  # noqa: BLE001 - any broken file is skipped, not fatal
             reason = f"{type(err).__name__}: {err}"
             if strict:
-                raise ValueError(f"cannot use mesh {path}: {reason}") from err
+                raise ShapeLoadError(f"cannot use mesh {path}: {reason} "
+                                     "(data.strict=false skips such files)") from err
             warnings.warn(f"skipping mesh {path}: {reason}", stacklevel=2)
             skipped.append((str(path), reason))
             continue
@@ -189,7 +241,7 @@ def load_mesh_folder(
         classes.append(rel[0] if len(rel) > 1 else None)
         sources.append(str(path))
     if not clouds:
-        raise ValueError(f"data.root: none of the {len(files)} mesh files under {root} is usable")
+        raise ShapeLoadError(f"data.root: none of the {len(files)} mesh files under {root} is usable")
     if skipped:
         log.warning("skipped %d of %d mesh files under %s", len(skipped), len(files), root)
     class_names = sorted({c for c in classes if c is not None})

@@ -128,9 +128,13 @@ class FixedSampleDataset(Dataset):
         return {"index": torch.tensor(index),
                 "points": torch.from_numpy(self.collection.points[index][idx])}
 
+    def points(self, shapes: np.ndarray) -> np.ndarray:
+        """(len(shapes), N, 3) the fixed clouds of the given shape indices."""
+        return np.stack([self.collection.points[i][self.indices(i)] for i in shapes])
+
     def all_points(self) -> np.ndarray:
         """(S, N, 3) every shape's fixed cloud."""
-        return np.stack([self.collection.points[i][self.indices(i)] for i in range(len(self))])
+        return self.points(np.arange(len(self)))
 
     def all_masks(self) -> np.ndarray | None:
         """(S, N) ground-truth masks of the fixed clouds, if the collection has them."""

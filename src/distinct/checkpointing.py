@@ -1,0 +1,67 @@
+"""Checkpoint files: atomic writes, safe loads, and the check that a resume file is ours.
+
+Lightning writes checkpoints through a :class:`CheckpointIO`; ours writes to a temporary
+file in the same folder, fsyncs it and renames it over the target (``os.replace`` is atomic
+on POSIX and Windows), so a process killed mid-write leaves the previous ``last.ckpt``
+intact. Loads always use ``torch.load(weights_only=True)``: a checkpoint cannot execute code.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from lightning.pytorch.plugins.io import TorchCheckpointIO
+
+from distinct.detector import CheckpointError, read_checkpoint
+
+RESUME_KEYS = ("state_dict", "optimizer_states", "loops", "callbacks")
+
+
+class AtomicCheckpointIO(TorchCheckpointIO):
+    """``torch.save`` to ``.<name>.<pid>.tmp`` + fsync + rename; ``weights_only`` loads."""
+
+    def save_checkpoint(self, checkpoint: dict[str, Any], path: str | Path,
+                        storage_options: Any | None = None) -> None:
+        if storage_options is not None:
+            raise TypeError("AtomicCheckpointIO does not take storage_options")
+        import torch
+
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            with open(tmp, "wb") as f:
+                torch.save(checkpoint, f)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)  # only exists when the write failed
+        for stale in path.parent.glob(f".{path.name}.*.tmp"):  # left by a killed writer
+            stale.unlink(missing_ok=True)
+
+    def load_checkpoint(self, path: str | Path, map_location: Callable | None = None,
+                        weights_only: bool | None = None) -> dict[str, Any]:
+        return super().load_checkpoint(path, map_location=map_location or "cpu",
+                                       weights_only=True)
+
+
+def check_resume_checkpoint(path: str | Path) -> Path:
+    """Fail early and clearly unless ``path`` is a complete distinct training checkpoint.
+
+    Raises :class:`distinct.detector.CheckpointError` for a missing file, a file that is not
+    a (safe) torch checkpoint, a checkpoint of another program, or one without the training
+    state (optimiser, loops, memory bank) needed to continue.
+    """
+    path = Path(path).expanduser()
+    checkpoint = read_checkpoint(path)
+    missing = [k for k in RESUME_KEYS if k not in checkpoint]
+    if "ReclusterCallback" not in checkpoint.get("callbacks", {}):
+        missing.append("callbacks.ReclusterCallback (memory bank)")
+    if missing:
+        raise CheckpointError(f"ckpt_path={path}: cannot resume training from it, it lacks "
+                              f"{', '.join(missing)}")
+    return path.resolve()
