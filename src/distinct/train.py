@@ -59,6 +59,28 @@ def _json_safe(metrics: dict) -> dict:
     return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in metrics.items()}
 
 
+def instantiate_data(cfg: DictConfig):
+    """The datamodule; a bad path or file surfaces as our own clear error, not Hydra's wrapper.
+
+    Hydra wraps every exception of an instantiated target in ``InstantiationException``;
+    for input errors (missing path, unusable files) the original message already names the
+    config key and the file, so that is what the user sees.
+    """
+    from hydra.errors import InstantiationException
+
+    from distinct.data.sources import ShapeLoadError
+
+    try:
+        return instantiate(cfg.data)
+    except InstantiationException as err:
+        cause = err.__cause__
+        while isinstance(cause, InstantiationException):
+            cause = cause.__cause__
+        if isinstance(cause, (FileNotFoundError, ShapeLoadError)):
+            raise cause from None
+        raise
+
+
 def write_skipped_inputs(datamodule, run_dir: Path) -> int:
     """List every input file that was skipped in ``skipped_inputs.txt``; returns the count."""
     skipped = [item for col in (datamodule.train_collection, datamodule.eval_collection)
@@ -103,7 +125,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
     L.seed_everything(cfg.seed, workers=True)
 
     ckpt_path = check_resume_checkpoint(cfg.ckpt_path) if cfg.get("ckpt_path") else None
-    datamodule = instantiate(cfg.data)
+    datamodule = instantiate_data(cfg)
     train_set = datamodule.train_collection
     num_skipped = write_skipped_inputs(datamodule, run_dir)
     recluster = instantiate(cfg.cluster)
