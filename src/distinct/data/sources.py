@@ -228,7 +228,7 @@ def load_mesh_folder(
                     np.save(tmp, pts)
                     tmp.replace(cached)
         except Exception as err:  # noqa: BLE001 - any broken file is skipped, not fatal
-            reason = f"{type(err).__name__}: {err}"
+            reason = str(err) if isinstance(err, ShapeLoadError) else f"{type(err).__name__}: {err}"
             if strict:
                 raise ShapeLoadError(f"cannot use mesh {path}: {reason} "
                                      "(data.strict=false skips such files)") from err
