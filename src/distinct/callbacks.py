@@ -22,6 +22,8 @@ log = logging.getLogger(__name__)
 
 
 def _tensorboard(trainer: L.Trainer):
+    if not trainer.is_global_zero:  # other DDP ranks would render figures nobody writes
+        return None
     for logger in trainer.loggers:
         if isinstance(logger, TensorBoardLogger):
             return logger.experiment
