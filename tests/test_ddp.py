@@ -70,3 +70,39 @@ def test_ddp_cpu_two_ranks_agree_with_one_process(tmp_path):
     ckpt = torch.load(run_dir / "checkpoints" / "last.ckpt", weights_only=True)
     saved = ckpt["callbacks"]["ReclusterCallback"]
     assert np.array_equal(saved["bank"].numpy(), final["bank"])
+
+
+# train.py whose loss turns NaN on rank 1 only, in the second epoch
+NAN_ON_RANK_1 = """
+import os
+from distinct.losses import JointLoss
+
+forward = JointLoss.forward
+
+def nan_on_rank_1(self, outputs, batch, centroids, assignments):
+    terms = forward(self, outputs, batch, centroids, assignments)
+    if os.environ.get("LOCAL_RANK") == "1" and self.calls_seen >= 1:
+        terms["loss"] = terms["loss"] * float("nan")
+    self.calls_seen += 1
+    return terms
+
+JointLoss.calls_seen = 0
+JointLoss.forward = nan_on_rank_1
+from distinct.train import main
+main()
+"""
+
+
+def test_ddp_nan_on_one_rank_stops_every_rank(tmp_path):
+    script = tmp_path / "nan_train.py"
+    script.write_text(NAN_ON_RANK_1)
+    proc = subprocess.run(
+        [sys.executable, str(script), "trainer=ddp_cpu", *DDP_TINY, "trainer.max_epochs=3",
+         "hydra.run.dir=outputs/nan"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=240)  # a hang would time out
+    assert proc.returncode != 0
+    last = tmp_path / "outputs" / "nan" / "checkpoints" / "last.ckpt"
+    # both ranks stop on the NaN with the message (not rank 0 on a dead peer's connection)
+    assert proc.stderr.count("FloatingPointError: training stopped: non-finite loss") == 2
+    assert f"last good checkpoint is {last}" in proc.stderr
+    assert torch.load(last, weights_only=True)["epoch"] == 0

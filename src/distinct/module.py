@@ -77,7 +77,12 @@ class DistinctModule(L.LightningModule):
         outputs = {_OUTPUT_NAME[n]: g for n, g in zip(names, out["g"].split(b), strict=True)}
         terms = self.criterion(outputs, batch, self.centroids, self.assignments)
         loss = terms["loss"]
-        if not torch.isfinite(loss):  # stop before the optimiser step spreads NaN to the weights
+        # stop before the optimiser step spreads NaN to the weights; under DDP every rank
+        # stops together (a lone failing rank would leave the others waiting in all-reduce)
+        finite = bool(torch.isfinite(loss))
+        if self._trainer is not None:
+            finite = self.trainer.strategy.reduce_boolean_decision(finite, all=True)
+        if not finite:
             raise NonFiniteLossError(loss.item(), self.current_epoch, self.global_step)
         for name, value in terms.items():
             self.log(f"train/{name}", value, on_step=False, on_epoch=True, batch_size=b,
