@@ -32,6 +32,30 @@ def test_shard_indices_cover_every_shape_once():
         assert np.array_equal(np.concatenate(parts), np.arange(n))
 
 
+def test_ranks_split_the_anchors_but_draw_negatives_from_everything():
+    from types import SimpleNamespace
+
+    from distinct.data.datamodule import ShapeDataModule
+    from distinct.data.sources import load_synthetic
+
+    dm = ShapeDataModule(load_synthetic(num_shapes=12, pool_size=64), num_points=32,
+                         batch_size=3)
+    dm.train_set.set_assignments(np.arange(12) % 2)
+    anchors, negatives = {}, {}
+    for rank in (0, 1):
+        dm.trainer = SimpleNamespace(world_size=2, global_rank=rank)
+        loader = dm.train_dataloader()
+        loader.sampler.set_epoch(1)  # what Lightning does every epoch
+        batches = list(loader)
+        anchors[rank] = np.concatenate([b["index"].numpy() for b in batches])
+        negatives[rank] = np.concatenate([b["neg_index"].numpy() for b in batches])
+        assert (negatives[rank] % 2 != anchors[rank] % 2).all()  # another cluster
+    assert len(anchors[0]) == len(anchors[1]) == 6  # 2 batches of 3 per rank
+    assert sorted(np.concatenate([anchors[0], anchors[1]])) == list(range(12))
+    # negatives are not confined to the rank's own shard
+    assert set(negatives[0]) - set(anchors[0]) and set(negatives[1]) - set(anchors[1])
+
+
 def test_ddp_cpu_two_ranks_agree_with_one_process(tmp_path):
     proc = subprocess.run(
         [sys.executable, str(ROOT / "train.py"), "trainer=ddp_cpu", *DDP_TINY,
