@@ -140,9 +140,15 @@ def _read_h5(path: Path, max_shapes: int | None
 def _sample_mesh_file(path: Path, pool_size: int, seed: int) -> np.ndarray:
     import trimesh
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        mesh = trimesh.load(path, force="mesh", process=False)
+    trimesh_log = logging.getLogger("trimesh")
+    level = trimesh_log.level
+    trimesh_log.setLevel(logging.CRITICAL)  # a broken file gets our one skip warning instead
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mesh = trimesh.load(path, force="mesh", process=False)
+    finally:
+        trimesh_log.setLevel(level)
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ShapeLoadError("not a triangle mesh (no faces)")
     faces = np.asarray(mesh.faces)
@@ -218,6 +224,8 @@ def load_mesh_folder(
     for path in files:
         try:
             data = path.read_bytes()
+            if not data.strip():
+                raise ShapeLoadError("empty file")
             key = hashlib.sha1(data + f"|{pool_size}|{seed}".encode()).hexdigest()
             cached = cache / f"{key}.npy" if cache is not None else None
             pts = _read_cached(cached, pool_size) if cached is not None else None
