@@ -31,7 +31,8 @@ def _tensorboard(trainer: L.Trainer):
 
 
 def _distributed(trainer: L.Trainer | None) -> bool:
-    return trainer is not None and trainer.world_size > 1 and torch.distributed.is_initialized()
+    return (trainer is not None and trainer.world_size > 1
+            and torch.distributed.is_available() and torch.distributed.is_initialized())
 
 
 def shard_indices(num_shapes: int, world_size: int, rank: int) -> np.ndarray:
