@@ -155,3 +155,16 @@ def test_failed_write_keeps_the_previous_checkpoint(tmp_path, monkeypatch):
     monkeypatch.undo()
     assert torch.equal(load(last)["old"], torch.zeros(2))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["last.ckpt"]
+
+
+class Payload:
+    def __reduce__(self):
+        return (print, ("CODE RAN",))
+
+
+def test_lightning_resume_loader_is_weights_only(tmp_path, capsys):
+    path = tmp_path / "evil.ckpt"
+    torch.save({"state_dict": {}, "x": Payload()}, path)
+    with pytest.raises(Exception, match="Weights only load failed"):
+        AtomicCheckpointIO().load_checkpoint(path, weights_only=False)  # even if asked
+    assert "CODE RAN" not in capsys.readouterr().out
