@@ -16,8 +16,9 @@ from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
+from distinct.checkpointing import AtomicCheckpointIO, check_resume_checkpoint
 from distinct.models.network import DistinctNet
-from distinct.module import DistinctModule
+from distinct.module import DistinctModule, NonFiniteLossError
 
 log = logging.getLogger(__name__)
 
@@ -58,9 +59,64 @@ def _json_safe(metrics: dict) -> dict:
     return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in metrics.items()}
 
 
+def instantiate_data(cfg: DictConfig):
+    """The datamodule; a bad path or file surfaces as our own clear error, not Hydra's wrapper.
+
+    Hydra wraps every exception of an instantiated target in ``InstantiationException``;
+    for input errors (missing path, unusable files) the original message already names the
+    config key and the file, so that is what the user sees.
+    """
+    from hydra.errors import InstantiationException
+
+    from distinct.data.sources import ShapeLoadError
+
+    try:
+        return instantiate(cfg.data)
+    except InstantiationException as err:
+        cause = err.__cause__
+        while isinstance(cause, InstantiationException):
+            cause = cause.__cause__
+        if isinstance(cause, (FileNotFoundError, ShapeLoadError)):
+            raise cause from None
+        raise
+
+
+def write_skipped_inputs(datamodule, run_dir: Path) -> int:
+    """List every input file that was skipped in ``skipped_inputs.txt``; returns the count."""
+    skipped = [item for col in (datamodule.train_collection, datamodule.eval_collection)
+               if col is not None for item in col.skipped]
+    if skipped:
+        (run_dir / "skipped_inputs.txt").write_text(
+            "".join(f"{p}\t{why}\n" for p, why in skipped))
+        log.warning("skipped %d unusable input files, listed in %s", len(skipped),
+                    run_dir / "skipped_inputs.txt")
+    return len(skipped)
+
+
+def fit_or_explain(trainer: L.Trainer, module: DistinctModule, datamodule, ckpt_path,
+                   run_dir: Path) -> None:
+    """``trainer.fit``; a NaN loss stops with where it happened and the last good checkpoint.
+
+    Checkpoints are written at epoch ends only (never on an exception), so ``last.ckpt`` is
+    the state before the epoch that diverged.
+    """
+    try:
+        trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
+    except NonFiniteLossError as err:
+        last = run_dir / "checkpoints" / "last.ckpt"
+        good = last if last.is_file() else ckpt_path
+        where = (f"the last good checkpoint is {good} (resume with ckpt_path={good})"
+                 if good else "no checkpoint was written yet")
+        raise FloatingPointError(f"training stopped: {err}; {where}") from None
+
+
 def train(cfg: DictConfig) -> dict[str, float]:
     """Train, checkpoint, report. Returns the final metrics (also written to metrics.json)."""
-    from distinct.callbacks import DistinctivenessRenderCallback, EpochSummaryCallback
+    from distinct.callbacks import (
+        DistinctivenessRenderCallback,
+        EpochSummaryCallback,
+        RNGStateCallback,
+    )
     from distinct.evaluation.report import final_report
 
     t0 = time.perf_counter()
@@ -68,11 +124,10 @@ def train(cfg: DictConfig) -> dict[str, float]:
     run_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True)
 
-    datamodule = instantiate(cfg.data)
+    ckpt_path = check_resume_checkpoint(cfg.ckpt_path) if cfg.get("ckpt_path") else None
+    datamodule = instantiate_data(cfg)
     train_set = datamodule.train_collection
-    if train_set.skipped:
-        (run_dir / "skipped_inputs.txt").write_text(
-            "".join(f"{p}\t{why}\n" for p, why in train_set.skipped))
+    num_skipped = write_skipped_inputs(datamodule, run_dir)
     recluster = instantiate(cfg.cluster)
     recluster.check_num_clusters(len(train_set))  # fail before any training
     module = build_module(cfg)
@@ -82,22 +137,29 @@ def train(cfg: DictConfig) -> dict[str, float]:
              datamodule.num_points, type(module.net.backbone).__name__,
              type(module.net.attention).__name__, num_params, num_params / 1e6)
 
-    checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints", save_last=True,
-                                 every_n_epochs=cfg.get("checkpoint_every_n_epochs", 1),
-                                 # top_k=1 without a monitor keeps the newest epoch; with 0,
-                                 # Lightning would write last.ckpt only when training ends
-                                 save_top_k=1 if cfg.get("keep_only_last", True) else -1)
-    callbacks = [recluster, checkpoint, EpochSummaryCallback(),
+    # last.ckpt is (re)written at the end of every checkpointed epoch, so a killed run resumes
+    # from it (save_top_k=0 + save_last would write it only when training ends); never on an
+    # exception, so a NaN state cannot overwrite the last good one.
+    keep_all = not cfg.get("keep_only_last", True)
+    checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints",
+                                 filename="epoch{epoch:03d}" if keep_all else "last",
+                                 auto_insert_metric_name=False, enable_version_counter=False,
+                                 save_top_k=-1 if keep_all else 1, save_last=keep_all,
+                                 every_n_epochs=cfg.get("checkpoint_every_n_epochs", 1))
+    callbacks = [recluster, checkpoint, RNGStateCallback(), EpochSummaryCallback(),
                  DistinctivenessRenderCallback(**cfg.get("render", {}))]
     logger = instantiate(cfg.logger) if cfg.get("logger") else False
     if logger:
         callbacks.append(LearningRateMonitor(logging_interval="epoch"))
     if cfg.get("bn_schedule"):
         callbacks.append(instantiate(cfg.bn_schedule))
-    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=logger)
+    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=logger,
+                                     plugins=[AtomicCheckpointIO()])
     if logger:
         logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
-    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    fit_or_explain(trainer, module, datamodule, ckpt_path, run_dir)
+    if trainer.current_epoch % checkpoint.every_n_epochs:  # last epoch was not checkpointed
+        trainer.save_checkpoint(run_dir / "checkpoints" / "last.ckpt")  # collective under DDP
 
     metrics: dict[str, float] = {}
     if trainer.is_global_zero:
@@ -108,6 +170,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
                                     reduce=cfg.evaluate.reduce,
                                     curvature_k=cfg.evaluate.curvature_k, device=module.device))
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
+                        "skipped_inputs": num_skipped,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})
         (run_dir / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
         if logger and hasattr(logger, "log_metrics"):
