@@ -2,9 +2,12 @@ import numpy as np
 import pytest
 
 from distinct.clustering import (
+    _has_module,
     agglomerative,
+    choose_eigen_solver,
     cluster_sizes,
     kmeans,
+    knn_affinity,
     spectral_knn,
     spectral_rbf,
     unit_centroids,
@@ -84,3 +87,76 @@ def test_per_shape_auroc_matches_sklearn_with_ties():
     ours = per_shape_auroc(scores, masks)
     ref = [roc_auc_score(m, s) for s, m in zip(scores, masks, strict=True)]
     assert np.allclose(ours, ref)
+
+
+# ---------------------------------------------------------------- solvers and quality
+
+
+def sphere_blobs(num_shapes=2000, num_clusters=12, dim=16, spread=0.15, seed=1):
+    """Unit-length features around random unit centres (a memory bank's geometry)."""
+    rng = np.random.default_rng(seed)
+    centres = rng.normal(size=(num_clusters, dim))
+    centres /= np.linalg.norm(centres, axis=1, keepdims=True)
+    y = rng.integers(0, num_clusters, num_shapes)
+    x = centres[y] + spread * rng.normal(size=(num_shapes, dim)) / np.sqrt(dim)
+    return x / np.linalg.norm(x, axis=1, keepdims=True), y
+
+
+SOLVERS = ["dense", "arpack", "lobpcg"] + (["amg"] if _has_module("pyamg") else [])
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_spectral_knn_every_eigen_solver_recovers_blobs(solver):
+    from sklearn.metrics import adjusted_rand_score
+
+    x, y = sphere_blobs()
+    labels = spectral_knn(x, 12, seed=0, eigen_solver=solver)
+    assert labels.shape == (2000,) and labels.dtype == np.int64
+    assert adjusted_rand_score(y, labels) >= 0.95
+
+
+@pytest.mark.parametrize("method", [spectral_rbf, kmeans, agglomerative])
+def test_other_methods_recover_blobs(method):
+    from sklearn.metrics import adjusted_rand_score
+
+    x, y = sphere_blobs(num_shapes=1500)
+    assert adjusted_rand_score(y, method(x, 12, seed=0)) >= 0.95
+
+
+@pytest.mark.skipif(not _has_module("faiss"), reason="faiss not installed")
+def test_kmeans_faiss_backend_recovers_blobs():
+    from sklearn.metrics import adjusted_rand_score
+
+    x, y = sphere_blobs(num_shapes=1500)
+    assert adjusted_rand_score(y, kmeans(x, 12, seed=0, backend="faiss")) >= 0.95
+
+
+def test_eigen_solver_choice_by_size_and_errors(monkeypatch):
+    from distinct import clustering
+
+    assert choose_eigen_solver(64, 4) == "dense"
+    assert choose_eigen_solver(3000, 1600) == "dense"  # C close to S
+    assert choose_eigen_solver(9843, 40) == "arpack"
+    big = choose_eigen_solver(100_000, 40)
+    assert big == ("amg" if _has_module("pyamg") else "lobpcg")
+    monkeypatch.setattr(clustering, "_has_module", lambda name: False)
+    assert choose_eigen_solver(100_000, 40) == "lobpcg"
+    x, _ = blobs()
+    with pytest.raises(ValueError, match="pyamg"):
+        spectral_knn(x, 3, eigen_solver="amg")
+    with pytest.raises(ValueError, match="faiss"):
+        kmeans(x, 3, backend="faiss")
+    with pytest.raises(ValueError, match="eigen_solver"):
+        spectral_knn(x, 3, eigen_solver="eigh")
+    with pytest.raises(ValueError, match="backend"):
+        kmeans(x, 3, backend="cuml")
+
+
+def test_knn_affinity_is_symmetric_sparse_connectivity():
+    x, _ = blobs()
+    a = knn_affinity(x, 5)
+    assert a.shape == (60, 60) and a.dtype == np.float32
+    assert abs(a - a.T).max() == 0
+    assert set(np.unique(a.data)) <= {0.5, 1.0}
+    assert np.allclose(a.diagonal(), 1.0)  # every shape is its own neighbour
+    assert (a.getnnz(axis=1) >= 5).all()

@@ -8,6 +8,13 @@ import torch
 from distinct import ops
 
 
+@pytest.fixture(autouse=True, params=["numpy", "torch"])
+def backend(request):
+    """Every test runs on both implementations: the CPU one and the torch (GPU) one."""
+    with ops.use_backend(request.param):
+        yield request.param
+
+
 def _cloud(b=3, n=200, seed=0, dtype=torch.float32):
     g = torch.Generator().manual_seed(seed)
     return (torch.rand(b, n, 3, generator=g, dtype=dtype) * 2 - 1).contiguous()
@@ -266,3 +273,122 @@ def test_three_nn_interpolate_gradcheck():
     )
     cf = torch.randn(2, 7, 3, dtype=torch.float64, requires_grad=True)
     assert torch.autograd.gradcheck(lambda f: ops.three_nn_interpolate(cx, f, fx), (cf,))
+
+
+# --------------------------------------------------------------------------- both paths
+
+
+def _covering_radius(xyz: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+    """(B,) max over points of the distance to the nearest selected point."""
+    sel = ops.gather_points(xyz, idx)
+    return torch.cdist(xyz.double(), sel.double()).amin(-1).amax(-1)
+
+
+@pytest.mark.parametrize("start", ["first", "farthest_from_centroid", "random"])
+def test_fps_paths_agree_and_cover_like_exact_fps(start):
+    xyz = _cloud(b=3, n=1024, seed=30)
+    torch.manual_seed(5)
+    a = ops.farthest_point_sample(xyz, 256, start=start, backend="numpy")
+    torch.manual_seed(5)
+    b = ops.farthest_point_sample(xyz, 256, start=start, backend="torch")
+    assert a.shape == b.shape == (3, 256) and a.dtype == b.dtype == torch.long
+    if start != "random":
+        assert torch.equal(a, b)
+    # the CPU path is exact FPS: same covering radius as the reference path
+    ratio = _covering_radius(xyz, a) / _covering_radius(xyz, b)
+    assert torch.allclose(ratio, torch.ones_like(ratio), atol=0.05 if start == "random" else 0)
+    # and far better than a random subset of the same size
+    rnd = torch.stack([torch.randperm(1024)[:256] for _ in range(3)])
+    assert (_covering_radius(xyz, a) < 0.8 * _covering_radius(xyz, rnd)).all()
+
+
+def test_fps_small_clouds_and_one_sample():
+    for n in (1, 2, 3, 7):
+        xyz = _cloud(b=2, n=n, seed=31)
+        for s in range(1, n + 1):
+            idx = ops.farthest_point_sample(xyz, s, start="first")
+            assert idx.shape == (2, s) and idx[:, 0].tolist() == [0, 0]
+            assert all(len(set(row)) == s for row in idx.tolist())
+
+
+def test_knn_duplicates_and_ties():
+    base = _cloud(b=2, n=20, seed=32)
+    ref = torch.cat([base, base, base], dim=1)  # every position three times
+    d2, idx = ops.knn(base, ref, 3)
+    assert torch.equal(d2, torch.zeros_like(d2))  # exactly zero for coincident points
+    for b in range(2):
+        for s in range(20):
+            assert sorted(idx[b, s].tolist()) == [s, s + 20, s + 40]
+    d2, idx = ops.knn(base, ref, 5)
+    assert (d2[..., 3:] > 0).all() and (d2[..., 1:] >= d2[..., :-1]).all()
+    same = torch.zeros(1, 8, 3)
+    d2, idx = ops.knn(same, same, 8)
+    assert torch.equal(d2, torch.zeros(1, 8, 8))
+    assert all(sorted(row) == list(range(8)) for row in idx[0].tolist())
+
+
+def test_knn_in_radius_truncates_knn():
+    xyz = _cloud(b=2, n=300, seed=33)
+    centers = torch.cat([_cloud(b=2, n=40, seed=34), torch.full((2, 2, 3), 3.0)], dim=1)
+    full_d2, full_idx = ops.knn(centers, xyz, 24)
+    d2, idx = ops.knn_in_radius(centers, xyz, 24, 0.3)
+    inside = full_d2 <= 0.09
+    inside[..., 0] = True
+    assert torch.equal(torch.isfinite(d2), inside)
+    assert torch.equal(d2[inside], full_d2[inside])
+    assert torch.equal(idx[..., 0], full_idx[..., 0])
+    assert torch.equal(idx[~inside], idx[..., :1].expand_as(idx)[~inside])
+    assert not torch.isfinite(d2[:, -2:, 1:]).any() and torch.isfinite(d2[:, -2:, 0]).all()
+    # exact for every smaller radius / size
+    for r, k in [(0.1, 8), (0.2, 16), (0.3, 24)]:
+        assert torch.equal(
+            ops.ball_query_from_knn(d2, idx, r, k), ops.ball_query_from_knn(full_d2, full_idx, r, k)
+        )
+    with pytest.raises(ValueError, match="radius"):
+        ops.knn_in_radius(centers, xyz, 4, 0.0)
+
+
+def test_ball_query_paths_agree_on_random_clouds():
+    xyz = _cloud(b=4, n=1024, seed=35)
+    centers = ops.gather_points(xyz, ops.farthest_point_sample(xyz, 256))
+    for r, k in [(0.1, 16), (0.2, 32), (0.4, 64)]:
+        a = ops.ball_query(xyz, centers, r, k, backend="numpy")
+        b = ops.ball_query(xyz, centers, r, k, backend="torch")
+        assert a.shape == b.shape == (4, 256, k)
+        # identical up to the order of equidistant points: compare sorted sets of positions
+        assert torch.equal(a.sort(-1)[0], b.sort(-1)[0])
+
+
+def test_ball_query_fewer_points_than_k_in_ball_with_duplicates():
+    # 3 distinct positions inside the ball (one duplicated), the rest far away
+    inside = torch.tensor([[0.0, 0, 0], [0.05, 0, 0], [0.05, 0, 0], [0, 0.08, 0]])
+    far = torch.rand(20, 3, generator=torch.Generator().manual_seed(36)) + 2.0
+    xyz = torch.cat([far[:10], inside, far[10:]])[None]
+    idx = ops.ball_query(xyz, torch.zeros(1, 1, 3), 0.1, 8)
+    got = idx[0, 0].tolist()
+    assert got[0] == 10  # the coincident point is the nearest
+    assert set(got[1:3]) == {11, 12} and got[3] == 13  # duplicates are two points
+    assert got[4:] == [10] * 4  # padding repeats the nearest one
+
+
+def test_backend_selection_and_errors():
+    xyz = _cloud(b=1, n=16, seed=37)
+    with pytest.raises(ValueError, match="backend"):
+        ops.knn(xyz, xyz, 2, backend="cuda")
+    with pytest.raises(ValueError, match="backend"), ops.use_backend("nope"):
+        pass
+    assert ops._numpy_path(xyz, "auto") is True  # CPU tensors take the numpy path
+    with ops.use_backend("torch"):
+        assert ops._numpy_path(xyz, None) is False
+        assert ops._numpy_path(xyz, "numpy") is True
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_cuda_tensors_take_the_torch_path_and_match_cpu():
+    xyz = _cloud(b=2, n=512, seed=38)
+    with ops.use_backend("auto"):
+        cpu = ops.ball_query(xyz, xyz[:, :64], 0.3, 16)
+        gpu = ops.ball_query(xyz.cuda(), xyz[:, :64].cuda(), 0.3, 16)
+        assert gpu.is_cuda and torch.equal(cpu.sort(-1)[0], gpu.cpu().sort(-1)[0])
+        fps = ops.farthest_point_sample(xyz.cuda(), 64)
+        assert fps.is_cuda and torch.equal(fps.cpu(), ops.farthest_point_sample(xyz, 64))

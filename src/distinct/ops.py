@@ -18,23 +18,56 @@ spirit of PyTorch3D's ``ops``.  Conventions shared by every function:
   ``sum_c (a_c - b_c) ** 2`` (not with the ``|a|^2 + |b|^2 - 2ab`` expansion),
   so they are exact up to one rounding per term, never negative, exactly zero
   for coincident points and independent of the order of the other points.
+
+Two implementations of every neighbour search and of FPS, chosen by the device
+of the input (``backend="auto"``, the default):
+
+* CPU tensors use the *numpy* path: ``fpsample`` (QuickFPS, a bucketed
+  KD-tree FPS in Rust) and one ``scipy.spatial.cKDTree`` over the whole batch
+  (clouds shifted apart so they cannot mix), queried with ``workers`` threads
+  and, for ball queries, ``distance_upper_bound`` pruning.  No Python loop per
+  point (FPS loops over the clouds of the batch only).
+* CUDA (or any non-CPU) tensors use the *torch* path: batched, chunked
+  distance blocks with ``topk``, and FPS as ``S`` vectorised iterations.
+
+Both paths return the same indices up to the order of exactly equidistant
+points (FPS: the choice among exactly tied farthest points).  Pass
+``backend="torch"`` / ``"numpy"`` to force one, or change the default for a
+block of code with :func:`use_backend`.  Distances returned by :func:`knn`
+are always recomputed coordinate-wise from the indices (same values on both
+paths).  Without ``fpsample`` installed, FPS falls back to the torch path.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import math
+from collections.abc import Iterator
+
+import numpy as np
 import torch
 import torch.nn.functional as F
+from scipy.spatial import cKDTree
 from torch import Tensor
 
+try:  # optional at import time: FPS falls back to the torch path without it
+    import fpsample
+except ImportError:  # pragma: no cover - fpsample is a core dependency
+    fpsample = None
+
 __all__ = [
+    "BACKENDS",
     "FPS_STARTS",
     "ball_query",
     "ball_query_from_knn",
     "farthest_point_sample",
     "gather_points",
     "knn",
+    "knn_in_radius",
     "square_distance",
     "three_nn_interpolate",
+    "use_backend",
 ]
 
 FPS_STARTS = ("farthest_from_centroid", "first", "random")
@@ -43,6 +76,38 @@ FPS_STARTS = ("farthest_from_centroid", "first", "random")
 # materialised by the neighbour searches (float32: 4 bytes per element).  Small
 # blocks stay cache resident, which is faster on CPU than one big block.
 _MAX_BLOCK_ELEMENTS = 1 << 19
+
+BACKENDS = ("auto", "numpy", "torch")
+_default_backend = "auto"
+
+# QuickFPS bucket height (bucket size 2^h); h = 3 is the fastest for clouds of 1k-10k points.
+_FPS_BUCKET_HEIGHT = 3
+
+
+@contextlib.contextmanager
+def use_backend(backend: str) -> Iterator[None]:
+    """Make ``backend`` (one of :data:`BACKENDS`) the default of every op in this block.
+
+    Example: ``with use_backend("torch"): model(x)`` runs a CPU model on the torch path.
+    """
+    global _default_backend
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    previous, _default_backend = _default_backend, backend
+    try:
+        yield
+    finally:
+        _default_backend = previous
+
+
+def _numpy_path(x: Tensor, backend: str | None) -> bool:
+    """True when the CPU (numpy / scipy / fpsample) implementation should run."""
+    backend = _default_backend if backend is None else backend
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "auto":
+        return x.device.type == "cpu"
+    return backend == "numpy"
 
 
 def _check_points(name: str, x: Tensor, dim: int | None = 3) -> None:
@@ -78,60 +143,25 @@ def _chunk_size(batch: int, num_ref: int, num_query: int) -> int:
     return max(1, min(num_query, _MAX_BLOCK_ELEMENTS // max(1, batch * num_ref)))
 
 
-@torch.no_grad()
-def farthest_point_sample(
-    xyz: Tensor, num_samples: int, start: str = "farthest_from_centroid"
-) -> Tensor:
-    """Iterative farthest point sampling (FPS).
-
-    Picks ``num_samples`` points per cloud; each new point is the one whose
-    squared distance to the already selected set is largest (ties: lowest
-    index, i.e. ``torch.argmax`` semantics).
-
-    Args:
-        xyz: ``(B, N, 3)`` point clouds (any float dtype).
-        num_samples: ``S`` with ``1 <= S <= N``; ``ValueError`` otherwise.
-        start: how the first point is chosen:
-
-            * ``"farthest_from_centroid"`` (default): the point farthest from
-              the cloud's centroid.  Deterministic, and invariant to permuting
-              the input points (the *sequence* of selected points is the same;
-              the returned indices follow the permutation), provided there
-              are no exact distance ties.
-            * ``"first"``: point 0 (the classic CUDA-kernel convention).
-            * ``"random"``: a uniformly random point per cloud, drawn with
-              ``torch.randint`` (respects ``torch.manual_seed``).
-
-    Returns:
-        ``(B, S)`` ``long`` indices into the point dimension, in selection
-        order; no autograd history.  Indices are distinct as long as the cloud
-        has at least ``S`` distinct points; with duplicates (fewer distinct
-        positions than ``S``) the remaining picks are repeated positions, with
-        no error.
-
-    Complexity: ``S`` iterations, each vectorised over ``B x N``.
-    """
-    _check_points("xyz", xyz)
-    bsz, n, _ = xyz.shape
-    if not 1 <= num_samples <= n:
-        raise ValueError(f"num_samples must be in [1, N={n}], got {num_samples}")
-    if start not in FPS_STARTS:
-        raise ValueError(f"start must be one of {FPS_STARTS}, got {start!r}")
-    device = xyz.device
-    pts = xyz.float() if xyz.dtype in (torch.float16, torch.bfloat16) else xyz
+def _fps_first(pts: Tensor, start: str) -> Tensor:
+    """(B,) index of the first FPS pick for each cloud."""
+    bsz, n, _ = pts.shape
     if start == "farthest_from_centroid":
         centroid = pts.mean(dim=1, keepdim=True)
-        first = (pts - centroid).square().sum(-1).argmax(dim=1)
-    elif start == "first":
-        first = torch.zeros(bsz, dtype=torch.long, device=device)
-    else:
-        first = torch.randint(0, n, (bsz,), device=device)
+        return (pts - centroid).square().sum(-1).argmax(dim=1)
+    if start == "first":
+        return torch.zeros(bsz, dtype=torch.long, device=pts.device)
+    return torch.randint(0, n, (bsz,), device=pts.device)
 
+
+def _fps_torch(pts: Tensor, num_samples: int, first: Tensor) -> Tensor:
+    """Exact FPS as ``S`` iterations vectorised over ``B x N`` (ties: lowest index)."""
+    bsz, n, _ = pts.shape
     # Channels-first copy so that the per-iteration reduction over the 3
     # coordinates is vectorised along N; buffers are reused across iterations.
     pts_t = pts.transpose(1, 2).contiguous()  # (B, 3, N)
-    out = torch.empty(bsz, num_samples, dtype=torch.long, device=device)
-    min_d2 = torch.full((bsz, n), float("inf"), dtype=pts.dtype, device=device)
+    out = torch.empty(bsz, num_samples, dtype=torch.long, device=pts.device)
+    min_d2 = torch.full((bsz, n), float("inf"), dtype=pts.dtype, device=pts.device)
     d2 = torch.empty_like(min_d2)
     diff = torch.empty_like(pts_t)
     cur = first
@@ -148,14 +178,189 @@ def farthest_point_sample(
     return out
 
 
+@functools.cache
+def _quickfps_honours_start() -> bool:
+    """Whether fpsample's QuickFPS starts where it is told.
+
+    fpsample 1.0.2's bucket (QuickFPS) samplers map ``start_idx`` through their KD-tree
+    order (fpsample issue #2): the sequence is exact FPS, but from another first point.
+    Probed once on a tiny cloud so that a fixed release is used automatically.
+    """
+    pts = np.random.default_rng(0).random((64, 3)).astype(np.float32)
+    return all(
+        int(fpsample.bucket_fps_kdline_sampling(pts, 2, 3, start)[0]) == start
+        for start in (0, 17, 63)
+    )
+
+
+def _fps_numpy(pts: Tensor, num_samples: int, first: Tensor, start: str) -> Tensor:
+    """Exact FPS in Rust (fpsample), one call per cloud of the batch.
+
+    QuickFPS (``bucket_fps_kdline_sampling``, bucket height 3) where its first point is
+    the requested one or any uniform one (``start="random"``: the KD-tree order maps a
+    uniform start to a uniform start); the plain exact sampler otherwise.
+    """
+    n = pts.shape[1]
+    if num_samples == 1:
+        return first.cpu().view(-1, 1).clone()
+    cloud = pts.detach().to("cpu", torch.float32).numpy()
+    first_np = first.cpu().numpy()
+    height = max(1, min(_FPS_BUCKET_HEIGHT, int(math.log2(n))))
+    if start == "random" or _quickfps_honours_start():
+        def sample(c, f):
+            return fpsample.bucket_fps_kdline_sampling(c, num_samples, height, f)
+    else:
+        def sample(c, f):
+            return fpsample.fps_sampling(c, num_samples, f)
+    out = np.empty((len(cloud), num_samples), dtype=np.int64)
+    for b, c in enumerate(cloud):  # one Rust call per cloud (not per point)
+        out[b] = sample(c, int(first_np[b]))
+    return torch.from_numpy(out)
+
+
 @torch.no_grad()
-def knn(query: Tensor, ref: Tensor, k: int) -> tuple[Tensor, Tensor]:
+def farthest_point_sample(
+    xyz: Tensor,
+    num_samples: int,
+    start: str = "farthest_from_centroid",
+    backend: str | None = None,
+) -> Tensor:
+    """Iterative farthest point sampling (FPS).
+
+    Picks ``num_samples`` points per cloud; each new point is the one whose
+    squared distance to the already selected set is largest.
+
+    Args:
+        xyz: ``(B, N, 3)`` point clouds (any float dtype).
+        num_samples: ``S`` with ``1 <= S <= N``; ``ValueError`` otherwise.
+        start: how the first point is chosen:
+
+            * ``"farthest_from_centroid"`` (default): the point farthest from
+              the cloud's centroid.  Deterministic, and invariant to permuting
+              the input points (the *sequence* of selected points is the same;
+              the returned indices follow the permutation), provided there
+              are no exact distance ties.
+            * ``"first"``: point 0 (the classic CUDA-kernel convention).
+            * ``"random"``: a uniformly random point per cloud, drawn with
+              ``torch.randint`` (respects ``torch.manual_seed``).
+        backend: ``None`` (the :func:`use_backend` default, ``"auto"``: by
+            device), ``"numpy"`` (fpsample's QuickFPS, float32) or ``"torch"``.
+
+    Returns:
+        ``(B, S)`` ``long`` indices into the point dimension, in selection
+        order, on ``xyz``'s device; no autograd history.  Indices are distinct
+        as long as the cloud has at least ``S`` distinct points; with
+        duplicates (fewer distinct positions than ``S``) the remaining picks
+        are repeated positions, with no error.
+
+    Both paths are *exact* FPS (QuickFPS prunes with a KD-tree, it does not
+    approximate): they pick the same sequence up to exactly tied distances
+    (torch: lowest index wins; fpsample: its own order).  The covering radius
+    ``max_n min_s ||x_n - x_s||`` is therefore the same (ratio 1.000, see
+    ``benchmarks/bench_ops.py``).
+
+    Complexity: torch, ``S`` iterations vectorised over ``B x N``; numpy,
+    ``O(N log N + S * bucket)`` per cloud in Rust.
+    """
+    _check_points("xyz", xyz)
+    _, n, _ = xyz.shape
+    if not 1 <= num_samples <= n:
+        raise ValueError(f"num_samples must be in [1, N={n}], got {num_samples}")
+    if start not in FPS_STARTS:
+        raise ValueError(f"start must be one of {FPS_STARTS}, got {start!r}")
+    pts = xyz.float() if xyz.dtype in (torch.float16, torch.bfloat16) else xyz
+    first = _fps_first(pts, start)
+    if _numpy_path(xyz, backend) and fpsample is not None:
+        return _fps_numpy(pts, num_samples, first, start).to(xyz.device)
+    return _fps_torch(pts, num_samples, first)
+
+
+def _knn_torch(query: Tensor, ref: Tensor, k: int) -> Tensor:
+    """Indices of the k nearest (ascending), chunked distance blocks + topk."""
+    bsz, s, _ = query.shape
+    step = _chunk_size(bsz, ref.shape[1], s)
+    idxs = []
+    for lo in range(0, s, step):
+        d2 = square_distance(query[:, lo : lo + step], ref)
+        if k == 1:
+            idxs.append(d2.argmin(dim=-1, keepdim=True))
+        else:
+            idxs.append(d2.topk(k, dim=-1, largest=False, sorted=True)[1])
+    return idxs[0] if len(idxs) == 1 else torch.cat(idxs, dim=1)
+
+
+def _knn_numpy(query: Tensor, ref: Tensor, k: int, radius: float | None) -> Tensor:
+    """k nearest with one cKDTree over the batch; beyond ``radius``: index ``-1``.
+
+    The clouds are shifted apart along x by more than any within-cloud distance, so a
+    query's ``k <= N`` nearest all lie in its own cloud.  Slot 0 is always the nearest
+    point overall (a second, unbounded query for the rows whose ball is empty).
+    """
+    bsz, s, _ = query.shape
+    n = ref.shape[1]
+    q = query.detach().to("cpu", torch.float64).numpy()
+    r = ref.detach().to("cpu", torch.float64).numpy()
+    lo = min(q.min(), r.min()) if q.size else 0.0
+    span = max(q.max(), r.max()) - lo if q.size else 0.0
+    pitch = 4.0 * span + 4.0 * (radius or 0.0) + 1.0
+    shift = (np.arange(bsz, dtype=np.float64) * pitch)[:, None]
+    r_flat = r.reshape(-1, 3).copy()
+    q_flat = q.reshape(-1, 3).copy()
+    r_flat[:, 0] += np.repeat(shift[:, 0], n)
+    q_flat[:, 0] += np.repeat(shift[:, 0], s)
+    tree = cKDTree(r_flat, leafsize=16, balanced_tree=False, compact_nodes=False)
+    workers = max(1, torch.get_num_threads())
+    if radius is None:
+        _, idx = tree.query(q_flat, k=k, workers=workers)
+    else:
+        # distance_upper_bound is strict and in float64: widen it a little; the exact
+        # float32 ``d2 <= r^2`` test is applied on the recomputed distances afterwards.
+        bound = float(np.nextafter(radius * (1 + 1e-6), np.inf))
+        _, idx = tree.query(q_flat, k=k, distance_upper_bound=bound, workers=workers)
+        idx = np.asarray(idx).reshape(len(q_flat), k)
+        empty = np.flatnonzero(idx[:, 0] == len(r_flat))
+        if len(empty):
+            idx[empty, 0] = tree.query(q_flat[empty], k=1, workers=workers)[1]
+        idx = np.where(idx == len(r_flat), -1, idx)
+    idx = np.asarray(idx, dtype=np.int64).reshape(bsz, s, k)
+    local = idx - (np.arange(bsz, dtype=np.int64) * n)[:, None, None]
+    return torch.from_numpy(np.where(idx < 0, -1, local))
+
+
+def _sorted_dist2(
+    query: Tensor, ref: Tensor, idx: Tensor, valid: Tensor | None = None
+) -> tuple[Tensor, Tensor]:
+    """Coordinate-wise squared distances to ``ref[idx]`` (``inf`` where not ``valid``),
+    re-sorted ascending (stable) so both paths agree on values and order."""
+    diff = gather_points(ref, idx) - query.unsqueeze(2)  # (B, S, K, 3)
+    dist2 = diff.square_().sum(-1)
+    if valid is not None:
+        dist2 = dist2.masked_fill_(~valid, float("inf"))
+    if dist2.shape[-1] > 1:
+        dist2, order = dist2.sort(dim=-1, stable=True)
+        idx = idx.gather(-1, order)
+    return dist2, idx
+
+
+def _check_knn_args(query: Tensor, ref: Tensor, k: int) -> None:
+    _check_points("query", query)
+    _check_points("ref", ref)
+    if query.shape[0] != ref.shape[0]:
+        raise ValueError("query and ref must have the same batch size")
+    n = ref.shape[1]
+    if not 1 <= k <= n:
+        raise ValueError(f"k must be in [1, N={n}], got {k}")
+
+
+@torch.no_grad()
+def knn(query: Tensor, ref: Tensor, k: int, backend: str | None = None) -> tuple[Tensor, Tensor]:
     """k nearest neighbours of every query point among the reference points.
 
     Args:
         query: ``(B, S, 3)`` query points.
         ref: ``(B, N, 3)`` reference points.
         k: number of neighbours, ``1 <= k <= N`` (``ValueError`` otherwise).
+        backend: ``None`` (default: by device), ``"numpy"`` (cKDTree) or ``"torch"``.
 
     Returns:
         ``(dist2, idx)``, both ``(B, S, k)``: squared distances in ascending
@@ -164,30 +369,50 @@ def knn(query: Tensor, ref: Tensor, k: int) -> tuple[Tensor, Tensor]:
         autograd history (recompute distances from the indices if gradients
         w.r.t. positions are needed).
 
-    Memory: processed in chunks of queries so that at most ``~2^19`` distances
-    are materialised at once (cache-sized blocks).
+    Memory: torch path, chunks of queries so that at most ``~2^19`` distances
+    are materialised at once (cache-sized blocks); numpy path, one KD-tree of
+    the ``B x N`` reference points.
     """
-    _check_points("query", query)
-    _check_points("ref", ref)
-    if query.shape[0] != ref.shape[0]:
-        raise ValueError("query and ref must have the same batch size")
-    bsz, s, _ = query.shape
-    n = ref.shape[1]
-    if not 1 <= k <= n:
-        raise ValueError(f"k must be in [1, N={n}], got {k}")
-    step = _chunk_size(bsz, n, s)
-    dists, idxs = [], []
-    for lo in range(0, s, step):
-        d2 = square_distance(query[:, lo : lo + step], ref)
-        if k == 1:
-            d, i = d2.min(dim=-1, keepdim=True)
-        else:
-            d, i = d2.topk(k, dim=-1, largest=False, sorted=True)
-        dists.append(d)
-        idxs.append(i)
-    if len(dists) == 1:
-        return dists[0], idxs[0]
-    return torch.cat(dists, dim=1), torch.cat(idxs, dim=1)
+    _check_knn_args(query, ref, k)
+    if _numpy_path(query, backend):
+        idx = _knn_numpy(query, ref, k, None).to(query.device)
+    else:
+        idx = _knn_torch(query, ref, k)
+    return _sorted_dist2(query, ref, idx)
+
+
+@torch.no_grad()
+def knn_in_radius(
+    query: Tensor, ref: Tensor, k: int, radius: float, backend: str | None = None
+) -> tuple[Tensor, Tensor]:
+    """The :func:`knn` result truncated to a ball: a cheaper input for :func:`ball_query_from_knn`.
+
+    Args:
+        query, ref, k, backend: as in :func:`knn`.
+        radius: ``r > 0``.
+
+    Returns:
+        ``(dist2, idx)``, both ``(B, S, k)``.  Slot 0 is the nearest point
+        overall with its true distance; the other slots hold the nearest
+        points with ``dist2 <= r^2`` in ascending order, and every slot past
+        them has ``dist2 = inf`` and repeats slot 0's index.  Hence
+        ``ball_query_from_knn(dist2, idx, r', k')`` is exact for every
+        ``r' <= r`` and ``k' <= k`` (several radii share one search) while the
+        numpy path only visits the ball (KD-tree ``distance_upper_bound``).
+    """
+    _check_knn_args(query, ref, k)
+    if radius <= 0:
+        raise ValueError(f"radius must be positive, got {radius}")
+    if _numpy_path(query, backend):
+        idx = _knn_numpy(query, ref, k, float(radius)).to(query.device)
+        valid = idx >= 0
+        dist2, idx = _sorted_dist2(query, ref, torch.where(valid, idx, idx[..., :1]), valid)
+    else:
+        dist2, idx = _sorted_dist2(query, ref, _knn_torch(query, ref, k))
+    inside = dist2 <= radius * radius
+    inside[..., 0] = True
+    dist2 = torch.where(inside, dist2, torch.full_like(dist2, float("inf")))
+    return dist2, torch.where(inside, idx, idx[..., :1])
 
 
 @torch.no_grad()
@@ -195,7 +420,8 @@ def ball_query_from_knn(dist2: Tensor, idx: Tensor, radius: float, k: int) -> Te
     """Turn a sorted k-NN result into a ball-query result.
 
     Args:
-        dist2, idx: ``(B, S, K)`` output of :func:`knn` (ascending distances).
+        dist2, idx: ``(B, S, K)`` output of :func:`knn` (ascending distances)
+            or of :func:`knn_in_radius` with a radius ``>= radius``.
         radius: ball radius ``r > 0``; a point is inside if ``dist2 <= r^2``.
         k: ``1 <= k``; if ``k > K`` the result is still ``(B, S, k)``, the
             extra slots are padding.
@@ -222,7 +448,9 @@ def ball_query_from_knn(dist2: Tensor, idx: Tensor, radius: float, k: int) -> Te
 
 
 @torch.no_grad()
-def ball_query(xyz: Tensor, centers: Tensor, radius: float, k: int) -> Tensor:
+def ball_query(
+    xyz: Tensor, centers: Tensor, radius: float, k: int, backend: str | None = None
+) -> Tensor:
     """Up to ``k`` nearest points within ``radius`` of each center.
 
     Args:
@@ -232,6 +460,7 @@ def ball_query(xyz: Tensor, centers: Tensor, radius: float, k: int) -> Tensor:
             ``||xyz[n] - centers[s]||^2 <= r^2``.
         k: number of neighbours returned per center, ``k >= 1`` (``k`` may
             exceed ``N``; the extra slots are padding).
+        backend: ``None`` (default: by device), ``"numpy"`` or ``"torch"``.
 
     Returns:
         ``(B, S, k)`` ``long`` indices into ``xyz``'s point dimension, no
@@ -248,12 +477,15 @@ def ball_query(xyz: Tensor, centers: Tensor, radius: float, k: int) -> Tensor:
         Hence every entry is a valid index and ``out[..., 0]`` is always the
         nearest point.
 
-    Implementation: one ``topk`` (not a full sort) over ``min(k, N)`` of the
-    squared distances, chunked over centers to bound memory.
+    Implementation: :func:`knn_in_radius` (torch: one chunked ``topk``, not a
+    full sort; numpy: a KD-tree query pruned at ``radius``), then
+    :func:`ball_query_from_knn`.
     """
     _check_points("xyz", xyz)
     _check_points("centers", centers)
-    dist2, idx = knn(centers, xyz, min(k, xyz.shape[1]))
+    if k < 1:
+        raise ValueError(f"k must be >= 1, got {k}")
+    dist2, idx = knn_in_radius(centers, xyz, min(k, xyz.shape[1]), radius, backend)
     return ball_query_from_knn(dist2, idx, radius, k)
 
 

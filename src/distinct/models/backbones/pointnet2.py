@@ -45,7 +45,7 @@ from distinct.ops import (
     ball_query_from_knn,
     farthest_point_sample,
     gather_points,
-    knn,
+    knn_in_radius,
     three_nn_interpolate,
 )
 
@@ -111,7 +111,10 @@ class SetAbstraction(nn.Module):
         with torch.no_grad():
             centers_idx = farthest_point_sample(xyz, s, start=self.fps_start)
             new_xyz = gather_points(xyz, centers_idx)
-            d2, nn_idx = knn(new_xyz, xyz, min(max(self.num_neighbors), num_prev))
+            # one search pruned at the largest radius serves every scale of the level
+            d2, nn_idx = knn_in_radius(
+                new_xyz, xyz, min(max(self.num_neighbors), num_prev), max(self.radii)
+            )
         bsz, _, c_in = feats.shape if feats is not None else (*xyz.shape[:2], 0)
         offset = torch.arange(bsz, device=xyz.device) * num_prev
         outs = []
