@@ -1,0 +1,52 @@
+"""Smoke test: every benchmark script runs with --quick and prints JSON lines."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data" / "modelnet10" / "train.h5"
+
+EXPECTED = {
+    "bench_ops.py": {"fps", "ball_query", "knn", "three_nn_interpolate"},
+    "bench_train.py": {"train_step", "inference"},
+    "bench_clustering.py": {"clustering"},
+    "bench_epoch.py": {"epoch"},
+}
+
+
+def run_quick(script: str) -> list[dict]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--quick"],
+                         capture_output=True, text=True, env=env, timeout=600, cwd=ROOT)
+    assert out.returncode == 0, out.stderr[-3000:]
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    return [json.loads(ln) for ln in lines]
+
+
+@pytest.mark.parametrize("script", sorted(EXPECTED))
+def test_benchmark_quick_prints_json_rows(script):
+    if script == "bench_epoch.py" and not DATA.exists():
+        pytest.skip(f"ModelNet10 not found at {DATA}")
+    rows = run_quick(script)
+    assert rows[0]["kind"] == "machine" and rows[0]["cores"] >= 1
+    benches = {r["bench"] for r in rows[1:]}
+    assert benches == EXPECTED[script]
+    for r in rows[1:]:
+        timed = [v for k, v in r.items() if k in ("ms", "ms_per_cloud", "seconds", "epoch_s")]
+        assert timed and all(v > 0 for v in timed), r
+    if script in ("bench_ops.py", "bench_train.py"):
+        # the naive references ran in the same process and gave a ratio
+        assert any("speedup" in r for r in rows[1:])
+    if script == "bench_ops.py":
+        fps = [r for r in rows if r["bench"] == "fps" and r.get("start") == "first"]
+        assert all(r["covering_ratio"] == pytest.approx(1.0) for r in fps)  # exact FPS
+    if script == "bench_clustering.py":
+        assert {r["method"] for r in rows[1:]} == {"dense_rbf", "spectral_knn", "kmeans"}
+        assert all(r["ari"] >= 0.95 and r["peak_mb"] >= 0 for r in rows[1:])
