@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 import sklearn
 from scipy import sparse
-from sklearn.cluster import AgglomerativeClustering, KMeans, SpectralClustering
+from sklearn.cluster import AgglomerativeClustering, KMeans, SpectralClustering, kmeans_plusplus
 from sklearn.neighbors import kneighbors_graph
 
 
@@ -150,10 +150,15 @@ def kmeans(
         import faiss
 
         x = np.ascontiguousarray(bank, dtype=np.float32)
-        model = faiss.Kmeans(x.shape[1], num_clusters, niter=50, nredo=n_init, seed=seed,
-                             min_points_per_centroid=1, max_points_per_centroid=1 << 30)
-        model.train(x)
-        return model.index.search(x, 1)[1][:, 0].astype(np.int64)
+        best = None
+        for restart in range(max(1, n_init)):  # k-means++ seeding, as scikit-learn
+            init, _ = kmeans_plusplus(x, num_clusters, random_state=seed + restart)
+            model = faiss.Kmeans(x.shape[1], num_clusters, niter=50, seed=seed + restart,
+                                 min_points_per_centroid=1, max_points_per_centroid=1 << 30)
+            model.train(x, init_centroids=init.astype(np.float32))
+            if best is None or model.obj[-1] < best.obj[-1]:
+                best = model
+        return best.index.search(x, 1)[1][:, 0].astype(np.int64)
     return KMeans(n_clusters=num_clusters, n_init=n_init, random_state=seed).fit_predict(
         bank
     ).astype(np.int64)
