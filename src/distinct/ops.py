@@ -22,8 +22,9 @@ spirit of PyTorch3D's ``ops``.  Conventions shared by every function:
 Two implementations of every neighbour search and of FPS, chosen by the device
 of the input (``backend="auto"``, the default):
 
-* CPU tensors use the *numpy* path: ``fpsample`` (QuickFPS, a bucketed
-  KD-tree FPS in Rust) and one ``scipy.spatial.cKDTree`` over the whole batch
+* CPU tensors use the *numpy* path: ``fpsample``'s exact FPS in Rust (QuickFPS,
+  a KD-tree-bucketed FPS, where it honours the start; see
+  :func:`farthest_point_sample`) and one ``scipy.spatial.cKDTree`` over the whole batch
   (clouds shifted apart so they cannot mix), queried with ``workers`` threads
   and, for ball queries, ``distance_upper_bound`` pruning.  No Python loop per
   point (FPS loops over the clouds of the batch only).
@@ -253,14 +254,20 @@ def farthest_point_sample(
         duplicates (fewer distinct positions than ``S``) the remaining picks
         are repeated positions, with no error.
 
-    Both paths are *exact* FPS (QuickFPS prunes with a KD-tree, it does not
-    approximate): they pick the same sequence up to exactly tied distances
-    (torch: lowest index wins; fpsample: its own order).  The covering radius
-    ``max_n min_s ||x_n - x_s||`` is therefore the same (ratio 1.000, see
-    ``benchmarks/bench_ops.py``).
+    Both paths are *exact* FPS: from the same first point they pick the same
+    sequence up to exactly tied distances (torch: lowest index wins), so the
+    covering radius ``max_n min_s ||x_n - x_s||`` is the same (ratio 1.000 in
+    ``benchmarks/bench_ops.py``).  The numpy path runs fpsample's Rust
+    samplers: QuickFPS (``bucket_fps_kdline_sampling``, a KD-tree-bucketed
+    exact FPS, 2-7x faster than the torch loop) for ``start="random"``, and the
+    plain exact sampler for the deterministic starts, because fpsample 1.0's
+    QuickFPS maps the start index through its KD-tree order (its issue #2):
+    with ``start="random"`` the first point is then still uniform and
+    reproducible under ``torch.manual_seed``, but not the same point as on
+    the torch path.
 
     Complexity: torch, ``S`` iterations vectorised over ``B x N``; numpy,
-    ``O(N log N + S * bucket)`` per cloud in Rust.
+    ``O(S N)`` (plain) or far less (QuickFPS) per cloud in Rust.
     """
     _check_points("xyz", xyz)
     _, n, _ = xyz.shape
