@@ -9,20 +9,30 @@ import pytest
 import torch
 
 from distinct.models.backbones import (
+    DGCNNBackbone,
+    PointCNNBackbone,
     PointNet2MSGBackbone,
     PointNet2SSGBackbone,
     PointNetBackbone,
 )
 
 N = 256
-BACKBONES = [PointNetBackbone, PointNet2SSGBackbone, PointNet2MSGBackbone]
+BACKBONES = [PointNetBackbone, PointNet2SSGBackbone, PointNet2MSGBackbone, PointCNNBackbone,
+             DGCNNBackbone]
 IDS = [c.__name__ for c in BACKBONES]
+WITH_HEAD = [c for c in BACKBONES if c is not PointCNNBackbone]  # PointCNN ends in its decoder
 
 
 def _small(cls, **kw):
     """Reduced widths so the whole file stays fast; same code paths as the defaults."""
     if cls is PointNetBackbone:
         cfg = dict(local_mlp=[16, 16], global_mlp=[16, 32, 64], seg_mlp=[32, 32])
+    elif cls is PointCNNBackbone:  # radii and ratios for N = 256 filled-ball test clouds
+        cfg = dict(sample_ratios=[0.5, 0.25, 0.125, 0.0625], radii=[0.2, 0.4, 0.6, 0.8],
+                   channels=[16, 16, 32, 32], num_neighbors=[8, 8, 8, 8],
+                   lifted_channels=None, depth_multipliers=None, decoder_channels=[32, 32, 24])
+    elif cls is DGCNNBackbone:
+        cfg = dict(num_neighbors=8, edge_mlps=[[16, 16], [16]], emb_channels=32, seg_mlp=[32, 24])
     elif cls is PointNet2SSGBackbone:
         cfg = dict(
             mlps=[[16, 16, 32], [32, 32, 64]],
@@ -139,7 +149,7 @@ def test_no_nan_on_degenerate_clouds(cls):
             assert torch.isfinite(m(x)).all(), name
 
 
-@pytest.mark.parametrize("cls", BACKBONES, ids=IDS)
+@pytest.mark.parametrize("cls", WITH_HEAD, ids=[c.__name__ for c in WITH_HEAD])
 @pytest.mark.parametrize("head", ["bn_relu", "elu_bn", "linear"])
 def test_heads(cls, head):
     torch.manual_seed(3)
@@ -297,22 +307,83 @@ def test_pointnet2_without_global_level_is_local():
         PointNet2SSGBackbone(global_mlp=[], fp_mlps=[[8], [8], [8]])
 
 
+@pytest.fixture(scope="module")
+def airplanes():
+    """Three synthetic airplanes, 1,024 surface points each (unit sphere): the density the
+    shipped radii are designed for (filled-ball random clouds leave PointCNN's coarsest
+    query balls with only their centre)."""
+    from distinct.data.sources import load_synthetic
+
+    return torch.from_numpy(load_synthetic(num_shapes=3, pool_size=1024).points).float()
+
+
+def _random_projection_loss(y):
+    # not y.square().mean(): after a final train-mode BatchNorm (PointCNN's decoder) that is
+    # ~gamma^2 + beta^2 whatever the input, so no gradient would reach the earlier layers
+    w = torch.randn(y.shape, generator=torch.Generator().manual_seed(0))
+    return (y * w).sum()
+
+
 @pytest.mark.parametrize("name", BACKBONE_CONFS)
-def test_every_config_trains_and_is_permutation_equivariant(name):
-    """The shipped sizes (not only the reduced test sizes): gradients everywhere, and eval
-    outputs permute with the input points."""
+def test_every_config_trains_and_is_permutation_equivariant(name, airplanes):
+    """Each conf/backbone/*.yaml at its shipped sizes: (B, N, M) output, a non-zero gradient
+    for every parameter, and in eval mode per-point features that permute with the input
+    points and a per-shape g (DistinctNet with CBAM) that does not change."""
+    from distinct.models.attention import CBAMAttention
+    from distinct.models.network import DistinctNet
+
     torch.manual_seed(0)
     m = _from_yaml(name).train()
-    out = m(_cloud(2, n=N))
-    out.square().mean().backward()
+    out = m(airplanes[:2])
+    assert out.shape == (2, 1024, m.out_channels)
+    _random_projection_loss(out).backward()
     dead = [n for n, p in m.named_parameters() if p.grad is None or p.grad.abs().sum() == 0]
     assert not dead, dead
-    _warm_bn(m)
-    x = _cloud(1, n=N, seed=5)
-    perm = torch.randperm(N)
+    net = DistinctNet(m, CBAMAttention(m.out_channels))
+    net.train()
     with torch.no_grad():
-        y, y_perm = m(x), m(x[:, perm])
-    assert torch.allclose(y[:, perm], y_perm, atol=1e-4)
+        for _ in range(2):
+            net(airplanes)
+    net.eval()
+    x = airplanes[2:]
+    perm = torch.randperm(x.shape[1], generator=torch.Generator().manual_seed(1))
+    with torch.no_grad():
+        y, y_perm = net(x), net(x[:, perm])
+    torch.testing.assert_close(y_perm["features"], y["features"][:, perm], atol=1e-4, rtol=1e-4)
+    torch.testing.assert_close(y_perm["g"], y["g"], atol=1e-5, rtol=1e-4)
+
+
+@pytest.mark.parametrize("name", BACKBONE_CONFS)
+def test_every_config_one_cloud_and_batch(name, airplanes):
+    """Eval mode: a cloud gives the same features alone and inside a batch."""
+    m = _from_yaml(name)
+    m.train()
+    with torch.no_grad():
+        m(airplanes)
+    m.eval()
+    with torch.no_grad():
+        one, batch = m(airplanes[1:2]), m(airplanes)
+    assert one.shape == (1, 1024, m.out_channels) and batch.shape == (3, 1024, m.out_channels)
+    torch.testing.assert_close(one[0], batch[1], atol=1e-5, rtol=1e-4)
+
+
+@pytest.mark.parametrize("name", BACKBONE_CONFS)
+def test_every_config_finite_on_degenerate_clouds(name):
+    """Duplicates, one position, a tight cluster with isolated outliers (query balls of a
+    single point): finite outputs and gradients in train mode, finite outputs in eval."""
+    torch.manual_seed(2)
+    m = _from_yaml(name)
+    for what, x in _degenerate_clouds().items():
+        m.train()
+        y = m(x)
+        _random_projection_loss(y).backward()
+        assert torch.isfinite(y).all(), what
+        for pname, p in m.named_parameters():
+            assert p.grad is None or torch.isfinite(p.grad).all(), (what, pname)
+        m.zero_grad()
+        m.eval()
+        with torch.no_grad():
+            assert torch.isfinite(m(x)).all(), what
 
 
 def test_pointnet2_without_xyz_skip_is_translation_invariant():

@@ -33,6 +33,7 @@ __all__ = [
     "farthest_point_sample",
     "gather_points",
     "knn",
+    "local_covariance",
     "square_distance",
     "three_nn_interpolate",
 ]
@@ -255,6 +256,33 @@ def ball_query(xyz: Tensor, centers: Tensor, radius: float, k: int) -> Tensor:
     _check_points("centers", centers)
     dist2, idx = knn(centers, xyz, min(k, xyz.shape[1]))
     return ball_query_from_knn(dist2, idx, radius, k)
+
+
+def local_covariance(xyz: Tensor, idx: Tensor) -> Tensor:
+    """Covariance of each neighbourhood's coordinates, flattened to 9 values.
+
+    The PointCNN input feature of the authors' code (``tf_util.tf_cov``):
+    for the ``K`` points ``q_1..q_K`` gathered by ``idx`` (padding repeats
+    included, as in the code) with mean ``m``,
+    ``C = sum_k (q_k - m)(q_k - m)^T / (K - 1)``, row-major ``C.reshape(9)``.
+
+    Args:
+        xyz: ``(B, N, 3)`` points.
+        idx: ``(B, S, K)`` ``long`` neighbour indices into ``xyz`` (e.g. from
+            :func:`ball_query`), ``K >= 1``.
+
+    Returns:
+        ``(B, S, 9)``; all zeros for ``K == 1`` (no spread to measure) and for
+        neighbourhoods of coincident points.  Differentiable w.r.t. ``xyz``.
+    """
+    _check_points("xyz", xyz)
+    if idx.dim() != 3 or idx.shape[0] != xyz.shape[0] or idx.shape[-1] < 1:
+        raise ValueError(f"idx must be (B={xyz.shape[0]}, S, K>=1), got {tuple(idx.shape)}")
+    k = idx.shape[-1]
+    nbrs = gather_points(xyz, idx)  # (B, S, K, 3)
+    centered = nbrs - nbrs.mean(dim=2, keepdim=True)
+    cov = centered.transpose(2, 3) @ centered  # (B, S, 3, 3)
+    return (cov / max(k - 1, 1)).reshape(*idx.shape[:2], 9)
 
 
 def gather_points(x: Tensor, idx: Tensor) -> Tensor:
