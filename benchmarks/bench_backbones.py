@@ -1,10 +1,13 @@
-"""Train-step time of every backbone config, in one process on the same clouds.
+"""Train-step time of every backbone config (every conf/backbone/*.yaml), in one process on
+the same clouds.
 
-    python benchmarks/bench_backbones.py [--batch 48] [--points 1024] [--repeats 3]
+    python benchmarks/bench_backbones.py [--batch 8] [--points 1024] [--repeats 3]
 
-A step is forward + backward + Adam on a (batch, points, 3) batch of unit-sphere clouds,
-which is what one training step of the default (16 anchors x anchor/positive/negative) costs.
-Prints the median ms per cloud and the ratio to the fastest config.
+A step is forward + backward + Adam on a (batch, points, 3) batch of unit-sphere clouds
+(``--batch 48`` is one step of the default: 16 anchors x anchor/positive/negative).
+The loss is a fixed random projection of the output (not its mean square, which a final
+train-mode BatchNorm such as PointCNN's makes nearly constant). Prints the parameter count,
+the median ms per cloud and the ratio to the fastest config.
 """
 
 from __future__ import annotations
@@ -31,10 +34,14 @@ def build(name: str) -> torch.nn.Module:
 
 def step_time(model: torch.nn.Module, x: torch.Tensor, repeats: int) -> float:
     opt = torch.optim.Adam(model.parameters())
+    weight = None
     times = []
     for i in range(repeats + 1):  # the first step warms up allocators and caches
         t0 = time.perf_counter()
-        model(x).square().mean().backward()
+        out = model(x)
+        if weight is None:
+            weight = torch.randn(out.shape, generator=torch.Generator().manual_seed(0))
+        (out * weight).sum().backward()
         opt.step()
         opt.zero_grad(set_to_none=True)
         if i:
@@ -44,7 +51,7 @@ def step_time(model: torch.nn.Module, x: torch.Tensor, repeats: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--batch", type=int, default=48)
+    parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--points", type=int, default=1024)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--configs", nargs="*", default=None)

@@ -401,3 +401,166 @@ def test_pointnet2_without_xyz_skip_is_translation_invariant():
     with torch.no_grad():
         a, b = with_skip(x), with_skip(x + 0.3)
     assert not torch.allclose(a, b, atol=1e-3)  # absolute xyz does reach the output
+
+
+# ------------------------------------------------------------------------------ PointCNN
+
+
+def test_pointcnn_parameter_count_matches_the_papers_network():
+    """Counted by hand from the authors' TF graph (pointfly layers: no bias before a BN,
+    gamma + beta per BN): X-Conv levels 27,248 + 28,664 + 45,680 + 110,816, decoder
+    98,816 + 82,432 + 37,120 + 16,640 = 447,416; CBAM (conv + bias + BN, twice 128 x 128, and
+    the 2 -> 1 spatial layer) 33,541: 480,957 = the paper's "0.48 M"."""
+    from distinct.models.attention import CBAMAttention
+
+    m = PointCNNBackbone()
+    count = lambda mod: sum(p.numel() for p in mod.parameters())  # noqa: E731
+    assert [count(level) for level in m.encoder] == [27248, 28664, 45680, 110816]
+    assert [count(d) for d in m.decoder] == [98816, 82432, 37120, 16640]
+    assert count(m) == 447416
+    assert count(m) + count(CBAMAttention(128)) == 480957
+    # derived sizes: C1//2, C1//4, C2//4, C3//4 and 4, ceil(C_l / C_{l-1})
+    derived = PointCNNBackbone(lifted_channels=None, depth_multipliers=None)
+    assert count(derived) == 447416
+    assert [lv.lift0.out_features for lv in derived.encoder] == [16, 8, 16, 32]
+    assert [lv.depthwise.shape[-1] for lv in derived.encoder] == [4, 2, 2, 2]
+
+
+def _reference_xconv(level, xyz, feats):
+    """The authors' X-Conv written with the literal conv layers (channels-first Conv2d with
+    kernel (1, K), groups for the depthwise ones), sharing ``level``'s weights."""
+    from distinct.ops import ball_query, farthest_point_sample, gather_points
+
+    k = level.k
+    s = max(1, round(level.sample_ratio * xyz.shape[1]))
+    new_xyz = gather_points(xyz, farthest_point_sample(xyz, s))
+    idx = ball_query(xyz, new_xyz, level.radius, k)
+    local = gather_points(xyz, idx) - new_xyz[:, :, None]  # (B, S, K, 3)
+    b = xyz.shape[0]
+
+    def ebn(y, bn, act=True):  # y channels-last
+        return bn((torch.nn.functional.elu(y) if act else y).reshape(-1, y.shape[-1])).view(
+            y.shape)
+
+    lifted = ebn(ebn(local @ level.lift0.weight.t(), level.lift0_bn) @ level.lift1.weight.t(),
+                 level.lift1_bn)
+    if feats is not None:
+        lifted = torch.cat([lifted, gather_points(feats, idx)], -1)
+    # X_0: conv (1, K) over (B*S, 3, 1, K)
+    w0 = level.x0.weight.view(k * k, k, 3).permute(0, 2, 1).unsqueeze(2)  # (K*K, 3, 1, K)
+    inp = local.reshape(b * s, k, 3).permute(0, 2, 1).unsqueeze(2)
+    x = ebn(torch.nn.functional.conv2d(inp, w0).view(b, s, k * k), level.x0_bn)
+    for w, bn, act in ((level.x1_weight, level.x1_bn, True), (level.x2_weight, level.x2_bn, False)):
+        # depthwise (1, K), multiplier K: input channel c = column of the K x K matrix
+        inp = x.view(b * s, k, k).permute(0, 2, 1).unsqueeze(2)  # (BS, c, 1, w)
+        wd = w.permute(1, 2, 0).reshape(k * k, 1, 1, k)  # out c*K + m <- [w, c, m]
+        x = ebn(torch.nn.functional.conv2d(inp, wd, groups=k).view(b, s, k * k), bn, act)
+    fts = x.view(b, s, k, k) @ lifted  # (B, S, K, C)
+    c = fts.shape[-1]
+    dm = level.depthwise.shape[-1]
+    inp = fts.reshape(b * s, k, c).permute(0, 2, 1).unsqueeze(2)  # (BS, C, 1, K)
+    wd = level.depthwise.permute(1, 2, 0).reshape(c * dm, 1, 1, k)
+    dw = torch.nn.functional.conv2d(inp, wd, groups=c).view(b, s, c * dm)
+    return new_xyz, ebn(dw @ level.pointwise.weight.t(), level.conv_bn)
+
+
+@pytest.mark.parametrize("with_feats", [True, False])
+def test_xconv_matches_literal_conv_layers(with_feats):
+    from distinct.models.backbones import XConv
+
+    torch.manual_seed(6)
+    level = XConv(5 if with_feats else 0, 24, 8, 3, 0.25, 0.4, num_neighbors=6).double()
+    level.eval()
+    with torch.no_grad():
+        for mod in level.modules():
+            if isinstance(mod, torch.nn.BatchNorm1d):
+                mod.running_mean.uniform_(-0.5, 0.5)
+                mod.running_var.uniform_(0.5, 2)
+                mod.weight.uniform_(0.5, 1.5)
+                mod.bias.uniform_(-0.5, 0.5)
+    xyz = _cloud(2, n=64).double()
+    feats = torch.randn(2, 64, 5, dtype=torch.float64) if with_feats else None
+    with torch.no_grad():
+        new_xyz, out = level(xyz, feats)
+        ref_xyz, ref = _reference_xconv(level, xyz, feats)
+    torch.testing.assert_close(new_xyz, ref_xyz)
+    torch.testing.assert_close(out, ref)
+
+
+def test_pointcnn_shared_first_ball_query_is_exact(airplanes):
+    """Reusing the covariance balls for level 1 gives what a fresh search gives."""
+    m = _from_yaml("pointcnn")
+    _warm_bn(m)
+    x = airplanes[:2]
+    with torch.no_grad():
+        cov, cov_idx = m.input_features(x)
+        shared = m.encoder[0](x, cov, None, cov_idx)
+        fresh = m.encoder[0](x, cov, None, None)
+    torch.testing.assert_close(shared[1], fresh[1], atol=0, rtol=0)
+
+
+def test_pointcnn_options_and_errors():
+    torch.manual_seed(7)
+    xyz_only = _small(PointCNNBackbone, use_covariance=False, with_x_transform=False)
+    assert xyz_only.encoder[0].in_channels == 0 and not hasattr(xyz_only.encoder[0], "x0")
+    y = xyz_only.train()(_cloud(2))
+    assert y.shape == (2, N, 24) and torch.isfinite(y).all()
+    # covariance features: the 9 values of the 16-neighbour covariance within 0.1
+    m = PointCNNBackbone()
+    feats, idx = m.input_features(_cloud(1))
+    assert feats.shape == (1, N, 9) and idx.shape == (1, N, 16)
+    with pytest.raises(ValueError, match="radii"):
+        PointCNNBackbone(radii=[0.1, 0.2])
+    with pytest.raises(ValueError, match="decoder_channels needs 3"):
+        PointCNNBackbone(decoder_channels=[256, 128])
+    with pytest.raises(ValueError, match="xyz must be"):
+        m(torch.zeros(1, 10, 2))
+
+
+def test_paper_experiment_uses_pointcnn(tmp_path):
+    from conftest import compose_config
+
+    cfg = compose_config(["experiment=paper"], tmp_path)
+    assert cfg.backbone._target_.endswith("PointCNNBackbone")
+    assert cfg.attention._target_.endswith("CBAMAttention")
+
+
+# ------------------------------------------------------------------------------- DGCNN
+
+
+def test_feature_knn_matches_brute_force():
+    from distinct.models.backbones.dgcnn import feature_knn
+
+    feats = torch.randn(2, 50, 7, dtype=torch.float64)
+    idx = feature_knn(feats, 5)
+    ref = torch.cdist(feats, feats).argsort(dim=-1)[..., :5]
+    assert torch.equal(idx.sort(-1).values, ref.sort(-1).values)
+    assert (idx[..., 0] == torch.arange(50)).all()  # itself first
+
+
+def test_edgeconv_matches_explicit_edge_features():
+    from distinct.models.backbones import EdgeConv
+    from distinct.models.backbones.dgcnn import feature_knn
+    from distinct.ops import gather_points
+
+    torch.manual_seed(8)
+    conv = EdgeConv(4, [8, 6]).double().eval()
+    feats = torch.randn(2, 30, 4, dtype=torch.float64)
+    idx = feature_knn(feats, 5)
+    with torch.no_grad():
+        out = conv(feats, idx)
+        nbr = gather_points(feats, idx)
+        center = feats.unsqueeze(2).expand_as(nbr)
+        h = torch.cat([nbr - center, center], -1)  # (B, N, k, 2C) edge features
+        for lin, bn in zip(conv.linears, conv.bns, strict=True):
+            h = torch.nn.functional.leaky_relu(bn(lin(h).reshape(-1, bn.num_features)), 0.2)
+            h = h.view(2, 30, 5, -1)
+        ref = h.amax(2)
+    torch.testing.assert_close(out, ref)
+
+
+def test_dgcnn_errors():
+    with pytest.raises(ValueError, match="num_neighbors"):
+        DGCNNBackbone(num_neighbors=0)
+    with pytest.raises(ValueError):
+        DGCNNBackbone(seg_mlp=[])

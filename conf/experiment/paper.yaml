@@ -1,9 +1,10 @@
 # @package _global_
-# The paper's full setting: joint loss, CBAM, spectral (RBF, the authors' gamma=1), 2,048
-# points, batch 50, 200 epochs, Adam 0.01 with the code's decay, SO(3) augmentation.
-# Backbone: PointNet++ until the PointCNN backbone lands (it becomes this file's default).
+# The paper's full setting: PointCNN backbone (the authors' sizes, 0.48 M parameters with
+# CBAM), joint loss, CBAM, spectral (RBF, the authors' gamma=1), 2,048 points, batch 50,
+# 200 epochs, Adam 0.01 with the code's decay (x0.7 every 200k samples, conf/train.yaml),
+# SO(3) augmentation.
 defaults:
-  - override /backbone: pointnet2
+  - override /backbone: pointcnn
   - override /attention: cbam
   - override /loss: joint
   - override /cluster: spectral_rbf
