@@ -1,7 +1,9 @@
 """Load a trained checkpoint and score point clouds: the prediction API.
 
     det = Detector.from_checkpoint("outputs/train/<run>/checkpoints/last.ckpt")
-    out = det.predict_batch(clouds)        # (B, N, 3) -> d, raw, g (+ refined)
+    out = det.predict_batch(clouds)        # (B, N, 3) unit-sphere clouds -> d, raw, g
+    pred = det.predict("chair.off")        # any mesh / point-cloud file, array or trimesh
+    pred.points, pred.d, pred.raw, pred.g, pred.vertex_d   # in the input's coordinates
 
 Checkpoints are read with ``torch.load(weights_only=True)``, so a file cannot execute code
 when loaded; a file that is not a distinct checkpoint raises :class:`CheckpointError`.
@@ -9,15 +11,19 @@ when loaded; a file that is not a distinct checkpoint raises :class:`CheckpointE
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 from hydra.utils import instantiate
 
-from distinct.distinctiveness import predict_distinctiveness
+from distinct.data.readers import InputError, InputShape, check_points, read_shapes
+from distinct.data.sources import sample_mesh_surface, unit_sphere_transform
+from distinct.distinctiveness import RULES, minmax_normalize, predict_distinctiveness
 from distinct.models.network import DistinctNet
 from distinct.module import CHECKPOINT_KEY
+from distinct.projection import project_to_vertices
 
 
 class CheckpointError(ValueError):
@@ -38,6 +44,59 @@ def read_checkpoint(path: str | Path) -> dict:
         raise CheckpointError(f"{path}: not a distinct checkpoint (no '{CHECKPOINT_KEY}' entry; "
                               "train one with `python train.py`)")
     return checkpoint
+
+
+@dataclass
+class Prediction:
+    """Distinctiveness of one shape, in the coordinates of the input.
+
+    Attributes:
+        name: the shape's name (file stem for a file).
+        points: (P, 3) the scored points: the input cloud itself, or for a mesh the
+            ``samplings x num_points`` surface samples of all passes.
+        d: (P,) distinctiveness in [0, 1] (min 0, max 1 over the shape).
+        raw: (P,) the unnormalised channel reduction (mean over passes for a cloud).
+        g: (M,) the unit shape feature (mean over passes, renormalised).
+        vertex_d: (V,) per mesh vertex, in [0, 1] (``None`` for a point cloud).
+        mesh: the ``trimesh.Trimesh`` scored (``None`` for a point cloud).
+        source: the file read ("" for an array or mesh object).
+        reduce, samplings, num_points: the settings used.
+    """
+
+    name: str
+    points: np.ndarray
+    d: np.ndarray
+    raw: np.ndarray
+    g: np.ndarray
+    vertex_d: np.ndarray | None = None
+    mesh: object | None = None
+    source: str = ""
+    reduce: str = "max"
+    samplings: int = 1
+    num_points: int = 1024
+
+    @property
+    def is_mesh(self) -> bool:
+        return self.mesh is not None
+
+
+def cover_indices(num_input: int, num_points: int, rng: np.random.Generator) -> np.ndarray:
+    """(C, num_points) index sets that together contain every one of ``num_input`` points.
+
+    A random permutation is cut into ``C = ceil(num_input / num_points)`` clouds, the last
+    one filled up with other random points; a cloud smaller than ``num_points`` is padded by
+    repeating random points of it, so the network always sees its training size.
+    """
+    order = rng.permutation(num_input)
+    chunks = -(-num_input // num_points)
+    missing = chunks * num_points - num_input
+    fill = rng.choice(num_input, size=missing, replace=missing > num_input)
+    return np.concatenate([order, fill]).reshape(chunks, num_points)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    norm = float(np.linalg.norm(v))
+    return v / norm if norm > 0 else v
 
 
 class Detector:
@@ -102,3 +161,103 @@ class Detector:
                                       device=self.device, centroids=self.centroids,
                                       keep_refined=keep_refined)
         return {k: v[0] for k, v in out.items()} if single else out
+
+    @property
+    def default_reduce(self) -> str:
+        """The channel reduction the checkpoint was evaluated with (``max`` if unknown)."""
+        return self.config.get("reduce") or "max"
+
+    def predict(self, shape: str | Path | np.ndarray | object, reduce: str | None = None,
+                samplings: int = 1, num_points: int | None = None, seed: int = 0,
+                neighbors: int = 8, radius: float | None = None, batch_size: int = 32,
+                name: str | None = None) -> Prediction:
+        """Score one shape: a file path, an (N, 3) array, a ``trimesh.Trimesh`` or an
+        :class:`~distinct.data.readers.InputShape`.
+
+        The shape is put into the unit sphere as in training (centre on the mean, farthest
+        point at 1) and scored in clouds of ``num_points`` (default: the checkpoint's).
+        A mesh is sampled uniformly by area ``samplings`` times (seeds ``seed, seed + 1,
+        ...``); each vertex gets the mean over passes of the average d of the ``neighbors``
+        nearest samples (or of those within ``radius``, in unit-sphere units). A point
+        cloud is covered by random clouds of ``num_points`` ``samplings`` times; each input
+        point gets the mean d over every cloud it was in. Averaged values are min-max
+        normalised again so ``d`` and ``vertex_d`` span [0, 1].
+
+        Raises :class:`~distinct.data.readers.InputError` for an unusable input (a file
+        holding several shapes, e.g. an HDF5 set, needs :meth:`predict_file`).
+        """
+        item = self._as_input(shape, name)
+        reduce = reduce or self.default_reduce
+        num_points = int(num_points or self.num_points)
+        if reduce not in RULES:
+            raise ValueError(f"reduce must be one of {list(RULES)}, got {reduce!r}")
+        if samplings < 1 or num_points < 1:
+            raise ValueError(f"samplings and num_points must be >= 1, got {samplings}, "
+                             f"{num_points}")
+        run = dict(reduce=reduce, batch_size=batch_size)
+        if item.is_mesh:
+            pred = self._predict_mesh(item, samplings, num_points, seed, neighbors, radius, run)
+        else:
+            pred = self._predict_cloud(item, samplings, num_points, seed, run)
+        pred.reduce, pred.samplings, pred.num_points = reduce, samplings, num_points
+        return pred
+
+    def predict_file(self, path: str | Path, **kwargs) -> list[Prediction]:
+        """:meth:`predict` for every shape in a file (an HDF5 set holds many)."""
+        return [self.predict(item, **kwargs) for item in read_shapes(path)]
+
+    @staticmethod
+    def _as_input(shape: object, name: str | None) -> InputShape:
+        import trimesh
+
+        if isinstance(shape, InputShape):
+            return shape
+        if isinstance(shape, str | Path):
+            items = read_shapes(shape, name=name)
+            if len(items) != 1:
+                raise InputError(f"{shape}: holds {len(items)} shapes; use "
+                                 "Detector.predict_file() to score them all")
+            return items[0]
+        if isinstance(shape, trimesh.Trimesh):
+            if len(shape.faces) == 0 or not shape.area > 0:
+                raise InputError(f"mesh {name or ''}: empty mesh (no faces or zero area)")
+            return InputShape(name=name or "mesh", mesh=shape)
+        return InputShape(name=name or "points", points=check_points(shape, name or "points"))
+
+    def _predict_mesh(self, item: InputShape, samplings: int, num_points: int, seed: int,
+                      neighbors: int, radius: float | None, run: dict) -> Prediction:
+        samples, clouds, scales = [], [], []
+        for k in range(samplings):
+            pts, _ = sample_mesh_surface(item.mesh, num_points, seed + k)
+            centre, scale = unit_sphere_transform(pts)
+            samples.append(pts)
+            clouds.append((pts - centre) / scale)
+            scales.append(scale)
+        out = self.predict_batch(np.stack(clouds), **run)
+        vertices = np.asarray(item.mesh.vertices, dtype=np.float64)
+        per_pass = [project_to_vertices(samples[k], out["d"][k], vertices, neighbors=neighbors,
+                                        radius=None if radius is None else radius * scales[k])
+                    for k in range(samplings)]
+        return Prediction(name=item.name, points=np.concatenate(samples),
+                          d=out["d"].reshape(-1), raw=out["raw"].reshape(-1),
+                          g=_unit(out["g"].mean(axis=0)),
+                          vertex_d=minmax_normalize(np.mean(per_pass, axis=0)),
+                          mesh=item.mesh, source=item.source)
+
+    def _predict_cloud(self, item: InputShape, samplings: int, num_points: int, seed: int,
+                       run: dict) -> Prediction:
+        points = item.points
+        centre, scale = unit_sphere_transform(points)
+        unit = ((points - centre) / scale).astype(np.float32)
+        rng = np.random.default_rng(seed)
+        idx = np.concatenate([cover_indices(len(points), num_points, rng)
+                              for _ in range(samplings)])
+        out = self.predict_batch(unit[idx], **run)
+        flat = idx.reshape(-1)
+        count = np.bincount(flat, minlength=len(points))
+        mean_d = np.bincount(flat, weights=out["d"].reshape(-1), minlength=len(points)) / count
+        raw = np.bincount(flat, weights=out["raw"].reshape(-1), minlength=len(points)) / count
+        return Prediction(name=item.name, points=points,
+                          d=minmax_normalize(mean_d).astype(np.float32),
+                          raw=raw.astype(np.float32), g=_unit(out["g"].mean(axis=0)),
+                          source=item.source)

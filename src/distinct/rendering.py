@@ -13,10 +13,58 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.colors import Normalize  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 DEFAULT_VIEWS: tuple[tuple[float, float], ...] = ((20.0, -60.0), (20.0, 60.0), (90.0, -90.0))
 CMAP = "coolwarm"
+# display axes for data whose up axis is not z (matplotlib's up): a rotation, not a mirror
+UP_AXIS_TO_Z = {"z": np.eye(3), "y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
+                "x": np.array([[0, 1.0, 0], [0, 0, 1], [1, 0, 0]])}
+
+
+def values_to_colors(values: np.ndarray, cmap: str = CMAP, vmin: float = 0.0,
+                     vmax: float = 1.0) -> np.ndarray:
+    """(N,) values -> (N, 4) uint8 RGBA on ``cmap`` (the colours of the renders and PLYs)."""
+    norm = Normalize(vmin=vmin, vmax=vmax, clip=True)
+    return (plt.get_cmap(cmap)(norm(np.asarray(values, dtype=np.float64))) * 255).round() \
+        .astype(np.uint8)
+
+
+def refine_for_display(vertices: np.ndarray, faces: np.ndarray, values: np.ndarray,
+                       max_faces: int = 40000, max_edge: float = 0.08
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Split long triangles so per-face colours show the per-vertex field smoothly.
+
+    CAD meshes have triangles spanning a whole side; drawn flat, one colour would cover
+    them. Faces with an edge longer than ``max_edge`` times the shape's radius are split at
+    edge midpoints (values interpolated linearly) while the total stays under
+    ``max_faces``. For display only: the exported mesh keeps its own vertices.
+    """
+    import trimesh
+
+    vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces)
+    values = np.asarray(values, dtype=np.float64)
+    limit = max_edge * (float(np.ptp(vertices, axis=0).max()) / 2 or 1.0)
+    while len(faces) < max_faces:
+        tri = vertices[faces]
+        longest = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
+        long_faces = np.flatnonzero(longest > limit)
+        # splitting a face makes 4 of it: keep within budget, longest first
+        budget = (max_faces - len(faces)) // 3
+        if len(long_faces) == 0 or budget == 0:
+            break
+        long_faces = long_faces[np.argsort(-longest[long_faces])[:budget]]
+        vertices, faces, attrs = trimesh.remesh.subdivide(
+            vertices, faces, face_index=long_faces, vertex_attributes={"v": values})
+        values = attrs["v"]
+    return vertices, faces, values
+
+
+def _view_direction(elev: float, azim: float) -> np.ndarray:
+    e, a = np.radians(elev), np.radians(azim)
+    return np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
 
 
 def render_point_views(
@@ -28,29 +76,56 @@ def render_point_views(
     vmin: float = 0.0,
     vmax: float = 1.0,
     cmap: str = CMAP,
+    faces: np.ndarray | None = None,
+    up: str = "z",
+    max_faces: int = 40000,
 ) -> Figure:
-    """Scatter (N, 3) points coloured by (N,) values from several (elevation, azimuth) views.
+    """Draw (N, 3) points coloured by (N,) values from several (elevation, azimuth) views,
+    with a colorbar (red = high on ``coolwarm``).
 
-    Points are drawn back to front in value order so the high values stay visible.
+    Without ``faces``, a scatter drawn back to front in value order so the high values stay
+    visible. With (F, 3) ``faces``, ``points`` are mesh vertices and the triangles are drawn
+    coloured by the mean of their vertex values, lightly shaded toward each view (long
+    triangles split for display, see :func:`refine_for_display`). ``up`` names the data's
+    up axis (``z``, ``y`` or ``x``). Any coordinates: the view frames the bounding box.
     """
-    points, values = np.asarray(points), np.asarray(values)
+    points, values = np.asarray(points, dtype=np.float64), np.asarray(values)
     if points.ndim != 2 or points.shape[1] != 3 or values.shape != (len(points),):
         raise ValueError(f"need (N, 3) points and (N,) values, got {points.shape}, {values.shape}")
-    order = np.argsort(values, kind="stable")
-    p, v = points[order], values[order]
-    lim = float(np.abs(points).max()) or 1.0
+    if up not in UP_AXIS_TO_Z:
+        raise ValueError(f"up must be one of {list(UP_AXIS_TO_Z)}, got {up!r}")
+    points = points @ UP_AXIS_TO_Z[up].T
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre, lim = (lo + hi) / 2, float((hi - lo).max()) / 2 or 1.0
+    points = points - centre
+    if faces is not None:
+        points, faces, values = refine_for_display(points, faces, values, max_faces=max_faces)
+        tri = points[faces]
+        normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+        base = values_to_colors(values[faces].mean(axis=1), cmap, vmin, vmax) / 255.0
+    else:
+        order = np.argsort(values, kind="stable")
+        p, v = points[order], values[order]
+    mappable = plt.cm.ScalarMappable(norm=Normalize(vmin=vmin, vmax=vmax), cmap=cmap)
     fig = plt.figure(figsize=(3.2 * len(views) + 0.8, 3.4))
     for i, (elev, azim) in enumerate(views):
         ax = fig.add_subplot(1, len(views), i + 1, projection="3d")
-        sc = ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=v, cmap=cmap, vmin=vmin, vmax=vmax,
-                        s=point_size, linewidths=0, depthshade=False)
+        if faces is None:
+            ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=v, cmap=cmap, vmin=vmin, vmax=vmax,
+                       s=point_size, linewidths=0, depthshade=False)
+        else:
+            light = 0.6 + 0.4 * np.abs(normals @ _view_direction(elev, azim))
+            colors = base.copy()
+            colors[:, :3] *= light[:, None]
+            ax.add_collection3d(Poly3DCollection(tri, facecolors=colors, linewidths=0))
         ax.view_init(elev=elev, azim=azim)
         ax.set_xlim(-lim, lim)
         ax.set_ylim(-lim, lim)
         ax.set_zlim(-lim, lim)
         ax.set_box_aspect((1, 1, 1))
         ax.set_axis_off()
-    fig.colorbar(sc, ax=fig.axes, fraction=0.02, pad=0.02)
+    fig.colorbar(mappable, ax=fig.axes, fraction=0.02, pad=0.02)
     if title:
         fig.suptitle(title, fontsize=10)
     return fig

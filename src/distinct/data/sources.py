@@ -61,11 +61,21 @@ class ShapeCollection:
         return self.labels is not None and bool((self.labels >= 0).all())
 
 
+def unit_sphere_transform(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """``(centre, scale)`` such that ``(points - centre) / scale`` lies in the unit sphere.
+
+    The centre is the mean and the scale the largest distance from it (1 for a single point),
+    so ``normalized * scale + centre`` maps network coordinates back to the input's.
+    """
+    centre = points.mean(axis=0)
+    scale = float(np.linalg.norm(points - centre, axis=1).max())
+    return centre, (scale if scale > 0 else 1.0)
+
+
 def normalize_unit_sphere(points: np.ndarray) -> np.ndarray:
     """Centre on the mean and scale so the farthest point has norm 1."""
-    points = points - points.mean(axis=0, keepdims=True)
-    scale = np.linalg.norm(points, axis=1).max()
-    return points / (scale if scale > 0 else 1.0)
+    centre, scale = unit_sphere_transform(points)
+    return (points - centre) / scale
 
 
 def _resolve(path: str | Path) -> Path:
@@ -109,7 +119,11 @@ def load_h5(
                            sources=[str(path)] * len(points))
 
 
-def _sample_mesh_file(path: Path, pool_size: int, seed: int) -> np.ndarray:
+def load_triangle_mesh(path: str | Path):
+    """Read a mesh file as one ``trimesh.Trimesh`` (scenes are merged), unprocessed.
+
+    Raises ``ValueError`` for a file without faces, with NaN/inf vertices or zero area.
+    """
     import trimesh
 
     with warnings.catch_warnings():
@@ -121,8 +135,21 @@ def _sample_mesh_file(path: Path, pool_size: int, seed: int) -> np.ndarray:
         raise ValueError("vertices contain NaN or inf")
     if not mesh.area > 0:
         raise ValueError("zero surface area")
-    pts, _ = trimesh.sample.sample_surface(mesh, pool_size, seed=seed)
-    return normalize_unit_sphere(np.asarray(pts, dtype=np.float64)).astype(np.float32)
+    return mesh
+
+
+def sample_mesh_surface(mesh, num_points: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``num_points`` points uniformly by area on ``mesh`` (its own coordinates, float64)
+    and the index of the face each lies on."""
+    import trimesh
+
+    pts, face_index = trimesh.sample.sample_surface(mesh, num_points, seed=seed)
+    return np.asarray(pts, dtype=np.float64), np.asarray(face_index)
+
+
+def _sample_mesh_file(path: Path, pool_size: int, seed: int) -> np.ndarray:
+    pts, _ = sample_mesh_surface(load_triangle_mesh(path), pool_size, seed)
+    return normalize_unit_sphere(pts).astype(np.float32)
 
 
 def load_mesh_folder(

@@ -1,0 +1,36 @@
+# distinct prediction: python predict.py ckpt=<run>/checkpoints/last.ckpt input=<file or folder>
+ckpt: ???                  # a train.py checkpoint (last.ckpt)
+input: ???                 # a mesh / point-cloud / .h5 file, or a folder of them (recursive)
+out: null                  # null: the Hydra run dir, outputs/predict/<date_time>
+task_name: predict
+device: null               # null: cuda when available, else cpu
+reduce: null               # max | top3 | l2 | mean | contrast; null: the checkpoint's (max)
+progress: true             # progress bar over the input files
+
+predict:
+  num_points: null         # points per cloud fed to the network; null: the checkpoint's
+  samplings: 1             # K: score K samplings and average d per vertex / input point
+  seed: 0                  # mesh sampling / cloud subset seed (pass k uses seed + k)
+  batch_size: 32
+
+projection:                # sampled points -> mesh vertices
+  neighbors: 8             # average d of the k nearest samples of each vertex ...
+  radius: null             # ... or of all samples within this radius (unit-sphere units)
+
+export:
+  outputs: [npz, txt, ply, png]
+  txt_value: d             # d (normalised) | raw (the authors' .txt files hold raw)
+  up: z                    # the data's up axis, for the PNG views (ModelNet: z)
+  max_faces: 40000         # triangles drawn per PNG view (long ones split for display)
+
+paths:
+  output_dir: ${hydra:runtime.output_dir}
+
+hydra:
+  run:
+    dir: outputs/${task_name}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: outputs/${task_name}/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -1,0 +1,141 @@
+"""Hydra entry point: ``python predict.py ckpt=<last.ckpt> input=<file or folder> [out=<dir>]``
+(also ``distinct-predict``).
+
+Writes per shape ``<name>.npz``, ``<name>.txt``, ``<name>_colored.ply``, ``<name>.png``
+(see :mod:`distinct.export`), plus ``summary.json`` (settings, per-shape timings, skipped
+files) and, for a folder or a multi-shape file, an ``index.html`` gallery.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from distinct.data.readers import InputError, find_inputs, read_shapes
+from distinct.detector import Detector
+from distinct.distinctiveness import RULES
+from distinct.export import OUTPUT_KINDS, write_gallery, write_prediction
+from distinct.train import CONFIG_DIR
+
+log = logging.getLogger(__name__)
+
+
+def _input_files(root: Path) -> tuple[list[Path], list[str], bool]:
+    """The files to read, their output names, and whether ``root`` is a folder."""
+    if not root.exists():
+        raise InputError(f"input not found: {root}")
+    if not root.is_dir():
+        return [root], [root.stem], False
+    files = find_inputs(root)
+    if not files:
+        raise InputError(f"input folder {root} holds no supported file (meshes, .xyz/.txt, "
+                         ".npy/.npz, .ply, .h5) at any depth")
+    names = [str(f.relative_to(root).with_suffix("")).replace("/", "__") for f in files]
+    return files, names, True
+
+
+def _unique(name: str, taken: set[str]) -> str:
+    candidate, i = name, 1
+    while candidate in taken:
+        candidate, i = f"{name}_{i}", i + 1
+    taken.add(candidate)
+    return candidate
+
+
+def _check_settings(cfg: DictConfig) -> None:
+    if cfg.reduce is not None and cfg.reduce not in RULES:
+        raise ValueError(f"reduce={cfg.reduce!r}: choose one of {', '.join(RULES)}")
+    if int(cfg.predict.samplings) < 1:
+        raise ValueError(f"predict.samplings={cfg.predict.samplings}: must be >= 1")
+    unknown = set(cfg.export.outputs) - set(OUTPUT_KINDS)
+    if unknown:
+        raise ValueError(f"export.outputs: unknown {sorted(unknown)}; choose from "
+                         f"{list(OUTPUT_KINDS)}")
+
+
+def run_prediction(cfg: DictConfig) -> dict:
+    """Score every shape of ``cfg.input`` and write the outputs; returns the summary."""
+    from tqdm import tqdm
+
+    _check_settings(cfg)
+    t_start = time.perf_counter()
+    out_dir = Path(cfg.out if cfg.out else cfg.paths.output_dir).expanduser()
+    files, names, is_folder = _input_files(Path(str(cfg.input)).expanduser())
+    detector = Detector.from_checkpoint(Path(str(cfg.ckpt)).expanduser(), device=cfg.device)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    settings = dict(reduce=cfg.reduce or detector.default_reduce,
+                    samplings=int(cfg.predict.samplings),
+                    num_points=int(cfg.predict.num_points or detector.num_points),
+                    seed=int(cfg.predict.seed), batch_size=int(cfg.predict.batch_size),
+                    neighbors=int(cfg.projection.neighbors), radius=cfg.projection.radius)
+    log.info("checkpoint %s (%s); %d input file(s); %s", cfg.ckpt,
+             detector.config.get("data_name", "?"), len(files), settings)
+    shapes, skipped, taken = [], [], set()
+    bar = tqdm(total=len(files), unit="file", disable=not cfg.progress, file=sys.stderr)
+    for path, name in zip(files, names, strict=True):
+        t_file = time.perf_counter()
+        try:
+            items = read_shapes(path, name=name)
+        except InputError as err:
+            if not is_folder:
+                raise
+            warnings.warn(f"skipping {err}", stacklevel=1)
+            skipped.append({"source": str(path), "reason": str(err)})
+            bar.update()
+            continue
+        bar.total += len(items) - 1
+        t_read = (time.perf_counter() - t_file) / len(items)
+        for item in items:
+            item.name = _unique(item.name, taken)
+            t0 = time.perf_counter()
+            pred = detector.predict(item, **settings)
+            t1 = time.perf_counter()
+            written = write_prediction(pred, out_dir, kinds=list(cfg.export.outputs),
+                                       txt_value=cfg.export.txt_value, up=cfg.export.up,
+                                       max_faces=int(cfg.export.max_faces))
+            t2 = time.perf_counter()
+            shapes.append({"name": pred.name, "source": str(path),
+                           "kind": "mesh" if pred.is_mesh else "points",
+                           "num_scored_points": len(pred.points),
+                           "num_vertices": None if pred.vertex_d is None else len(pred.vertex_d),
+                           "read_s": round(t_read, 4), "predict_s": round(t1 - t0, 4),
+                           "write_s": round(t2 - t1, 4),
+                           "files": sorted(p.name for p in written.values())})
+            bar.update()
+    bar.close()
+    if not shapes:
+        raise InputError(f"none of the {len(files)} input files under {cfg.input} is usable "
+                         f"(first problem: {skipped[0]['reason']})")
+    summary = {"checkpoint": str(cfg.ckpt), "input": str(cfg.input), "settings": settings,
+               "num_shapes": len(shapes), "skipped": skipped,
+               "total_s": round(time.perf_counter() - t_start, 2), "shapes": shapes}
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if (is_folder or len(shapes) > 1) and "png" in cfg.export.outputs:
+        notes = [f"settings: {OmegaConf.to_yaml(OmegaConf.create(settings)).strip()}"]
+        notes += [f"skipped {s['source']}: {s['reason']}" for s in skipped]
+        write_gallery(out_dir, [(s["name"], f"{s['name']}.png") for s in shapes],
+                      checkpoint=str(cfg.ckpt), notes=notes)
+    log.info("%d shapes scored in %.1f s (%d skipped) -> %s", len(shapes),
+             summary["total_s"], len(skipped), out_dir)
+    return summary
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="predict")
+def main(cfg: DictConfig) -> None:
+    """Hydra app; a bad input, checkpoint or setting ends with one ``error:`` line."""
+    try:
+        run_prediction(cfg)
+    except ValueError as err:  # InputError, CheckpointError and setting errors
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(1) from None
+
+
+if __name__ == "__main__":
+    main()
