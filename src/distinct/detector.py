@@ -54,10 +54,14 @@ class Prediction:
         name: the shape's name (file stem for a file).
         points: (P, 3) the scored points: the input cloud itself, or for a mesh the
             ``samplings x num_points`` surface samples of all passes.
-        d: (P,) distinctiveness in [0, 1] (min 0, max 1 over the shape).
-        raw: (P,) the unnormalised channel reduction (mean over passes for a cloud).
-        g: (M,) the unit shape feature (mean over passes, renormalised).
-        vertex_d: (V,) per mesh vertex, in [0, 1] (``None`` for a point cloud).
+        d: (P,) distinctiveness: ``raw`` min-max normalised over the shape to [0, 1].
+        raw: (P,) the unnormalised channel reduction (for an input point: the mean over
+            every cloud it was scored in).
+        g: (M,) the unit shape feature (mean over clouds, renormalised).
+        vertex_d: (V,) per mesh vertex: ``vertex_raw`` min-max normalised (``None`` for a
+            point cloud).
+        vertex_raw: (V,) per mesh vertex: mean over passes of the raw score averaged over
+            the samples near it.
         mesh: the ``trimesh.Trimesh`` scored (``None`` for a point cloud).
         source: the file read ("" for an array or mesh object).
         reduce, samplings, num_points: the settings used.
@@ -69,6 +73,7 @@ class Prediction:
     raw: np.ndarray
     g: np.ndarray
     vertex_d: np.ndarray | None = None
+    vertex_raw: np.ndarray | None = None
     mesh: object | None = None
     source: str = ""
     reduce: str = "max"
@@ -177,11 +182,11 @@ class Detector:
         The shape is put into the unit sphere as in training (centre on the mean, farthest
         point at 1) and scored in clouds of ``num_points`` (default: the checkpoint's).
         A mesh is sampled uniformly by area ``samplings`` times (seeds ``seed, seed + 1,
-        ...``); each vertex gets the mean over passes of the average d of the ``neighbors``
-        nearest samples (or of those within ``radius``, in unit-sphere units). A point
+        ...``); each vertex gets the mean over passes of the average raw score of the
+        ``neighbors`` nearest samples (or of those within ``radius``, in unit-sphere units). A point
         cloud is covered by random clouds of ``num_points`` ``samplings`` times; each input
-        point gets the mean d over every cloud it was in. Averaged values are min-max
-        normalised again so ``d`` and ``vertex_d`` span [0, 1].
+        point gets the mean raw score over every cloud it was in. ``d`` and ``vertex_d``
+        are those averages min-max normalised over the shape, so they span [0, 1].
 
         Raises :class:`~distinct.data.readers.InputError` for an unusable input (a file
         holding several shapes, e.g. an HDF5 set, needs :meth:`predict_file`).
@@ -235,13 +240,16 @@ class Detector:
             scales.append(scale)
         out = self.predict_batch(np.stack(clouds), **run)
         vertices = np.asarray(item.mesh.vertices, dtype=np.float64)
-        per_pass = [project_to_vertices(samples[k], out["d"][k], vertices, neighbors=neighbors,
-                                        radius=None if radius is None else radius * scales[k])
-                    for k in range(samplings)]
+        vertex_raw = np.mean([
+            project_to_vertices(samples[k], out["raw"][k], vertices, neighbors=neighbors,
+                                radius=None if radius is None else radius * scales[k])
+            for k in range(samplings)], axis=0)
+        raw = out["raw"].reshape(-1)
         return Prediction(name=item.name, points=np.concatenate(samples),
-                          d=out["d"].reshape(-1), raw=out["raw"].reshape(-1),
+                          d=minmax_normalize(raw).astype(np.float32), raw=raw,
                           g=_unit(out["g"].mean(axis=0)),
-                          vertex_d=minmax_normalize(np.mean(per_pass, axis=0)),
+                          vertex_d=minmax_normalize(vertex_raw).astype(np.float32),
+                          vertex_raw=vertex_raw.astype(np.float32),
                           mesh=item.mesh, source=item.source)
 
     def _predict_cloud(self, item: InputShape, samplings: int, num_points: int, seed: int,
@@ -255,9 +263,8 @@ class Detector:
         out = self.predict_batch(unit[idx], **run)
         flat = idx.reshape(-1)
         count = np.bincount(flat, minlength=len(points))
-        mean_d = np.bincount(flat, weights=out["d"].reshape(-1), minlength=len(points)) / count
         raw = np.bincount(flat, weights=out["raw"].reshape(-1), minlength=len(points)) / count
         return Prediction(name=item.name, points=points,
-                          d=minmax_normalize(mean_d).astype(np.float32),
+                          d=minmax_normalize(raw).astype(np.float32),
                           raw=raw.astype(np.float32), g=_unit(out["g"].mean(axis=0)),
                           source=item.source)

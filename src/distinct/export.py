@@ -22,12 +22,13 @@ OUTPUT_KINDS = ("npz", "txt", "ply", "png")
 
 def write_npz(pred: Prediction, path: Path) -> Path:
     """points (P, 3), d, raw (P,), g (M,), vertex_d (V,; empty for a point cloud), and for a
-    mesh its vertices and faces."""
+    mesh vertex_raw, vertices and faces."""
+    empty = np.zeros(0, np.float32)
     arrays = dict(points=pred.points.astype(np.float32), d=pred.d, raw=pred.raw, g=pred.g,
-                  vertex_d=(np.zeros(0, np.float32) if pred.vertex_d is None
-                            else pred.vertex_d.astype(np.float32)))
+                  vertex_d=empty if pred.vertex_d is None else pred.vertex_d)
     if pred.is_mesh:
-        arrays.update(vertices=np.asarray(pred.mesh.vertices, dtype=np.float32),
+        arrays.update(vertex_raw=pred.vertex_raw,
+                      vertices=np.asarray(pred.mesh.vertices, dtype=np.float32),
                       faces=np.asarray(pred.mesh.faces, dtype=np.int64))
     np.savez_compressed(path, **arrays)
     return path

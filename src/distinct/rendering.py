@@ -109,6 +109,7 @@ def render_point_views(
         p, v = points[order], values[order]
     mappable = plt.cm.ScalarMappable(norm=Normalize(vmin=vmin, vmax=vmax), cmap=cmap)
     fig = plt.figure(figsize=(3.2 * len(views) + 0.8, 3.4))
+    fig.subplots_adjust(left=0.0, right=0.93, bottom=0.05, top=0.9, wspace=0.0)
     for i, (elev, azim) in enumerate(views):
         ax = fig.add_subplot(1, len(views), i + 1, projection="3d")
         if faces is None:
@@ -123,7 +124,7 @@ def render_point_views(
         ax.set_xlim(-lim, lim)
         ax.set_ylim(-lim, lim)
         ax.set_zlim(-lim, lim)
-        ax.set_box_aspect((1, 1, 1))
+        ax.set_box_aspect((1, 1, 1), zoom=1.2)  # the default leaves wide empty margins
         ax.set_axis_off()
     fig.colorbar(mappable, ax=fig.axes, fraction=0.02, pad=0.02)
     if title:

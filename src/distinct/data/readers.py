@@ -57,7 +57,7 @@ def check_points(points: object, where: str) -> np.ndarray:
     """A finite, non-empty (N, >=3) array -> (N, 3) float64 (extra columns, e.g. the authors'
     ``d``, are dropped); anything else raises :class:`InputError` naming ``where``."""
     try:
-        arr = np.asarray(points, dtype=np.float64)
+        arr = np.array(points, dtype=np.float64)  # a copy: never a view of a mapped file
     except (TypeError, ValueError) as err:
         raise InputError(f"{where}: points are not numeric ({err})") from err
     if arr.ndim != 2 or arr.shape[1] < 3:
@@ -101,7 +101,8 @@ def read_shapes(path: str | Path, name: str | None = None) -> list[InputShape]:
         if ext in TEXT_EXTENSIONS:
             clouds = [_read_text(path)]
         elif ext == ".npy":
-            clouds = _split_stack(np.load(path, allow_pickle=False), path)
+            # memory-mapped: a header claiming more data than the file holds fails at once
+            clouds = _split_stack(np.load(path, allow_pickle=False, mmap_mode="r"), path)
         elif ext == ".npz":
             clouds = _read_npz(path)
         else:
@@ -143,10 +144,11 @@ def _is_numeric_row(line: str) -> bool:
     return True
 
 
-def _split_stack(arr: np.ndarray, path: Path) -> list[np.ndarray]:
+def _split_stack(arr: object, path: Path) -> list[np.ndarray]:
     """(N, >=3) -> one cloud; (S, N, 3) -> S clouds."""
-    if arr.dtype.kind not in "iuf":
-        raise InputError(f"{path}: expected a numeric array, got dtype {arr.dtype}")
+    if not isinstance(arr, np.ndarray) or arr.dtype.kind not in "iuf":
+        raise InputError(f"{path}: expected a numeric array, got {type(arr).__name__} "
+                         f"{getattr(arr, 'dtype', '')}")
     if arr.ndim == 3:
         if len(arr) == 0:
             raise InputError(f"{path}: no shapes in the (S, N, 3) array")
