@@ -16,11 +16,14 @@ import pytest
 import torch
 import trimesh
 from conftest import MODELNET, ROOT, TINY, TINY_SYNTHETIC, compose_config
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
 
 from distinct.data.readers import InputError, find_inputs, read_shapes
 from distinct.data.synthetic import make_synthetic_set
 from distinct.detector import CheckpointError, Detector, cover_indices
 from distinct.export import write_gallery, write_prediction
+from distinct.predict import run_prediction
 from distinct.projection import project_to_vertices
 from distinct.rendering import refine_for_display, render_point_views, values_to_colors
 from distinct.train import train
@@ -347,27 +350,46 @@ def test_cli_default_out_is_the_hydra_run_dir(ckpt, tmp_path):
     assert (run_dir / ".hydra" / "config.yaml").is_file()
 
 
-@pytest.mark.parametrize("case", ["missing", "unsupported", "empty_mesh", "foreign_ckpt",
-                                  "junk_ckpt", "bad_reduce"])
-def test_cli_bad_inputs_give_one_clear_error(ckpt, tmp_path, case):
-    good = [f"ckpt={ckpt}", f"input={CHAIR}"]
+def bad_case(case, ckpt, tmp_path):
+    """Overrides for one kind of bad input, and the text the error must name."""
     if case == "missing":
-        args, named = [f"ckpt={ckpt}", f"input={tmp_path / 'nope.off'}"], "nope.off"
-    elif case == "unsupported":
+        return [f"ckpt={ckpt}", f"input={tmp_path / 'nope.off'}"], "nope.off"
+    if case == "unsupported":
         (tmp_path / "shape.docx").write_text("x")
-        args, named = [f"ckpt={ckpt}", f"input={tmp_path / 'shape.docx'}"], "shape.docx"
-    elif case == "empty_mesh":
+        return [f"ckpt={ckpt}", f"input={tmp_path / 'shape.docx'}"], "shape.docx"
+    if case == "empty_mesh":
         (tmp_path / "empty.off").write_text("OFF\n0 0 0\n")
-        args, named = [f"ckpt={ckpt}", f"input={tmp_path / 'empty.off'}"], "empty.off"
-    elif case == "foreign_ckpt":
+        return [f"ckpt={ckpt}", f"input={tmp_path / 'empty.off'}"], "empty.off"
+    if case == "empty_folder":
+        (tmp_path / "nothing").mkdir()
+        (tmp_path / "nothing" / "notes.md").write_text("x")
+        return [f"ckpt={ckpt}", f"input={tmp_path / 'nothing'}"], "nothing"
+    if case == "foreign_ckpt":
         torch.save({"state_dict": {"w": torch.zeros(1)}}, tmp_path / "other.ckpt")
-        args, named = [f"ckpt={tmp_path / 'other.ckpt'}", f"input={CHAIR}"], "other.ckpt"
-    elif case == "junk_ckpt":
+        return [f"ckpt={tmp_path / 'other.ckpt'}", f"input={CHAIR}"], "other.ckpt"
+    if case == "junk_ckpt":
         (tmp_path / "junk.ckpt").write_bytes(b"\x00" * 64)
-        args, named = [f"ckpt={tmp_path / 'junk.ckpt'}", f"input={CHAIR}"], "junk.ckpt"
-    else:
-        args, named = [*good, "reduce=median"], "reduce='median'"
-    proc = run_cli([*args, "out=out", "progress=false"], tmp_path)
+        return [f"ckpt={tmp_path / 'junk.ckpt'}", f"input={CHAIR}"], "junk.ckpt"
+    return [f"ckpt={ckpt}", f"input={CHAIR}", "reduce=median"], "reduce='median'"
+
+
+@pytest.mark.parametrize("case", ["missing", "unsupported", "empty_mesh", "empty_folder",
+                                  "foreign_ckpt", "junk_ckpt", "bad_reduce"])
+def test_bad_inputs_give_one_clear_error_naming_them(ckpt, tmp_path, case):
+    overrides, named = bad_case(case, ckpt, tmp_path)
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("predict", overrides=[*overrides, f"out={tmp_path / 'out'}",
+                                            "progress=false"])
+    with pytest.raises(ValueError) as err:
+        run_prediction(cfg)
+    assert named in str(err.value)
+
+
+@pytest.mark.parametrize("case", ["empty_mesh", "foreign_ckpt"])
+def test_cli_bad_input_exits_with_one_error_line(ckpt, tmp_path, case):
+    overrides, named = bad_case(case, ckpt, tmp_path)
+    proc = run_cli([*overrides, "out=out", "progress=false"], tmp_path)
     assert proc.returncode == 1
     errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error:")]
     assert len(errors) == 1 and named in errors[0], proc.stderr[-2000:]
