@@ -400,3 +400,13 @@ def test_bad_checkpoint_via_api_names_the_file(tmp_path):
     (tmp_path / "x.ckpt").write_text("nope")
     with pytest.raises(CheckpointError, match="x.ckpt"):
         Detector.from_checkpoint(tmp_path / "x.ckpt")
+
+
+def test_console_script_points_at_the_hydra_app():
+    import tomllib
+
+    import distinct.predict
+
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    module, func = scripts["distinct-predict"].split(":")
+    assert module == "distinct.predict" and callable(getattr(distinct.predict, func))
