@@ -106,12 +106,13 @@ def averaging(args: argparse.Namespace) -> None:
         var, corr, secs = [], [], []
         for mesh in meshes:
             t0 = time.perf_counter()
-            a = det.predict(mesh, samplings=k, seed=0).vertex_d
+            a = det.predict(mesh, samplings=k, seed=0, num_points=args.cloud_points).vertex_d
             secs.append(time.perf_counter() - t0)
-            b = det.predict(mesh, samplings=k, seed=1000).vertex_d
+            b = det.predict(mesh, samplings=k, seed=1000, num_points=args.cloud_points).vertex_d
             var.append(float(np.mean((a - b) ** 2) / 2))  # per-vertex variance, 2 samples
             corr.append(float(np.corrcoef(a, b)[0, 1]))
         result[k] = {"samplings": k, "meshes": len(meshes),
+                     "num_points": args.cloud_points or det.num_points,
                      "vertex_d_variance": float(np.mean(var)),
                      "run_to_run_corr": float(np.nanmean(corr)),
                      "predict_s_per_mesh": float(np.mean(secs))}
@@ -133,6 +134,8 @@ def main() -> None:
     parser.add_argument("--ckpt", type=Path, default=None)
     parser.add_argument("--averaging", action="store_true")
     parser.add_argument("--per-class", type=int, default=2)
+    parser.add_argument("--cloud-points", type=int, default=None,
+                        help="--averaging: points per cloud (default: the checkpoint's)")
     args = parser.parse_args()
     torch.manual_seed(0)
     averaging(args) if args.averaging else latency(args)
