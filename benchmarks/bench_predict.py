@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import tempfile
 import time
@@ -49,12 +50,15 @@ def build_detector(backbone: str, num_points: int) -> Detector:
 
 
 def median_ms(fn, repeats: int) -> float:
+    """Median wall ms of ``fn`` after one warm-up. On a shared machine an unlocked neighbour
+    makes torch's threads spin (10x and more); the ``*_min_ms`` fields show that spread."""
     fn()  # warm-up: allocators, caches
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
+    median_ms.last_min = min(times) * 1e3
     return statistics.median(times) * 1e3
 
 
@@ -72,20 +76,20 @@ def latency(args: argparse.Namespace) -> None:
             det.net(cloud)
 
         with tempfile.TemporaryDirectory() as tmp:
-            row = {
-                "backbone": name if not args.ckpt else f"{name} ({args.ckpt})",
-                "params": sum(p.numel() for p in det.net.parameters()),
-                "points": args.points, "threads": torch.get_num_threads(),
-                "forward_ms": median_ms(forward, args.repeats),
-                "mesh_predict_ms": median_ms(
-                    lambda det=det: det.predict(args.mesh, num_points=args.points),
-                    args.repeats),
-                "mesh_predict_write_ms": median_ms(
-                    lambda det=det, tmp=tmp: write_prediction(
-                        det.predict(args.mesh, num_points=args.points), Path(tmp)),
-                    max(1, args.repeats // 3)),
-                "mesh": str(args.mesh),
-            }
+            row = {"backbone": name if not args.ckpt else f"{name} ({args.ckpt})",
+                   "params": sum(p.numel() for p in det.net.parameters()),
+                   "points": args.points, "threads": torch.get_num_threads(),
+                   "load_avg_1min": round(os.getloadavg()[0], 2)}
+            row["forward_ms"] = median_ms(forward, args.repeats)
+            row["forward_min_ms"] = median_ms.last_min
+            row["mesh_predict_ms"] = median_ms(
+                lambda det=det: det.predict(args.mesh, num_points=args.points), args.repeats)
+            row["mesh_predict_min_ms"] = median_ms.last_min
+            row["mesh_predict_write_ms"] = median_ms(
+                lambda det=det, tmp=tmp: write_prediction(
+                    det.predict(args.mesh, num_points=args.points), Path(tmp)),
+                max(1, args.repeats // 3))
+            row["mesh"] = str(args.mesh)
         rows.append(row)
         if args.ckpt:
             break
