@@ -70,11 +70,21 @@ class ShapeCollection:
         return self.labels is not None and bool((self.labels >= 0).all())
 
 
+def unit_sphere_transform(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """``(centre, scale)`` such that ``(points - centre) / scale`` lies in the unit sphere.
+
+    The centre is the mean and the scale the largest distance from it (1 for a single point),
+    so ``normalized * scale + centre`` maps network coordinates back to the input's.
+    """
+    centre = points.mean(axis=0)
+    scale = float(np.linalg.norm(points - centre, axis=1).max())
+    return centre, (scale if scale > 0 else 1.0)
+
+
 def normalize_unit_sphere(points: np.ndarray) -> np.ndarray:
     """Centre on the mean and scale so the farthest point has norm 1."""
-    points = points - points.mean(axis=0, keepdims=True)
-    scale = np.linalg.norm(points, axis=1).max()
-    return points / (scale if scale > 0 else 1.0)
+    centre, scale = unit_sphere_transform(points)
+    return (points - centre) / scale
 
 
 def _resolve(path: str | Path) -> Path:
@@ -142,7 +152,12 @@ def _read_h5(path: Path, max_shapes: int | None
     return points, labels, names
 
 
-def _sample_mesh_file(path: Path, pool_size: int, seed: int) -> np.ndarray:
+def load_triangle_mesh(path: str | Path):
+    """Read a mesh file as one ``trimesh.Trimesh`` (scenes are merged), unprocessed.
+
+    Raises :class:`ShapeLoadError` for a file without faces, with face indices out of range,
+    NaN/inf vertices, or zero/non-finite area.
+    """
     import trimesh
 
     trimesh_log = logging.getLogger("trimesh")
@@ -165,8 +180,21 @@ def _sample_mesh_file(path: Path, pool_size: int, seed: int) -> np.ndarray:
         area = float(mesh.area)
     if not (np.isfinite(area) and area > 0):
         raise ShapeLoadError(f"surface area is {area} (must be finite and > 0)")
-    pts, _ = trimesh.sample.sample_surface(mesh, pool_size, seed=seed)
-    pts = normalize_unit_sphere(np.asarray(pts, dtype=np.float64)).astype(np.float32)
+    return mesh
+
+
+def sample_mesh_surface(mesh, num_points: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``num_points`` points uniformly by area on ``mesh`` (its own coordinates, float64)
+    and the index of the face each lies on."""
+    import trimesh
+
+    pts, face_index = trimesh.sample.sample_surface(mesh, num_points, seed=seed)
+    return np.asarray(pts, dtype=np.float64), np.asarray(face_index)
+
+
+def _sample_mesh_file(path: Path, pool_size: int, seed: int) -> np.ndarray:
+    pts, _ = sample_mesh_surface(load_triangle_mesh(path), pool_size, seed)
+    pts = normalize_unit_sphere(pts).astype(np.float32)
     if not np.isfinite(pts).all():
         raise ShapeLoadError("sampled points are not finite (coordinates too large)")
     return pts
