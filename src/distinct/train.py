@@ -42,8 +42,13 @@ def checkpoint_config(cfg: DictConfig) -> dict:
             "num_clusters": part("data.num_clusters"), "reduce": part("evaluate.reduce")}
 
 
-def build_module(cfg: DictConfig) -> DistinctModule:
-    """Network, loss, optimiser and schedule from the composed config."""
+def build_module(cfg: DictConfig) -> L.LightningModule:
+    """Network, loss, optimiser and schedule from the composed config.
+
+    A ``module`` node (``_target_``) replaces DistinctModule, e.g. experiment=classifier.
+    """
+    if cfg.get("module"):
+        return instantiate(cfg.module)
     net = DistinctNet(backbone=instantiate(cfg.backbone), attention=instantiate(cfg.attention))
     return DistinctModule(
         net=net,
@@ -73,20 +78,22 @@ def train(cfg: DictConfig) -> dict[str, float]:
     if train_set.skipped:
         (run_dir / "skipped_inputs.txt").write_text(
             "".join(f"{p}\t{why}\n" for p, why in train_set.skipped))
-    recluster = instantiate(cfg.cluster)
-    recluster.check_num_clusters(len(train_set))  # fail before any training
+    recluster = instantiate(cfg.cluster) if cfg.get("cluster") else None  # None: classifier
+    if recluster is not None:
+        recluster.check_num_clusters(len(train_set))  # fail before any training
     module = build_module(cfg)
     num_params = count_parameters(module.net)
     log.info("data: %d training shapes (%s), %d points per cloud; network: %s + %s, "
              "%d parameters (%.3f M)", len(train_set), cfg.data.get("name", "?"),
-             datamodule.num_points, type(module.net.backbone).__name__,
-             type(module.net.attention).__name__, num_params, num_params / 1e6)
+             datamodule.num_points, type(getattr(module.net, "backbone", module.net)).__name__,
+             type(getattr(module.net, "attention", None)).__name__, num_params, num_params / 1e6)
 
     checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints", save_last=True,
                                  every_n_epochs=cfg.get("checkpoint_every_n_epochs", 1),
                                  save_top_k=0 if cfg.get("keep_only_last", True) else -1)
-    callbacks = [recluster, checkpoint, EpochSummaryCallback(),
-                 DistinctivenessRenderCallback(**cfg.get("render", {}))]
+    callbacks = [c for c in (recluster, checkpoint, EpochSummaryCallback(),
+                             DistinctivenessRenderCallback(**cfg.get("render", {})))
+                 if c is not None]
     logger = instantiate(cfg.logger) if cfg.get("logger") else False
     if logger:
         callbacks.append(LearningRateMonitor(logging_interval="epoch"))
@@ -100,11 +107,13 @@ def train(cfg: DictConfig) -> dict[str, float]:
     metrics: dict[str, float] = {}
     if trainer.is_global_zero:
         metrics = {k.replace("train/", ""): float(v) for k, v in trainer.callback_metrics.items()
-                   if k.startswith("train/")}
-        metrics.update(final_report(module.net, datamodule, recluster.assignments, run_dir,
-                                    centroids=recluster.centroids,
-                                    reduce=cfg.evaluate.reduce,
-                                    curvature_k=cfg.evaluate.curvature_k, device=module.device))
+                   if k.startswith(("train/", "val/"))}
+        if recluster is not None:
+            metrics.update(final_report(module.net, datamodule, recluster.assignments, run_dir,
+                                        centroids=recluster.centroids,
+                                        reduce=cfg.evaluate.reduce,
+                                        curvature_k=cfg.evaluate.curvature_k,
+                                        device=module.device))
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})
         (run_dir / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")

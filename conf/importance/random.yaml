@@ -1,0 +1,3 @@
+# Uniform random importance (the chance reference)
+_target_: distinct.evaluation.importance.RandomImportance
+name: random

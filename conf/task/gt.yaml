@@ -1,0 +1,14 @@
+# AUROC / average precision of importance vs known distinctive parts (synthetic sets).
+name: gt
+run: distinct.evaluation.tasks.run_gt
+collection:                 # held-out synthetic airplanes, as train.py's report uses
+  _target_: distinct.data.sources.load_synthetic
+  family: airplanes
+  num_shapes: 32
+  pool_size: 2048
+  seed: 100000
+providers: [curvature, random]
+checkpoints: null           # {label: path} of distinct checkpoints
+num_points: 1024          # random subset per shape (null: the whole pool)
+num_shapes: null
+seed: ${seed}
