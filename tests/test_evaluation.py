@@ -28,50 +28,50 @@ from distinct.evaluation.keypoints import (
 from distinct.evaluation.metrics import per_shape_auroc
 from distinct.evaluation.tasks import run_gt
 
-O, X1, X05 = [0.0, 0, 0], [1.0, 0, 0], [0.5, 0, 0]
+ORIGIN, X1, X05 = [0.0, 0, 0], [1.0, 0, 0], [0.5, 0, 0]
 
 
 # ---------------------------------------------------------------- FNE / FPE / WME
 
 def test_fne_fpe_single_match():
-    fne, fpe = fne_fpe(np.array([[0.05, 0, 0]]), np.array([O, X1]), radius=0.1, diameter=1.0)
+    fne, fpe = fne_fpe(np.array([[0.05, 0, 0]]), np.array([ORIGIN, X1]), radius=0.1, diameter=1.0)
     assert (fne, fpe) == (0.5, 0.0)
     # the tolerance scales with the diameter: D = 0.4 -> 0.04 < 0.05, nothing covered
-    assert fne_fpe(np.array([[0.05, 0, 0]]), np.array([O, X1]), 0.1, 0.4) == (1.0, 1.0)
+    assert fne_fpe(np.array([[0.05, 0, 0]]), np.array([ORIGIN, X1]), 0.1, 0.4) == (1.0, 1.0)
 
 
 def test_one_tested_point_covers_only_its_nearest_reference():
     # within 0.2 of both reference points, but matched one-to-one to the nearer one
-    tested, reference = np.array([[0.04, 0, 0]]), np.array([O, [0.1, 0, 0]])
+    tested, reference = np.array([[0.04, 0, 0]]), np.array([ORIGIN, [0.1, 0, 0]])
     assert covered_count(tested, reference, 0.2) == 1
     assert fne_fpe(tested, reference, 0.2, 1.0) == (0.5, 0.0)
-    # within r of O, but closer to B (0.3): it covers B, not O
-    assert fne_fpe(np.array([[0.2, 0, 0]]), np.array([O, [0.3, 0, 0]]), 0.25, 1.0) == (0.5, 0.0)
+    # within r of ORIGIN, but closer to B (0.3): it covers B, not ORIGIN
+    assert fne_fpe(np.array([[0.2, 0, 0]]), np.array([ORIGIN, [0.3, 0, 0]]), 0.25, 1.0) == (0.5, 0.0)
 
 
 def test_two_tested_points_on_one_reference_count_once():
     tested = np.array([[0.01, 0, 0], [-0.01, 0, 0]])
-    assert fne_fpe(tested, np.array([O]), 0.1, 1.0) == (0.0, 0.5)
+    assert fne_fpe(tested, np.array([ORIGIN]), 0.1, 1.0) == (0.0, 0.5)
 
 
 def test_r_zero_needs_exact_positions():
-    reference = np.array([O, X1])
-    assert fne_fpe(np.array([O, X05]), reference, 0.0, 2.0) == (0.5, 0.5)
+    reference = np.array([ORIGIN, X1])
+    assert fne_fpe(np.array([ORIGIN, X05]), reference, 0.0, 2.0) == (0.5, 0.5)
     assert fne_fpe(np.array([[1e-9, 0, 0]]), reference, 0.0, 2.0) == (1.0, 1.0)
     with pytest.raises(ValueError, match="radius"):
         fne_fpe(reference, reference, -0.1, 1.0)
 
 
 def test_empty_sets_give_nan_where_undefined():
-    fne, fpe = fne_fpe(np.zeros((0, 3)), np.array([O]), 0.1, 1.0)
+    fne, fpe = fne_fpe(np.zeros((0, 3)), np.array([ORIGIN]), 0.1, 1.0)
     assert fne == 1.0 and np.isnan(fpe)
-    fne, fpe = fne_fpe(np.array([O]), np.zeros((0, 3)), 0.1, 1.0)
+    fne, fpe = fne_fpe(np.array([ORIGIN]), np.zeros((0, 3)), 0.1, 1.0)
     assert np.isnan(fne) and fpe == 1.0
 
 
 def test_weighted_miss_error_pools_annotators():
-    # annotator 1 marks O and X1, annotator 2 marks O; the detector finds O only
-    assert weighted_miss_error(np.array([O]), [np.array([O, X1]), np.array([O])], 0.0,
+    # annotator 1 marks ORIGIN and X1, annotator 2 marks ORIGIN; the detector finds ORIGIN only
+    assert weighted_miss_error(np.array([ORIGIN]), [np.array([ORIGIN, X1]), np.array([ORIGIN])], 0.0,
                                1.0) == pytest.approx(1 / 3)
 
 

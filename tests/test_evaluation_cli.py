@@ -1,0 +1,115 @@
+"""The classifier training and every evaluate.py task end to end, on tiny real data."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import ROOT
+
+from distinct.classifier import load_classifier
+from distinct.detector import CheckpointError, Detector
+
+MODELNET = ["data=modelnet10", "data.max_shapes=24", "data.num_points=128",
+            "data.batch_size=8", "trainer.max_epochs=1", "trainer.enable_progress_bar=false",
+            "trainer.enable_model_summary=false", "logger=csv"]
+
+
+def run(script, args, cwd=ROOT):
+    # launched from the project root, as a user does (configs use ../shared/data paths)
+    return subprocess.run([sys.executable, str(ROOT / script), *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory):
+    """A tiny ModelNet10 classifier and a tiny distinct checkpoint (train.py CLI)."""
+    root = tmp_path_factory.mktemp("cli")
+    paths = {}
+    for name, extra in (("classifier", ["experiment=classifier"]),
+                        ("a", ["data.num_clusters=3", "render.every_n_epochs=0"])):
+        proc = run("train.py", [*extra, *MODELNET, f"hydra.run.dir={root / name}"])
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        paths[name] = root / name / "checkpoints" / "last.ckpt"
+    paths["metrics"] = json.loads((root / "classifier" / "metrics.json").read_text())
+    return paths
+
+
+def test_classifier_training_and_checkpoint(checkpoints):
+    metrics = checkpoints["metrics"]
+    assert 0 <= metrics["val/acc"] <= 1 and metrics["epochs"] == 1
+    assert "nmi" not in metrics and "gt_auroc" not in metrics  # no recluster, no report
+    net = load_classifier(checkpoints["classifier"])  # weights_only load
+    assert net.num_classes == 10
+    with pytest.raises(CheckpointError, match="not a distinct checkpoint"):
+        Detector.from_checkpoint(checkpoints["classifier"])
+    with pytest.raises(CheckpointError, match="not a classifier checkpoint"):
+        load_classifier(checkpoints["a"])
+
+
+def test_downsample_task(checkpoints, tmp_path):
+    out = tmp_path / "ds"
+    proc = run("evaluate.py", ["task=downsample", f"classifier.ckpt={checkpoints['classifier']}",
+                               f"task.checkpoints={{ours:{checkpoints['a']}}}",
+                               "task.collection.max_shapes=12", "task.sizes=[256,16]",
+                               "task.seeds=[0,1]", f"hydra.run.dir={out}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = list(csv.DictReader(open(out / "downsample.csv")))
+    providers = {r["provider"] for r in rows}
+    assert len(providers) == 6 and "ours" in providers
+    assert len(rows) == 6 * 2 * 2
+    assert all(0 <= float(r["accuracy"]) <= 1 for r in rows)
+    table = (out / "downsample.md").read_text()
+    assert "| ours |" in table and "saliency [supervised, reads the classifier]" in table
+    assert "circular" in table
+    assert (out / "downsample.png").stat().st_size > 0
+    assert list((out / "tensorboard").glob("events.out.tfevents.*"))
+    assert json.loads((out / "metrics.json").read_text())["wall_time_s"] > 0
+
+
+def test_single_importance_and_missing_classifier(checkpoints, tmp_path):
+    proc = run("evaluate.py", ["task=downsample", "importance=curvature", "importance.k=8",
+                               f"classifier.ckpt={checkpoints['classifier']}",
+                               "task.collection.max_shapes=8", "task.sizes=[64]",
+                               "task.seeds=[0]", f"hydra.run.dir={tmp_path / 'one'}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = list(csv.DictReader(open(tmp_path / "one" / "downsample.csv")))
+    assert {r["provider"] for r in rows} == {"curvature"}
+    proc = run("evaluate.py", ["task=downsample", f"hydra.run.dir={tmp_path / 'x'}"])
+    assert proc.returncode != 0 and "classifier.ckpt" in proc.stderr
+    proc = run("evaluate.py", ["task=gt", "task.providers=[nope]",
+                               f"hydra.run.dir={tmp_path / 'y'}"])
+    assert proc.returncode != 0 and "unknown importance provider 'nope'" in proc.stderr
+
+
+def test_gt_fne_fpe_and_clusters_tasks(checkpoints, tmp_path):
+    proc = run("evaluate.py", ["task=gt", f"task.checkpoints={{ours:{checkpoints['a']}}}",
+                               "task.collection.num_shapes=6", "task.num_points=128",
+                               f"hydra.run.dir={tmp_path / 'gt'}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads((tmp_path / "gt" / "metrics.json").read_text())
+    assert {"ours/auroc", "curvature/auroc", "random/auroc", "ours/ap"} <= set(metrics)
+
+    # a detector against itself: Q = Q^, every point covers itself even at r = 0
+    proc = run("evaluate.py", ["task=fne_fpe", f"task.tested={checkpoints['a']}",
+                               f"task.reference={checkpoints['a']}", "task.num_shapes=4",
+                               "task.num_points=256", f"hydra.run.dir={tmp_path / 'fne'}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = list(csv.DictReader(open(tmp_path / "fne" / "fne_fpe.csv")))
+    assert [float(r["r"]) for r in rows][::5] == [0.0, 0.05, 0.1]
+    assert all(float(r["fne"]) == 0 and float(r["fpe"]) == 0 for r in rows)
+    assert (tmp_path / "fne" / "fne_fpe.png").is_file()
+
+    proc = run("evaluate.py", ["task=clusters", f"task.ckpt={checkpoints['a']}",
+                               "task.collection.max_shapes=24", "task.eval_collection.max_shapes=8",
+                               f"hydra.run.dir={tmp_path / 'cl'}"])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads((tmp_path / "cl" / "metrics.json").read_text())
+    assert 0 < metrics["train/cluster_acc"] <= 1 and "eval/nmi" in metrics
+    proc = run("evaluate.py", ["task=clusters", f"task.ckpt={checkpoints['a']}",
+                               "task.collection.max_shapes=20",
+                               f"hydra.run.dir={tmp_path / 'bad'}"])
+    assert proc.returncode != 0 and "clusters of 24 shapes" in proc.stderr
