@@ -8,10 +8,13 @@ import subprocess
 import sys
 
 import pytest
-from conftest import ROOT
+from conftest import CONF, ROOT
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
 
 from distinct.classifier import load_classifier
 from distinct.detector import CheckpointError, Detector
+from distinct.evaluation.app import evaluate
 
 MODELNET = ["data=modelnet10", "data.max_shapes=24", "data.num_points=128",
             "data.batch_size=8", "trainer.max_epochs=1", "trainer.enable_progress_bar=false",
@@ -22,6 +25,14 @@ def run(script, args, cwd=ROOT):
     # launched from the project root, as a user does (configs use ../shared/data paths)
     return subprocess.run([sys.executable, str(ROOT / script), *args], cwd=cwd,
                           capture_output=True, text=True, timeout=600)
+
+
+def evaluate_in_process(overrides, output_dir):
+    """``python evaluate.py <overrides>`` without a new interpreter (faster)."""
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose("evaluate", overrides=[*overrides, f"paths.output_dir={output_dir}"])
+    return evaluate(cfg)
 
 
 @pytest.fixture(scope="module")
@@ -71,45 +82,42 @@ def test_downsample_task(checkpoints, tmp_path):
 
 
 def test_single_importance_and_missing_classifier(checkpoints, tmp_path):
-    proc = run("evaluate.py", ["task=downsample", "importance=curvature", "importance.k=8",
-                               f"classifier.ckpt={checkpoints['classifier']}",
-                               "task.collection.max_shapes=8", "task.sizes=[64]",
-                               "task.seeds=[0]", f"hydra.run.dir={tmp_path / 'one'}"])
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    evaluate_in_process(["task=downsample", "importance=curvature", "importance.k=8",
+                         f"classifier.ckpt={checkpoints['classifier']}",
+                         "task.collection.max_shapes=8", "task.sizes=[64]", "task.seeds=[0]"],
+                        tmp_path / "one")
     rows = list(csv.DictReader(open(tmp_path / "one" / "downsample.csv")))
     assert {r["provider"] for r in rows} == {"curvature"}
-    proc = run("evaluate.py", ["task=downsample", f"hydra.run.dir={tmp_path / 'x'}"])
-    assert proc.returncode != 0 and "classifier.ckpt" in proc.stderr
-    proc = run("evaluate.py", ["task=gt", "task.providers=[nope]",
-                               f"hydra.run.dir={tmp_path / 'y'}"])
-    assert proc.returncode != 0 and "unknown importance provider 'nope'" in proc.stderr
+    with pytest.raises(ValueError, match="classifier.ckpt"):
+        evaluate_in_process(["task=downsample"], tmp_path / "x")
+    with pytest.raises(ValueError, match="unknown importance provider 'nope'"):
+        evaluate_in_process(["task=gt", "task.providers=[nope]"], tmp_path / "y")
+    with pytest.raises(ValueError, match="importance distinct"):  # no importance.ckpt
+        evaluate_in_process(["task=gt", "importance=distinct"], tmp_path / "z")
 
 
 def test_gt_fne_fpe_and_clusters_tasks(checkpoints, tmp_path):
-    proc = run("evaluate.py", ["task=gt", f"task.checkpoints={{ours:{checkpoints['a']}}}",
-                               "task.collection.num_shapes=6", "task.num_points=128",
-                               f"hydra.run.dir={tmp_path / 'gt'}"])
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    metrics = json.loads((tmp_path / "gt" / "metrics.json").read_text())
+    metrics = evaluate_in_process(["task=gt", f"task.checkpoints={{ours:{checkpoints['a']}}}",
+                                   "task.collection.num_shapes=6", "task.num_points=128"],
+                                  tmp_path / "gt")
     assert {"ours/auroc", "curvature/auroc", "random/auroc", "ours/ap"} <= set(metrics)
+    assert (tmp_path / "gt" / "gt.md").is_file() and (tmp_path / "gt" / "gt.csv").is_file()
 
     # a detector against itself: Q = Q^, every point covers itself even at r = 0
-    proc = run("evaluate.py", ["task=fne_fpe", f"task.tested={checkpoints['a']}",
-                               f"task.reference={checkpoints['a']}", "task.num_shapes=4",
-                               "task.num_points=256", f"hydra.run.dir={tmp_path / 'fne'}"])
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    evaluate_in_process(["task=fne_fpe", f"task.tested={checkpoints['a']}",
+                         f"task.reference={checkpoints['a']}", "task.num_shapes=4",
+                         "task.num_points=256"], tmp_path / "fne")
     rows = list(csv.DictReader(open(tmp_path / "fne" / "fne_fpe.csv")))
     assert [float(r["r"]) for r in rows][::5] == [0.0, 0.05, 0.1]
     assert all(float(r["fne"]) == 0 and float(r["fpe"]) == 0 for r in rows)
     assert (tmp_path / "fne" / "fne_fpe.png").is_file()
+    with pytest.raises(ValueError, match="task.reference"):
+        evaluate_in_process(["task=fne_fpe", f"task.tested={checkpoints['a']}"], tmp_path / "x")
 
-    proc = run("evaluate.py", ["task=clusters", f"task.ckpt={checkpoints['a']}",
-                               "task.collection.max_shapes=24", "task.eval_collection.max_shapes=8",
-                               f"hydra.run.dir={tmp_path / 'cl'}"])
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    metrics = json.loads((tmp_path / "cl" / "metrics.json").read_text())
+    metrics = evaluate_in_process(["task=clusters", f"task.ckpt={checkpoints['a']}",
+                                   "task.collection.max_shapes=24",
+                                   "task.eval_collection.max_shapes=8"], tmp_path / "cl")
     assert 0 < metrics["train/cluster_acc"] <= 1 and "eval/nmi" in metrics
-    proc = run("evaluate.py", ["task=clusters", f"task.ckpt={checkpoints['a']}",
-                               "task.collection.max_shapes=20",
-                               f"hydra.run.dir={tmp_path / 'bad'}"])
-    assert proc.returncode != 0 and "clusters of 24 shapes" in proc.stderr
+    with pytest.raises(ValueError, match="clusters of 24 shapes"):
+        evaluate_in_process(["task=clusters", f"task.ckpt={checkpoints['a']}",
+                             "task.collection.max_shapes=20"], tmp_path / "bad")
