@@ -126,11 +126,11 @@ def run_downsample(
                 "(median) every one is kept: circular (marked *)")
             notes[provider.label() + "#"] = str(positive)
         timing[provider.name] = round(time.perf_counter() - t0, 1)
+        write_csv(run_dir / "downsample.csv", rows)  # after every provider: a cut run keeps it
         log.info("%s: %s (%.1f s)", provider.label(), {
             n: round(100 * float(np.mean([r["accuracy"] for r in rows if r["n"] == n
                                           and r["provider"] == provider.label()])), 1)
             for n in sizes}, timing[provider.name])
-    write_csv(run_dir / "downsample.csv", rows)
 
     header = ["importance", f"all {points.shape[1]}", *map(str, sizes)]
     table, summary = [], {"full_accuracy": full}
