@@ -5,7 +5,7 @@
 # A. reference classifier for TRAIN_S seconds (resumes a previous run; last finished epoch
 #    kept), then task=downsample on ModelNet10 test in the rest of the same locked command;
 # B. default airplanes checkpoint (python train.py) + task=gt; task=clusters of the ModelNet10
-#    checkpoint.
+#    checkpoint (and the full test suite in the rest of that command when RUN_TESTS=1).
 set -u
 cd "$(dirname "$0")/.."
 export PYTHONPATH=$PWD/src
@@ -48,6 +48,8 @@ if [ ! -f $OUT/gt_airplanes/metrics.json ] || [ ! -f $OUT/clusters_modelnet10/me
     [ -f $DISTINCT ] && timeout \$(( 590 - \$(date +%s) + t0 )) python evaluate.py \
       task=clusters task.ckpt=$DISTINCT hydra.run.dir=$OUT/clusters_modelnet10
     echo \"B: \$(( \$(date +%s) - t0 )) s in all\"
+    [ -n \"\${RUN_TESTS:-}\" ] && timeout \$(( 595 - \$(date +%s) + t0 )) python -m pytest -q \
+      -p no:warnings > $OUT/pytest.log 2>&1; echo \"pytest rc=\$?: \$(( \$(date +%s) - t0 ))s\"
   "
 fi
 stamp "done"
