@@ -38,7 +38,7 @@ def test_every_group_has_the_expected_options():
     assert set(options("bn_schedule")) == {"code"}
     assert set(options("logger")) == {"tensorboard", "csv"}
     assert set(options("experiment")) == {"paper", "wo_atten", "wo_cont", "center_cont",
-                                          "hier_b", "weak_sup"}
+                                          "hier_b", "weak_sup", "classifier"}
 
 
 def run_one_step(tmp_path, overrides):

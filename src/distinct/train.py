@@ -43,8 +43,13 @@ def checkpoint_config(cfg: DictConfig) -> dict:
             "num_clusters": part("data.num_clusters"), "reduce": part("evaluate.reduce")}
 
 
-def build_module(cfg: DictConfig) -> DistinctModule:
-    """Network, loss, optimiser and schedule from the composed config."""
+def build_module(cfg: DictConfig) -> L.LightningModule:
+    """Network, loss, optimiser and schedule from the composed config.
+
+    A ``module`` node (``_target_``) replaces DistinctModule, e.g. experiment=classifier.
+    """
+    if cfg.get("module"):
+        return instantiate(cfg.module)
     net = DistinctNet(backbone=instantiate(cfg.backbone), attention=instantiate(cfg.attention))
     return DistinctModule(
         net=net,
@@ -128,14 +133,15 @@ def train(cfg: DictConfig) -> dict[str, float]:
     datamodule = instantiate_data(cfg)
     train_set = datamodule.train_collection
     num_skipped = write_skipped_inputs(datamodule, run_dir)
-    recluster = instantiate(cfg.cluster)
-    recluster.check_num_clusters(len(train_set))  # fail before any training
+    recluster = instantiate(cfg.cluster) if cfg.get("cluster") else None  # None: classifier
+    if recluster is not None:
+        recluster.check_num_clusters(len(train_set))  # fail before any training
     module = build_module(cfg)
     num_params = count_parameters(module.net)
     log.info("data: %d training shapes (%s), %d points per cloud; network: %s + %s, "
              "%d parameters (%.3f M)", len(train_set), cfg.data.get("name", "?"),
-             datamodule.num_points, type(module.net.backbone).__name__,
-             type(module.net.attention).__name__, num_params, num_params / 1e6)
+             datamodule.num_points, type(getattr(module.net, "backbone", module.net)).__name__,
+             type(getattr(module.net, "attention", None)).__name__, num_params, num_params / 1e6)
 
     # last.ckpt is (re)written at the end of every checkpointed epoch, so a killed run resumes
     # from it (save_top_k=0 + save_last would write it only when training ends); never on an
@@ -146,8 +152,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
                                  auto_insert_metric_name=False, enable_version_counter=False,
                                  save_top_k=-1 if keep_all else 1, save_last=keep_all,
                                  every_n_epochs=cfg.get("checkpoint_every_n_epochs", 1))
-    callbacks = [recluster, checkpoint, RNGStateCallback(), EpochSummaryCallback(),
-                 DistinctivenessRenderCallback(**cfg.get("render", {}))]
+    callbacks = [c for c in (recluster, checkpoint, RNGStateCallback(), EpochSummaryCallback(),
+                             DistinctivenessRenderCallback(**cfg.get("render", {})))
+                 if c is not None]
     logger = instantiate(cfg.logger) if cfg.get("logger") else False
     if logger:
         callbacks.append(LearningRateMonitor(logging_interval="epoch"))
@@ -164,11 +171,13 @@ def train(cfg: DictConfig) -> dict[str, float]:
     metrics: dict[str, float] = {}
     if trainer.is_global_zero:
         metrics = {k.replace("train/", ""): float(v) for k, v in trainer.callback_metrics.items()
-                   if k.startswith("train/")}
-        metrics.update(final_report(module.net, datamodule, recluster.assignments, run_dir,
-                                    centroids=recluster.centroids,
-                                    reduce=cfg.evaluate.reduce,
-                                    curvature_k=cfg.evaluate.curvature_k, device=module.device))
+                   if k.startswith(("train/", "val/"))}
+        if recluster is not None:
+            metrics.update(final_report(module.net, datamodule, recluster.assignments, run_dir,
+                                        centroids=recluster.centroids,
+                                        reduce=cfg.evaluate.reduce,
+                                        curvature_k=cfg.evaluate.curvature_k,
+                                        device=module.device))
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
                         "skipped_inputs": num_skipped,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})
