@@ -1,0 +1,44 @@
+"""Hydra entry point: ``python apps.py app=<retrieval|sampling|views> [overrides]``.
+
+Each ``conf/app/<name>.yaml`` names the function that runs it (``app.run``), so adding an
+application is adding a config file and a module.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import hydra
+from hydra.utils import get_method
+from omegaconf import DictConfig
+
+from distinct.apps.io import Predictor, resolve_path
+from distinct.train import CONFIG_DIR
+
+log = logging.getLogger(__name__)
+
+
+def load_predictor(cfg: DictConfig) -> Predictor:
+    """The :class:`~distinct.detector.Detector` of ``cfg.checkpoint``."""
+    from distinct.detector import CheckpointError, Detector
+
+    if cfg.get("checkpoint") in (None, ""):
+        raise CheckpointError("checkpoint=<path to last.ckpt> is required (train one with "
+                              "`python train.py`)")
+    return Detector.from_checkpoint(resolve_path(cfg.checkpoint), device=cfg.get("device"))
+
+
+def run_app(cfg: DictConfig) -> dict:
+    """Run the application ``cfg.app`` selects; returns its summary."""
+    return get_method(cfg.app.run)(cfg)
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="apps")
+def main(cfg: DictConfig) -> None:
+    """``distinct-apps app=<name> checkpoint=<ckpt> ...``"""
+    summary = run_app(cfg)
+    log.info("%s finished in %.1f s", cfg.app.name, summary.get("wall_time_s", float("nan")))
+
+
+if __name__ == "__main__":
+    main()

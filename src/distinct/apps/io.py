@@ -1,0 +1,187 @@
+"""Inputs and outputs shared by the applications: shapes in, JSON/CSV/PLY/PNG out.
+
+Input handling is deliberately thin (h5 and mesh folders go through
+:mod:`distinct.data.sources`; single files through trimesh / numpy) so it can be switched to
+shared readers without touching the applications.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from distinct.data.sources import (
+    MESH_EXTENSIONS,
+    ShapeCollection,
+    load_h5,
+    load_mesh_folder,
+    normalize_unit_sphere,
+)
+
+H5_EXTENSIONS = (".h5", ".hdf5")
+POINT_EXTENSIONS = (".npy", ".xyz", ".txt", ".pts")
+
+
+class Predictor(Protocol):
+    """What the applications need from :class:`distinct.detector.Detector`."""
+
+    num_points: int
+
+    def predict_batch(self, points: np.ndarray, reduce: str = "max", batch_size: int = 32,
+                      keep_refined: bool = False) -> dict[str, np.ndarray]: ...
+
+
+def resolve_path(path: str | Path) -> Path:
+    """A user path, relative to where the command was launched (also inside Hydra)."""
+    try:
+        from hydra.utils import to_absolute_path
+
+        return Path(to_absolute_path(str(path)))
+    except (ImportError, ValueError):
+        return Path(path).expanduser().resolve()
+
+
+def read_shape_points(path: str | Path, num_points: int, seed: int = 0) -> np.ndarray:
+    """Points of one shape file in its own coordinates (not normalised).
+
+    A mesh (OFF/OBJ/PLY/STL/GLB) is sampled uniformly by area (``num_points`` points); a point
+    cloud (PLY without faces, ``.npy`` (N, 3), or ``.xyz``/``.txt``/``.pts`` text with x y z in
+    the first three columns) is returned as stored.
+    """
+    import trimesh
+
+    path = resolve_path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"shape file not found: {path}")
+    suffix = path.suffix.lower()
+    if suffix == ".npy":
+        points = np.load(path)
+    elif suffix in POINT_EXTENSIONS:
+        points = np.loadtxt(path, ndmin=2)[:, :3]
+    elif suffix in MESH_EXTENSIONS:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            geom = trimesh.load(path, process=False)
+        if isinstance(geom, trimesh.Scene):
+            geom = geom.to_geometry()
+        if isinstance(geom, trimesh.Trimesh) and len(geom.faces) and geom.area > 0:
+            points, _ = trimesh.sample.sample_surface(geom, int(num_points), seed=seed)
+        elif hasattr(geom, "vertices") and len(geom.vertices):
+            points = np.asarray(geom.vertices)
+        else:
+            raise ValueError(f"{path}: neither a mesh with area nor a point cloud")
+    else:
+        raise ValueError(f"{path}: unsupported shape file type {suffix!r} (meshes "
+                         f"{', '.join(MESH_EXTENSIONS)}; points {', '.join(POINT_EXTENSIONS)})")
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
+        raise ValueError(f"{path}: need (N, 3) points, got {points.shape}")
+    if not np.isfinite(points).all():
+        raise ValueError(f"{path}: points contain NaN or inf")
+    return points
+
+
+def fit_points(points: np.ndarray, num_points: int, seed: int = 0) -> np.ndarray:
+    """Exactly ``num_points`` points: a random subset, or all plus random repeats."""
+    rng = np.random.default_rng(seed)
+    n = len(points)
+    if n >= num_points:
+        idx = rng.choice(n, size=num_points, replace=False)
+    else:
+        idx = np.concatenate([np.arange(n), rng.choice(n, size=num_points - n, replace=True)])
+    return points[np.sort(idx)]
+
+
+def load_shapes(source: str | Path, pool_size: int = 2048, seed: int = 0,
+                max_shapes: int | None = None) -> ShapeCollection:
+    """A collection from an HDF5 file, a folder of meshes (any depth) or one shape file."""
+    path = resolve_path(source)
+    if path.is_dir():
+        return load_mesh_folder(path, pool_size=pool_size, seed=seed, max_shapes=max_shapes)
+    if path.suffix.lower() in H5_EXTENSIONS:
+        return load_h5(path, max_shapes=max_shapes)
+    points = fit_points(read_shape_points(path, pool_size, seed), pool_size, seed)
+    return ShapeCollection(points=normalize_unit_sphere(points).astype(np.float32)[None],
+                           names=[path.stem], sources=[str(path)])
+
+
+def predict_points(predictor: Predictor, points: np.ndarray, reduce: str = "max",
+                   seed: int = 0, batch_size: int = 16) -> np.ndarray:
+    """Per-point d for any number of (N, 3) points (already normalised).
+
+    The points are split at random into clouds of ``predictor.num_points`` (the last one
+    topped up with repeats), so every point is scored by the network directly.
+    """
+    n, size = len(points), int(predictor.num_points)
+    order = np.random.default_rng(seed).permutation(n)
+    num_clouds = -(-n // size)
+    pad = num_clouds * size - n
+    if pad:
+        order = np.concatenate([order, np.resize(order, pad)])
+    clouds = points[order].reshape(num_clouds, size, 3)
+    d = predictor.predict_batch(clouds.astype(np.float32), reduce=reduce,
+                                batch_size=batch_size)["d"].reshape(-1)
+    out = np.empty(n, dtype=np.float32)
+    out[order[:n]] = d[:n]
+    return out
+
+
+def to_jsonable(value: Any) -> Any:
+    """numpy scalars/arrays and paths to plain JSON types (NaN -> null)."""
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return to_jsonable(value.item())
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def write_json(path: Path, data: Any) -> Path:
+    """Pretty JSON, numpy-safe."""
+    path.write_text(json.dumps(to_jsonable(data), indent=2) + "\n")
+    return path
+
+
+def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
+    """One row per dict (the keys of the first row are the header)."""
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else [])
+        writer.writeheader()
+        writer.writerows([to_jsonable(r) for r in rows])
+    return path
+
+
+def write_point_ply(path: Path, points: np.ndarray, values: np.ndarray) -> Path:
+    """A PLY point cloud coloured by ``values`` in [0, 1] (red = most distinctive)."""
+    import matplotlib
+    import trimesh
+
+    from distinct.rendering import CMAP
+
+    colors = (matplotlib.colormaps[CMAP](np.clip(values, 0, 1)) * 255).astype(np.uint8)
+    trimesh.PointCloud(np.asarray(points, dtype=np.float64), colors=colors).export(path)
+    return path
+
+
+def save_image_row(images: Sequence[np.ndarray], path: Path) -> Path:
+    """Concatenate (H, W, 3) renders left to right (padded to one height) into a PNG."""
+    import matplotlib.pyplot as plt
+
+    height = max(img.shape[0] for img in images)
+    padded = [np.pad(img, ((0, height - img.shape[0]), (0, 0), (0, 0)), constant_values=255)
+              for img in images]
+    plt.imsave(path, np.concatenate(padded, axis=1))
+    return path

@@ -1,0 +1,270 @@
+"""Best-view selection in a 3D scene by visible distinctiveness (paper section 5.3).
+
+1. Sample the scene surface densely; cut spherical patches of ``views.patch_diameter`` (the
+   network was trained on whole objects, so ~1 m crops of a room) centred by farthest point
+   sampling so every sample lies well inside some patch; draw ``points_per_patch`` points
+   from each patch, normalise it into the unit sphere and predict d; give every sample of the
+   patch the d of its nearest predicted point; average over overlapping patches.
+2. Place ``num_cameras`` cameras uniformly on the upper hemisphere around the scene centre (or
+   around a user box ``views.target`` for a local best view), looking at it.
+3. A sample is visible from a camera when it is inside the field of view and the first hit of
+   the ray from the camera to it is the sample itself (trimesh ray casting; Embree when
+   ``embreex`` is installed). Score = mean d of the visible samples (inside the target box
+   when one is given). Best view = highest score.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from omegaconf import DictConfig
+from scipy.spatial import cKDTree
+
+from distinct.apps.io import Predictor, save_image_row, write_json, write_point_ply
+from distinct.apps.scenes import Scene, build_synthetic_scene, load_scene
+from distinct.data.sources import normalize_unit_sphere
+
+log = logging.getLogger(__name__)
+
+GOLDEN_ANGLE = np.pi * (3.0 - np.sqrt(5.0))
+
+
+def farthest_centres(points: np.ndarray, max_gap: float, seed: int = 0) -> np.ndarray:
+    """Farthest point sampling until every point is within ``max_gap`` of a centre."""
+    rng = np.random.default_rng(seed)
+    centres = [int(rng.integers(len(points)))]
+    gap = np.linalg.norm(points - points[centres[0]], axis=1)
+    while gap.max() > max_gap:
+        nxt = int(np.argmax(gap))
+        centres.append(nxt)
+        gap = np.minimum(gap, np.linalg.norm(points - points[nxt], axis=1))
+    return points[centres]
+
+
+@dataclass
+class SceneDistinctiveness:
+    """Merged per-point d of a scene and the patches it came from."""
+
+    points: np.ndarray    # (N, 3) scene samples
+    d: np.ndarray         # (N,) mean d over the patches containing the point
+    coverage: np.ndarray  # (N,) how many patches contain the point
+    centres: np.ndarray   # (P, 3) patch centres
+
+
+def predict_scene(points: np.ndarray, predictor: Predictor, patch_diameter: float,
+                  points_per_patch: int = 2048, cover: float = 0.6, reduce: str = "max",
+                  batch_size: int = 16, seed: int = 0) -> SceneDistinctiveness:
+    """Patch-wise d of scene samples, averaged where patches overlap (see module docstring).
+
+    ``cover`` < 1: every sample is within ``cover * radius`` of some patch centre, so it lies
+    inside at least one patch and patches overlap.
+    """
+    if patch_diameter <= 0 or not 0 < cover < 1:
+        raise ValueError(f"views.patch_diameter must be > 0 and views.patch_cover in (0, 1), "
+                         f"got {patch_diameter}, {cover}")
+    radius = patch_diameter / 2
+    centres = farthest_centres(points, cover * radius, seed)
+    tree = cKDTree(points)
+    rng = np.random.default_rng(seed)
+    members = tree.query_ball_point(centres, radius)
+    chosen = [np.asarray(m)[rng.choice(len(m), points_per_patch, replace=len(m) < points_per_patch)]
+              for m in members]
+    clouds = normalize_unit_sphere(points[np.stack(chosen)]).astype(np.float32)
+    patch_d = predictor.predict_batch(clouds, reduce=reduce, batch_size=batch_size)["d"]
+    total = np.zeros(len(points))
+    count = np.zeros(len(points), dtype=np.int64)
+    for m, sel, dd in zip(members, chosen, patch_d, strict=True):
+        m = np.asarray(m)
+        _, nearest = cKDTree(points[sel]).query(points[m])
+        total[m] += dd[nearest]
+        count[m] += 1
+    return SceneDistinctiveness(points, (total / np.maximum(count, 1)).astype(np.float32),
+                                count, centres)
+
+
+def hemisphere_directions(num: int) -> np.ndarray:
+    """(num, 3) unit vectors spread uniformly over the upper hemisphere (z > 0).
+
+    Equal-area Fibonacci spiral: heights uniform in (0, 1) (Archimedes), golden-angle azimuth.
+    """
+    k = np.arange(num) + 0.5
+    z = k / num
+    r = np.sqrt(1 - z**2)
+    phi = k * GOLDEN_ANGLE
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+@dataclass
+class Camera:
+    """A pinhole camera looking at ``look_at`` with z up."""
+
+    eye: np.ndarray
+    look_at: np.ndarray
+    fov_deg: float
+
+    @property
+    def direction(self) -> np.ndarray:
+        """Unit vector from the look-at point to the eye."""
+        v = self.eye - self.look_at
+        return v / np.linalg.norm(v)
+
+    @property
+    def elevation_azimuth(self) -> tuple[float, float]:
+        """Degrees, matplotlib's ``view_init`` convention."""
+        x, y, z = self.direction
+        return float(np.degrees(np.arcsin(np.clip(z, -1, 1)))), float(np.degrees(np.arctan2(y, x)))
+
+    def as_dict(self) -> dict:
+        elev, azim = self.elevation_azimuth
+        return {"eye": self.eye, "look_at": self.look_at, "up": [0.0, 0.0, 1.0],
+                "fov_deg": self.fov_deg, "elevation_deg": elev, "azimuth_deg": azim}
+
+
+def hemisphere_cameras(look_at: np.ndarray, radius: float, num: int = 50, fov_deg: float = 60.0
+                       ) -> list[Camera]:
+    """Cameras on the upper hemisphere, far enough that a sphere of ``radius`` fills the view."""
+    distance = radius / np.sin(np.radians(fov_deg) / 2)
+    return [Camera(look_at + distance * v, np.asarray(look_at, dtype=np.float64), fov_deg)
+            for v in hemisphere_directions(num)]
+
+
+def visible_mask(mesh: trimesh.Trimesh, points: np.ndarray, camera: Camera,
+                 tolerance: float) -> np.ndarray:
+    """(N,) bool: inside the field of view and not occluded (first ray hit is the point)."""
+    vec = points - camera.eye
+    dist = np.linalg.norm(vec, axis=1)
+    dirs = vec / np.maximum(dist, 1e-12)[:, None]
+    cos_half = np.cos(np.radians(camera.fov_deg) / 2)
+    in_view = dirs @ (-camera.direction) >= cos_half
+    visible = np.zeros(len(points), dtype=bool)
+    rays = np.flatnonzero(in_view)
+    if len(rays) == 0:
+        return visible
+    locations, index_ray, _ = mesh.ray.intersects_location(
+        np.repeat(camera.eye[None], len(rays), axis=0), dirs[rays], multiple_hits=False)
+    hit = np.full(len(rays), np.inf)  # no hit: nothing occludes the point
+    hit[index_ray] = np.linalg.norm(locations - camera.eye, axis=1)
+    visible[rays] = hit >= dist[rays] - tolerance
+    return visible
+
+
+@dataclass
+class ViewScore:
+    camera: Camera
+    score: float        # mean d of the visible (target) points; NaN when none is visible
+    num_visible: int
+    visible: np.ndarray  # (N,) bool over all scene points
+
+
+def score_views(mesh: trimesh.Trimesh, points: np.ndarray, d: np.ndarray,
+                cameras: Sequence[Camera], scored: np.ndarray | None = None,
+                tolerance: float | None = None) -> list[ViewScore]:
+    """Score each camera by the mean d of the visible points (of ``scored``, when given),
+    best first; cameras that see none of them come last."""
+    if tolerance is None:
+        tolerance = 1e-3 * float(np.linalg.norm(mesh.extents))
+    scored = np.ones(len(points), dtype=bool) if scored is None else scored
+    out = []
+    for cam in cameras:
+        vis = visible_mask(mesh, points, cam, tolerance)
+        sel = vis & scored
+        out.append(ViewScore(cam, float(d[sel].mean()) if sel.any() else float("nan"),
+                             int(sel.sum()), vis))
+    return sorted(out, key=lambda v: -v.score if np.isfinite(v.score) else np.inf)
+
+
+def target_region(points: np.ndarray, target: Sequence[float] | None
+                  ) -> tuple[np.ndarray | None, np.ndarray, float]:
+    """Scored-point mask, look-at point and bounding radius of the box (or the whole scene)."""
+    if target is None:
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        return None, (lo + hi) / 2, float(np.linalg.norm(hi - lo) / 2)
+    box = np.asarray(list(target), dtype=np.float64)
+    if box.shape != (6,) or np.any(box[3:] <= box[:3]):
+        raise ValueError(f"views.target must be [xmin, ymin, zmin, xmax, ymax, zmax] with "
+                         f"max > min, got {list(target)}")
+    inside = np.all((points >= box[:3]) & (points <= box[3:]), axis=1)
+    if not inside.any():
+        raise ValueError(f"views.target={list(target)} contains no point of the scene")
+    return inside, (box[:3] + box[3:]) / 2, float(np.linalg.norm(box[3:] - box[:3]) / 2)
+
+
+def render_view(points: np.ndarray, d: np.ndarray, view: ViewScore, title: str, path: Path
+                ) -> Path:
+    """The visible samples coloured by d, seen from the camera's direction."""
+    from distinct.rendering import figure_to_array, render_point_views
+
+    vis = view.visible
+    fig = render_point_views(points[vis] - view.camera.look_at, d[vis],
+                             views=[view.camera.elevation_azimuth], title=title, point_size=2.0)
+    fig.set_size_inches(8, 7)
+    return save_image_row([figure_to_array(fig)], path)
+
+
+def make_scene(vc: DictConfig, seed: int) -> Scene:
+    """The user's ``views.mesh``, else the synthetic demo scene."""
+    if vc.mesh not in (None, ""):
+        return load_scene(str(vc.mesh))
+    syn = vc.synthetic
+    return build_synthetic_scene(list(syn.objects), spacing=syn.spacing,
+                                 object_size=syn.object_size, margin=syn.margin, seed=seed)
+
+
+def run(cfg: DictConfig, predictor: Predictor | None = None) -> dict:
+    """``app=views``: per-point d of a scene, 50 scored cameras, best and worst renders."""
+    from distinct.apps.cli import load_predictor
+
+    vc = cfg.views
+    out_dir = Path(cfg.paths.output_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    predictor = predictor or load_predictor(cfg)
+    scene = make_scene(vc, cfg.seed)
+    points, faces = trimesh.sample.sample_surface(scene.mesh, int(vc.num_points), seed=cfg.seed)
+    sd = predict_scene(points, predictor, vc.patch_diameter, vc.points_per_patch, vc.patch_cover,
+                       cfg.reduce, cfg.batch_size, cfg.seed)
+    t_predict = time.perf_counter() - t0
+    # visibility on a subset of the samples (rays are the cost)
+    keep = np.random.default_rng(cfg.seed).permutation(len(points))[: int(vc.num_visibility_points)]
+    vis_points, vis_d = points[keep], sd.d[keep]
+    target = None if vc.target in (None, "") else list(vc.target)
+    scored, look_at, radius = target_region(vis_points, target)
+    cameras = hemisphere_cameras(look_at, radius, int(vc.num_cameras), vc.fov_deg)
+    t1 = time.perf_counter()
+    ranked = score_views(scene.mesh, vis_points, vis_d, cameras, scored)
+    t_views = time.perf_counter() - t1
+
+    rows = [{"rank": r, "score": v.score, "num_visible": v.num_visible, **v.camera.as_dict()}
+            for r, v in enumerate(ranked, start=1)]
+    write_json(out_dir / "views.json", {"target": target, "patch_diameter": vc.patch_diameter,
+                                        "views": rows})
+    np.savez_compressed(out_dir / "scene_distinctiveness.npz", points=points, d=sd.d,
+                        coverage=sd.coverage, face=faces, patch_centres=sd.centres,
+                        face_objects=scene.face_objects[faces])
+    write_point_ply(out_dir / "scene_distinctiveness.ply", points, sd.d)
+    if vc.mesh in (None, ""):
+        scene.mesh.export(out_dir / "scene.ply")
+    finite = [v for v in ranked if np.isfinite(v.score)]
+    worst = finite[-1] if finite else ranked[-1]
+    if vc.render:
+        render_view(vis_points, vis_d, ranked[0], f"best view: mean d {ranked[0].score:.3f}",
+                    out_dir / "best_view.png")
+        render_view(vis_points, vis_d, worst, f"worst view: mean d {worst.score:.3f}",
+                    out_dir / "worst_view.png")
+    summary = {"app": "views", "scene": str(vc.mesh or "synthetic"), "num_patches": len(sd.centres),
+               "num_points": len(points), "num_cameras": len(cameras),
+               "ray_engine": type(scene.mesh.ray).__module__.rsplit(".", 1)[-1],
+               "best": rows[0], "worst": rows[ranked.index(worst)], "predict_time_s": round(t_predict, 2),
+               "views_time_s": round(t_views, 2), "wall_time_s": round(time.perf_counter() - t0, 2)}
+    write_json(out_dir / "summary.json", summary)
+    log.info("%d patches, %d cameras (%s): best score %.3f (elev %.0f, azim %.0f), worst %.3f",
+             len(sd.centres), len(cameras), summary["ray_engine"], rows[0]["score"],
+             rows[0]["elevation_deg"], rows[0]["azimuth_deg"], worst.score)
+    log.info("results: %s", out_dir)
+    return summary

@@ -1,0 +1,285 @@
+"""The applications' building blocks against hand-computed or brute-force references."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import trimesh
+from hydra.utils import instantiate
+from scipy.spatial.distance import pdist, squareform
+from sklearn.metrics import average_precision_score
+
+from conftest import TINY, compose_config
+from distinct.apps import retrieval, sampling, scenes, views
+from distinct.apps.io import fit_points, predict_points
+from distinct.data.sources import ShapeCollection
+from distinct.data.synthetic import make_synthetic_set
+from distinct.detector import Detector
+from distinct.models.network import DistinctNet
+
+
+@pytest.fixture(scope="module")
+def detector(tmp_path_factory):
+    """An untrained tiny network: real shapes and code paths, no training time."""
+    cfg = compose_config(TINY, tmp_path_factory.mktemp("det"))
+    import torch
+
+    torch.manual_seed(0)
+    net = DistinctNet(backbone=instantiate(cfg.backbone), attention=instantiate(cfg.attention))
+    return Detector(net, num_points=128, device="cpu")
+
+
+class PatchIndexPredictor:
+    """d = the cloud's index in its batch / (B - 1): tells which patch scored a point."""
+
+    num_points = 64
+
+    def predict_batch(self, points, reduce="max", batch_size=32, keep_refined=False):
+        b, n = points.shape[:2]
+        return {"d": np.repeat((np.arange(b) / max(b - 1, 1))[:, None], n, axis=1)}
+
+
+# ------------------------------------------------------------------------------- retrieval
+
+
+def test_distinctive_features_hand_case():
+    refined = np.array([[[1.0, 0.0], [3.0, 2.0], [5.0, 4.0]]])
+    d = np.array([[0.2, 0.6, 0.9]])
+    h, none = retrieval.distinctive_features(refined, d, threshold=0.5)
+    np.testing.assert_allclose(h, [[4.0, 3.0]])  # mean of the last two points
+    assert not none.any()
+    g = np.array([[0.6, 0.8]])
+    h_n, fb = retrieval.guided_descriptors(refined, d, g, 0.5, normalize=True)
+    np.testing.assert_allclose(h_n, [[0.8, 0.6]], atol=1e-6)
+    assert not fb.any()
+
+
+def test_h_falls_back_to_g_with_warning():
+    rng = np.random.default_rng(0)
+    refined, g = rng.normal(size=(3, 10, 4)), rng.normal(size=(3, 4))
+    d = rng.random((3, 10))
+    d[1] = 0.1  # nothing of shape 1 passes 0.5
+    with pytest.warns(UserWarning, match=r"threshold=0.5.*1 of 3 shape\(s\) \['b'\].*falls back"):
+        h, fb = retrieval.guided_descriptors(refined, d, g, 0.5, names=["a", "b", "c"])
+    assert fb.tolist() == [False, True, False]
+    np.testing.assert_allclose(h[1], g[1], rtol=1e-6)
+    assert not np.allclose(h[0], g[0])
+    with pytest.warns(UserWarning, match="3 of 3"):  # d <= 1 always: nothing passes 1.0
+        h, fb = retrieval.guided_descriptors(refined, d, g, 1.0)
+    np.testing.assert_allclose(h, g, rtol=1e-6)
+
+
+def test_retrieval_metrics_match_sklearn_and_hand_case():
+    # 1-D descriptors: class 0 at 0, 0.1, 5; class 1 at 1, 1.2
+    desc = np.array([[0.0], [0.1], [5.0], [1.0], [1.2]])
+    labels = np.array([0, 0, 0, 1, 1])
+    m = retrieval.retrieval_metrics(desc, labels, ks=(1, 2))
+    # nearest others: 0->1 (hit), 1->0 (hit), 2->4 (miss), 3->4 (hit), 4->3 (hit)
+    assert m["precision@1"] == pytest.approx(4 / 5)
+    dist = squareform(pdist(desc))
+    aps = []
+    for q in range(len(desc)):
+        others = np.arange(len(desc)) != q
+        aps.append(average_precision_score(labels[others] == labels[q], -dist[q, others]))
+    assert m["mAP"] == pytest.approx(np.mean(aps))
+
+
+def test_d2_histogram_hand_case():
+    pts = np.array([[[0.0, 0, 0], [1.0, 0, 0]]])  # distances 0 (same point) or 1
+    hist = retrieval.d2_histogram(pts, bins=4, num_pairs=2000, seed=0)
+    assert hist.shape == (1, 4) and hist.sum() == pytest.approx(1.0)
+    assert hist[0, 0] + hist[0, 2] == pytest.approx(1.0)  # [0, .5) and [1, 1.5)
+    assert 0.4 < hist[0, 2] < 0.6
+
+
+def test_query_in_index_comes_first(detector):
+    syn = make_synthetic_set("synthetic_mix", 8, num_points=256, seed=1)
+    coll = ShapeCollection(points=syn.points, names=syn.names, labels=syn.labels,
+                           class_names=syn.class_names)
+    index = retrieval.build_index(coll, detector, threshold=0.5)
+    assert index.points.shape == (8, 128, 3) and index.d.shape == (8, 128)
+    for kind in retrieval.DESCRIPTORS:
+        for i in range(len(index)):
+            order, dist = retrieval.rank(index.descriptors[kind], index.descriptors[kind][i], 3)
+            assert order[0] == i and dist[0] == pytest.approx(0.0, abs=1e-6)
+            assert np.all(np.diff(dist) >= 0)
+
+
+def test_index_roundtrip(detector, tmp_path):
+    syn = make_synthetic_set("airplanes", 4, num_points=128, seed=0)
+    coll = ShapeCollection(points=syn.points, names=syn.names, labels=syn.labels,
+                           class_names=syn.class_names)
+    index = retrieval.build_index(coll, detector, threshold=0.3)
+    back = retrieval.RetrievalIndex.load(index.save(tmp_path / "index.npz"))
+    assert back.names == index.names and back.threshold == 0.3
+    assert back.class_names == tuple(syn.class_names)
+    for k in retrieval.DESCRIPTORS:
+        np.testing.assert_array_equal(back.descriptors[k], index.descriptors[k])
+    np.savez(tmp_path / "other.npz", x=np.zeros(3))
+    with pytest.raises(ValueError, match="not an index written by app=retrieval"):
+        retrieval.RetrievalIndex.load(tmp_path / "other.npz")
+
+
+# -------------------------------------------------------------------------------- sampling
+
+
+def airplane_with_mask(num_points=3000, seed=0):
+    syn = make_synthetic_set("airplanes", 1, num_points=num_points, seed=seed)
+    return syn.points[0].astype(np.float64), syn.gt_mask[0]
+
+
+@pytest.mark.parametrize("n", [64, 200])
+@pytest.mark.parametrize("strength", [0.0, 0.7])
+def test_poisson_exact_count_and_minimum_spacing(n, strength):
+    pts, mask = airplane_with_mask(1500)
+    res = sampling.poisson_disk_sample(pts, n, d=mask.astype(float), strength=strength, seed=3)
+    assert len(res.indices) == n == len(np.unique(res.indices))
+    assert res.scale > 0
+    s = pts[res.indices]
+    pair = squareform(pdist(s)) / ((res.radii[:, None] + res.radii[None]) / 2)
+    np.fill_diagonal(pair, np.inf)
+    assert pair.min() >= res.scale * (1 - 1e-9)  # every pair respects its disks
+    if strength == 0.0:
+        assert pdist(s).min() >= res.scale * (1 - 1e-9)
+        # a Poisson-disk set is far better spread than a random subset of the same size
+        rand = pts[np.random.default_rng(0).choice(len(pts), n, replace=False)]
+        assert pdist(s).min() > 2 * pdist(rand).min()
+
+
+def test_adaptive_sampling_favours_high_d_part():
+    shares = {"adaptive": [], "uniform": []}
+    for seed in range(3):
+        pts, mask = airplane_with_mask(3000, seed)
+        d = mask.astype(float)  # known high-d part: the engines and horizontal tail
+        for method, strength in (("adaptive", 0.7), ("uniform", 0.0)):
+            res = sampling.poisson_disk_sample(pts, 128, d=d, strength=strength, seed=seed)
+            shares[method].append(mask[res.indices].mean())
+    adaptive, uniform = np.mean(shares["adaptive"]), np.mean(shares["uniform"])
+    assert adaptive > 1.5 * uniform, shares
+    assert all(a > u for a, u in zip(shares["adaptive"], shares["uniform"], strict=True))
+
+
+def test_poisson_bad_arguments():
+    pts = np.random.default_rng(0).random((50, 3))
+    with pytest.raises(ValueError, match="sampling.strength"):
+        sampling.poisson_disk_sample(pts, 10, d=np.zeros(50), strength=1.0)
+    with pytest.raises(ValueError, match="sampling.n=60"):
+        sampling.poisson_disk_sample(pts, 60)
+    assert len(sampling.poisson_disk_sample(pts, 50).indices) == 50
+
+
+def test_coverage_stats_hand_case():
+    cand = np.array([[0.0, 0, 0], [1, 0, 0], [3, 0, 0], [4, 0, 0]])
+    d = np.array([0.9, 0.1, 0.8, 0.2])
+    s = sampling.coverage_stats(cand, d, np.array([0, 2]), high=0.5)
+    assert s["high_d_fraction"] == 1.0 and s["candidates_high_d"] == 0.5
+    assert s["mean_d"] == pytest.approx(0.85)
+    assert s["min_spacing"] == pytest.approx(3.0) and s["covering_radius"] == pytest.approx(1.0)
+
+
+def test_predict_points_scores_every_point_once(detector):
+    pts = np.random.default_rng(0).normal(size=(300, 3)).astype(np.float32)
+    d = predict_points(detector, pts)  # 3 clouds of 128, the last topped up
+    assert d.shape == (300,) and np.isfinite(d).all() and 0 <= d.min() and d.max() <= 1
+    assert len(fit_points(pts, 500)) == 500 and len(fit_points(pts, 100)) == 100
+
+
+# ----------------------------------------------------------------------------------- views
+
+
+def test_hemisphere_directions_uniform():
+    v = views.hemisphere_directions(50)
+    assert v.shape == (50, 3)
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0)
+    assert (v[:, 2] > 0).all()
+    assert abs(v[:, 2].mean() - 0.5) < 0.01  # uniform on the hemisphere: E[z] = 1/2
+    assert np.linalg.norm(v[:, :2].mean(axis=0)) < 0.05
+
+
+def wall_scene():
+    """Floor, a wall at x = 0 and a small box (the planted high-d object) at x = +1."""
+    floor = trimesh.creation.box(extents=[6, 6, 0.1])
+    floor.apply_translation([0, 0, -0.05])
+    wall = trimesh.creation.box(extents=[0.1, 6, 2.0])
+    wall.apply_translation([0, 0, 1.0])
+    obj = trimesh.creation.box(extents=[0.5, 0.5, 0.5])
+    obj.apply_translation([1.0, 0, 0.25])
+    mesh = trimesh.util.concatenate([floor, wall, obj])
+    face_obj = np.concatenate([np.full(len(floor.faces), -1), np.full(len(wall.faces), -1),
+                               np.full(len(obj.faces), 0)])
+    return mesh, face_obj
+
+
+def test_visibility_respects_occlusion():
+    mesh, _ = wall_scene()
+    cam = views.Camera(np.array([-4.0, 0, 1.0]), np.array([0.0, 0, 1.0]), 90.0)
+    pts = np.array([[-0.05, 0, 1.0],    # front face of the wall: visible
+                    [1.0, 0, 0.5],      # top of the object behind the wall: hidden
+                    [-2.0, 0, 0.0],     # floor in front: visible
+                    [-3.5, 3.0, 3.0]])  # outside the field of view
+    assert views.visible_mask(mesh, pts, cam, 1e-3).tolist() == [True, False, True, False]
+
+
+def test_camera_seeing_planted_object_ranks_above_one_facing_away():
+    mesh, face_obj = wall_scene()
+    pts, faces = trimesh.sample.sample_surface(mesh, 8000, seed=0)
+    d = (face_obj[faces] == 0).astype(float)
+    look = np.array([0.0, 0, 0.5])
+    sees = views.Camera(np.array([4.0, 0, 2.0]), look, 60.0)
+    away = views.Camera(np.array([-4.0, 0, 2.0]), look, 60.0)
+    ranked = views.score_views(mesh, pts, d, [away, sees])
+    assert ranked[0].camera is sees and ranked[0].score > 0.02
+    assert ranked[1].score == 0.0  # the wall hides every high-d point
+    # over the 50 hemisphere cameras, the best looks from the object's side of the wall
+    cams = views.hemisphere_cameras(look, 3.0, 50)
+    best = views.score_views(mesh, pts, d, cams)[0]
+    assert best.camera.eye[0] > 0
+
+
+def test_local_best_view_box():
+    mesh, face_obj = wall_scene()
+    pts, faces = trimesh.sample.sample_surface(mesh, 4000, seed=0)
+    scored, look, radius = views.target_region(pts, [0.5, -0.5, 0, 1.5, 0.5, 1.0])
+    assert scored.any() and np.allclose(look, [1.0, 0, 0.5]) and radius == pytest.approx(np.sqrt(3) / 2)
+    with pytest.raises(ValueError, match="views.target"):
+        views.target_region(pts, [1, 1, 1, 0, 0, 0])
+    with pytest.raises(ValueError, match="no point"):
+        views.target_region(pts, [10, 10, 10, 11, 11, 11])
+
+
+def test_patch_merge_averages_overlapping_patches():
+    rng = np.random.default_rng(0)
+    pts = np.c_[rng.uniform(0, 3, (3000, 2)), np.zeros(3000)]
+    sd = views.predict_scene(pts, PatchIndexPredictor(), patch_diameter=1.0, points_per_patch=64,
+                             cover=0.6)
+    num = len(sd.centres)
+    inside = np.linalg.norm(pts[:, None] - sd.centres[None], axis=2) <= 0.5
+    np.testing.assert_array_equal(sd.coverage, inside.sum(1))
+    assert (sd.coverage >= 1).all() and (sd.coverage >= 2).mean() > 0.5  # patches overlap
+    expected = (inside * (np.arange(num) / (num - 1))[None]).sum(1) / inside.sum(1)
+    np.testing.assert_allclose(sd.d, expected, atol=1e-6)
+
+
+def test_synthetic_scene_layout():
+    scene = scenes.build_synthetic_scene(["synthetic_mix/chair", "airplanes/four_engine",
+                                          "synthetic_mix/mug"], spacing=1.5, object_size=0.8)
+    assert len(scene.face_objects) == len(scene.mesh.faces) == len(scene.face_distinctive)
+    assert set(np.unique(scene.face_objects)) == {-1, 0, 1, 2}
+    assert scene.face_distinctive[scene.face_objects == 1].any()  # engines of the airplane
+    assert not scene.face_distinctive[scene.face_objects == -1].any()
+    for k in range(3):
+        v = scene.mesh.vertices[np.unique(scene.mesh.faces[scene.face_objects == k])]
+        assert v[:, 2].min() == pytest.approx(0.0, abs=1e-9)  # stands on the floor
+        assert (v.max(0) - v.min(0)).max() == pytest.approx(0.8, rel=0.05)
+    with pytest.raises(ValueError, match="neither a mesh file nor"):
+        scenes.build_synthetic_scene(["no_such/thing"])
+
+
+def test_no_stray_warnings_when_threshold_passes(detector):
+    syn = make_synthetic_set("airplanes", 2, num_points=128, seed=0)
+    coll = ShapeCollection(points=syn.points, names=syn.names)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        retrieval.build_index(coll, detector, threshold=0.5)
