@@ -7,11 +7,11 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
+from conftest import TINY, compose_config
 from hydra.utils import instantiate
 from scipy.spatial.distance import pdist, squareform
 from sklearn.metrics import average_precision_score
 
-from conftest import TINY, compose_config
 from distinct.apps import retrieval, sampling, scenes, views
 from distinct.apps.io import fit_points, predict_points
 from distinct.data.sources import ShapeCollection

@@ -49,49 +49,61 @@ def disk_radii(d: np.ndarray | None, num_points: int, strength: float) -> np.nda
 
 
 class _ConflictGraph:
-    """Candidates' neighbours within a growing radius, sorted by relative distance.
+    """Conflicts between candidates: ``q_ij = |p_i - p_j| / ((r_i + r_j) / 2) < scale``.
 
-    ``q_ij = |p_i - p_j| / ((r_i + r_j) / 2)``; pair (i, j) conflicts at scale s iff q_ij < s.
-    Neighbour lists are recomputed (larger) only when a scale beyond their reach is asked for.
+    Small scales (many samples) use precomputed pairs, per candidate sorted by q (CSR rows,
+    grown only when a larger scale is asked for); scales beyond ``limit`` (a few samples with
+    big disks, where the pair list would be quadratic) query the k-d tree per accepted sample.
     """
 
-    def __init__(self, points: np.ndarray, radii: np.ndarray) -> None:
-        self.points, self.radii = points, radii
+    def __init__(self, points: np.ndarray, radii: np.ndarray, max_pairs_per_point: int = 64
+                 ) -> None:
+        self.points, self.radii, self.r_max = points, radii, float(radii.max())
         self.tree = cKDTree(points)
+        k = min(len(points), max_pairs_per_point + 1)
+        dist, _ = self.tree.query(points, k=k)
+        self.spacing = float(np.median(dist[:, 1]))  # typical candidate spacing
+        self.limit = float(np.median(dist[:, -1])) / self.r_max
         self.reach = 0.0
-        self.neighbours: list[np.ndarray] = []
-        self.q: list[np.ndarray] = []
 
-    def ensure(self, scale: float) -> None:
+    def _ensure(self, scale: float) -> None:
         if scale <= self.reach:
             return
-        reach = max(scale, 1.5 * self.reach)
-        # q_ij < reach needs |p_i - p_j| < reach * (r_i + r_max) / 2
-        r_max = self.radii.max()
-        lists = self.tree.query_ball_point(self.points, reach * (self.radii + r_max) / 2)
-        self.neighbours, self.q = [], []
-        for i, nbrs in enumerate(lists):
-            nbrs = np.asarray(nbrs, dtype=np.int64)
-            nbrs = nbrs[nbrs != i]
-            q = (np.linalg.norm(self.points[nbrs] - self.points[i], axis=1)
-                 / ((self.radii[nbrs] + self.radii[i]) / 2))
-            keep = q < reach
-            order = np.argsort(q[keep])
-            self.neighbours.append(nbrs[keep][order])
-            self.q.append(q[keep][order])
+        reach = min(max(scale, 1.5 * self.reach), self.limit)
+        # q_ij < reach needs |p_i - p_j| < reach * (r_i + r_j) / 2 <= reach * r_max
+        pairs = self.tree.query_pairs(reach * self.r_max, output_type="ndarray")
+        i = np.concatenate([pairs[:, 0], pairs[:, 1]])
+        j = np.concatenate([pairs[:, 1], pairs[:, 0]])
+        q = (np.linalg.norm(self.points[i] - self.points[j], axis=1)
+             / ((self.radii[i] + self.radii[j]) / 2))
+        keep = q < reach
+        i, j, q = i[keep], j[keep], q[keep]
+        order = np.lexsort((q, i))
+        self.neighbours, self.q = j[order], q[order]
+        self.indptr = np.searchsorted(i[order], np.arange(len(self.points) + 1))
         self.reach = reach
+
+    def _conflicts(self, i: int, scale: float) -> np.ndarray:
+        if scale <= self.limit:
+            lo, hi = self.indptr[i], self.indptr[i + 1]
+            return self.neighbours[lo:lo + np.searchsorted(self.q[lo:hi], scale)]
+        nbrs = np.asarray(self.tree.query_ball_point(self.points[i],
+                                                     scale * (self.radii[i] + self.r_max) / 2))
+        q = (np.linalg.norm(self.points[nbrs] - self.points[i], axis=1)
+             / ((self.radii[nbrs] + self.radii[i]) / 2))
+        return nbrs[q < scale]
 
     def throw(self, scale: float, order: np.ndarray) -> np.ndarray:
         """Dart throwing in ``order``: the accepted candidate indices."""
-        self.ensure(scale)
+        if scale <= self.limit:
+            self._ensure(scale)
         blocked = np.zeros(len(self.points), dtype=bool)
         accepted = []
         for i in order.tolist():
             if blocked[i]:
                 continue
             accepted.append(i)
-            q = self.q[i]
-            blocked[self.neighbours[i][: np.searchsorted(q, scale)]] = True
+            blocked[self._conflicts(i, scale)] = True
         return np.asarray(accepted, dtype=np.int64)
 
 
@@ -139,15 +151,15 @@ def poisson_disk_sample(points: np.ndarray, n: int, d: np.ndarray | None = None,
     if n == num:
         return PoissonSample(np.sort(order), 0.0, radii, 0)
     graph = _ConflictGraph(points, radii)
-    # scale with >= n samples (lo) and < n samples (hi); spacing ~ sqrt(area / n) to start
-    extent = np.linalg.norm(points.max(0) - points.min(0))
-    lo, hi, best, throws = 0.0, extent / np.sqrt(n), order, 0
+    # bracket: scale lo gives >= n samples, hi < n; on a surface the spacing of n samples
+    # is about the candidates' spacing * sqrt(N / n)
+    lo, hi, best, throws = 0.0, graph.spacing * np.sqrt(num / n), order, 0
     while True:
         accepted = graph.throw(hi, order)
         throws += 1
         if len(accepted) < n:
             break
-        lo, best, hi = hi, accepted, hi * 2
+        lo, best, hi = hi, accepted, hi * 1.5
     for _ in range(iterations):
         if len(best) == n:
             break

@@ -26,7 +26,7 @@ import trimesh
 from omegaconf import DictConfig
 from scipy.spatial import cKDTree
 
-from distinct.apps.io import Predictor, save_image_row, write_json, write_point_ply
+from distinct.apps.io import Predictor, write_json, write_point_ply
 from distinct.apps.scenes import Scene, build_synthetic_scene, load_scene
 from distinct.data.sources import normalize_unit_sphere
 
@@ -100,7 +100,7 @@ def hemisphere_directions(num: int) -> np.ndarray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
-@dataclass
+@dataclass(eq=False)
 class Camera:
     """A pinhole camera looking at ``look_at`` with z up."""
 
@@ -154,7 +154,7 @@ def visible_mask(mesh: trimesh.Trimesh, points: np.ndarray, camera: Camera,
     return visible
 
 
-@dataclass
+@dataclass(eq=False)
 class ViewScore:
     camera: Camera
     score: float        # mean d of the visible (target) points; NaN when none is visible
@@ -195,16 +195,49 @@ def target_region(points: np.ndarray, target: Sequence[float] | None
     return inside, (box[:3] + box[3:]) / 2, float(np.linalg.norm(box[3:] - box[:3]) / 2)
 
 
+def project(camera: Camera, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pinhole projection: (N, 2) image coordinates in [-1, 1] over the field of view and
+    (N,) depth along the viewing direction."""
+    forward = -camera.direction
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right = right / max(np.linalg.norm(right), 1e-12) if np.linalg.norm(right) > 1e-9 \
+        else np.array([1.0, 0.0, 0.0])  # looking straight down
+    up = np.cross(right, forward)
+    v = points - camera.eye
+    depth = v @ forward
+    scale = np.tan(np.radians(camera.fov_deg) / 2) * np.maximum(depth, 1e-9)
+    return np.stack([v @ right, v @ up], axis=1) / scale[:, None], depth
+
+
 def render_view(points: np.ndarray, d: np.ndarray, view: ViewScore, title: str, path: Path
                 ) -> Path:
-    """The visible samples coloured by d, seen from the camera's direction."""
-    from distinct.rendering import figure_to_array, render_point_views
+    """What the camera sees: its visible samples projected, coloured by d, far to near."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from distinct.rendering import CMAP
 
     vis = view.visible
-    fig = render_point_views(points[vis] - view.camera.look_at, d[vis],
-                             views=[view.camera.elevation_azimuth], title=title, point_size=2.0)
-    fig.set_size_inches(8, 7)
-    return save_image_row([figure_to_array(fig)], path)
+    xy, depth = project(view.camera, points[vis])
+    order = np.argsort(-depth)
+    size = 6.0 * (depth.min() / depth[order]) ** 2 if len(depth) else 1.0
+    fig, ax = plt.subplots(figsize=(6.4, 5.6))
+    sc = ax.scatter(xy[order, 0], xy[order, 1], c=d[vis][order], cmap=CMAP, vmin=0, vmax=1,
+                    s=size, linewidths=0)
+    ax.set_xlim(-1, 1)
+    ax.set_ylim(-1, 1)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    elev, azim = view.camera.elevation_azimuth
+    ax.set_title(f"{title}\nelevation {elev:.0f}°, azimuth {azim:.0f}°, "
+                 f"{view.num_visible} visible points", fontsize=9)
+    fig.colorbar(sc, ax=ax, fraction=0.04, pad=0.02, label="d")
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    return path
 
 
 def make_scene(vc: DictConfig, seed: int) -> Scene:
@@ -250,8 +283,9 @@ def run(cfg: DictConfig, predictor: Predictor | None = None) -> dict:
     write_point_ply(out_dir / "scene_distinctiveness.ply", points, sd.d)
     if vc.mesh in (None, ""):
         scene.mesh.export(out_dir / "scene.ply")
-    finite = [v for v in ranked if np.isfinite(v.score)]
-    worst = finite[-1] if finite else ranked[-1]
+    finite = [r for r, v in enumerate(ranked) if np.isfinite(v.score)]
+    worst_rank = finite[-1] if finite else len(ranked) - 1
+    worst = ranked[worst_rank]
     if vc.render:
         render_view(vis_points, vis_d, ranked[0], f"best view: mean d {ranked[0].score:.3f}",
                     out_dir / "best_view.png")
@@ -260,7 +294,7 @@ def run(cfg: DictConfig, predictor: Predictor | None = None) -> dict:
     summary = {"app": "views", "scene": str(vc.mesh or "synthetic"), "num_patches": len(sd.centres),
                "num_points": len(points), "num_cameras": len(cameras),
                "ray_engine": type(scene.mesh.ray).__module__.rsplit(".", 1)[-1],
-               "best": rows[0], "worst": rows[ranked.index(worst)], "predict_time_s": round(t_predict, 2),
+               "best": rows[0], "worst": rows[worst_rank], "predict_time_s": round(t_predict, 2),
                "views_time_s": round(t_views, 2), "wall_time_s": round(time.perf_counter() - t0, 2)}
     write_json(out_dir / "summary.json", summary)
     log.info("%d patches, %d cameras (%s): best score %.3f (elev %.0f, azim %.0f), worst %.3f",
