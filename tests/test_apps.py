@@ -283,3 +283,14 @@ def test_no_stray_warnings_when_threshold_passes(detector):
     with warnings.catch_warnings():
         warnings.simplefilter("error", UserWarning)
         retrieval.build_index(coll, detector, threshold=0.5)
+
+
+def test_projection_orientation():
+    cam = views.Camera(np.array([4.0, 0, 0]), np.array([0.0, 0, 0]), 90.0)
+    xy, depth = views.project(cam, np.array([[0.0, 0, 0], [0, 1, 0], [0, 0, 1], [2, 0, 0]]))
+    np.testing.assert_allclose(xy[0], [0, 0], atol=1e-12)
+    # looking down -x with z up: +y is to the right, +z up; tan(45 deg) = 1 at depth 4
+    np.testing.assert_allclose(xy[1], [0.25, 0], atol=1e-12)
+    np.testing.assert_allclose(xy[2], [0, 0.25], atol=1e-12)
+    np.testing.assert_allclose(depth, [4, 4, 4, 2])
+    assert cam.elevation_azimuth == pytest.approx((0.0, 0.0))
