@@ -3,7 +3,8 @@
     python experiments/views_synthetic.py --checkpoint <last.ckpt of python train.py>
 
 The scene (distinct.apps.scenes) knows which faces belong to ground-truth distinctive parts
-(airplane engines and tails, chair backrests, lamp shades, mug handles). For each of the 50
+(by default: four airplanes, whose engines and horizontal tails are the ground truth of the
+default checkpoint's airplanes family, among two tables without such parts). For each of the 50
 hemisphere cameras: ``gt share`` = share of its visible points on those parts, ``gt recall``
 = share of all such points it sees. Compared: our best view (max mean visible d), the
 conventional "most visible surface" view (max number of visible points), the median camera
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from distinct.apps.scenes import DEFAULT_OBJECTS, build_synthetic_scene
+from distinct.apps.scenes import build_synthetic_scene
 from distinct.apps.views import hemisphere_cameras, predict_scene, score_views, target_region
 from distinct.detector import Detector
 from distinct.evaluation.metrics import per_shape_auroc
@@ -39,7 +40,11 @@ def describe(view, gt: np.ndarray) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", required=True)
-    ap.add_argument("--objects", nargs="+", default=list(DEFAULT_OBJECTS))
+    # airplanes (the default checkpoint's family: engines and tails are the ground truth)
+    # among tables (no ground-truth part)
+    ap.add_argument("--objects", nargs="+", default=[
+        "airplanes/four_engine", "synthetic_mix/table", "airplanes/tail_engine",
+        "airplanes/tail_engine", "synthetic_mix/table", "airplanes/four_engine"])
     ap.add_argument("--patch-diameters", type=float, nargs="+", default=[0.6, 1.0, 1.5])
     ap.add_argument("--num-points", type=int, default=40000)
     ap.add_argument("--num-visibility-points", type=int, default=20000)
