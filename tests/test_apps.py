@@ -294,3 +294,42 @@ def test_projection_orientation():
     np.testing.assert_allclose(xy[2], [0, 0.25], atol=1e-12)
     np.testing.assert_allclose(depth, [4, 4, 4, 2])
     assert cam.elevation_azimuth == pytest.approx((0.0, 0.0))
+
+
+def test_shape_inputs(tmp_path):
+    from distinct.apps.io import load_shapes, read_shape_points
+
+    mesh = trimesh.creation.box(extents=[2, 1, 1])
+    mesh.export(tmp_path / "box.ply")
+    coll = load_shapes(tmp_path / "box.ply", pool_size=300)
+    assert coll.points.shape == (1, 300, 3) and coll.names == ["box"]
+    assert np.linalg.norm(coll.points[0], axis=1).max() == pytest.approx(1.0, rel=1e-5)
+    pts = np.random.default_rng(0).random((40, 3))
+    np.save(tmp_path / "p.npy", pts)
+    np.savetxt(tmp_path / "p.xyz", np.c_[pts, np.ones(40)])  # extra columns are ignored
+    np.testing.assert_allclose(read_shape_points(tmp_path / "p.npy", 10), pts)
+    np.testing.assert_allclose(read_shape_points(tmp_path / "p.xyz", 10), pts)
+    (tmp_path / "x.abc").write_text("1 2 3")
+    with pytest.raises(ValueError, match=r"unsupported shape file type '\.abc'"):
+        read_shape_points(tmp_path / "x.abc", 10)
+    with pytest.raises(FileNotFoundError, match="shape file not found"):
+        read_shape_points(tmp_path / "missing.off", 10)
+    bad = pts.copy()
+    bad[0, 0] = np.nan
+    np.save(tmp_path / "bad.npy", bad)
+    with pytest.raises(ValueError, match="NaN"):
+        read_shape_points(tmp_path / "bad.npy", 10)
+
+
+def test_candidates_from_h5_by_name(detector, tmp_path):
+    import h5py
+
+    syn = make_synthetic_set("airplanes", 3, num_points=256, seed=0)
+    with h5py.File(tmp_path / "s.h5", "w") as f:
+        f["data"] = syn.points
+        f["name"] = np.array(syn.names, dtype="S")
+    cand = sampling.load_candidates(str(tmp_path / "s.h5"), detector, 256, shape=syn.names[2])
+    np.testing.assert_allclose(cand.points, syn.points[2])
+    assert cand.d.shape == (256,) and cand.name == syn.names[2]
+    with pytest.raises(ValueError, match="sampling.shape='nope' is not in"):
+        sampling.load_candidates(str(tmp_path / "s.h5"), detector, 256, shape="nope")
