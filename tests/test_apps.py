@@ -309,6 +309,12 @@ def test_shape_inputs(tmp_path):
     np.savetxt(tmp_path / "p.xyz", np.c_[pts, np.ones(40)])  # extra columns are ignored
     np.testing.assert_allclose(read_shape_points(tmp_path / "p.npy", 10), pts)
     np.testing.assert_allclose(read_shape_points(tmp_path / "p.xyz", 10), pts)
+    (tmp_path / "pts" / "a").mkdir(parents=True)
+    np.save(tmp_path / "pts" / "a" / "one.npy", pts)
+    np.savetxt(tmp_path / "pts" / "two.xyz", pts[:20])
+    folder = load_shapes(tmp_path / "pts", pool_size=32)
+    assert folder.names == ["a__one", "two"] and folder.points.shape == (2, 32, 3)
+    assert folder.labels.tolist() == [0, -1] and folder.class_names == ["a"]
     (tmp_path / "x.abc").write_text("1 2 3")
     with pytest.raises(ValueError, match=r"unsupported shape file type '\.abc'"):
         read_shape_points(tmp_path / "x.abc", 10)

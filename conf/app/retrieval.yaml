@@ -5,7 +5,7 @@ app:
   run: distinct.apps.retrieval.run
 
 retrieval:
-  index: ???               # HDF5 file, mesh folder, or an index.npz written by an earlier run
+  index: ???               # HDF5 file, folder of meshes or point files, or an index.npz of a run
   query: null              # an index shape name or a shape file; null = index (+ evaluate) only
   descriptor: h            # h | g | d2 (D2 shape distribution, the classical baseline)
   threshold: 0.5           # Delta_d: h averages the points with d > threshold

@@ -98,12 +98,35 @@ def fit_points(points: np.ndarray, num_points: int, seed: int = 0) -> np.ndarray
     return points[np.sort(idx)]
 
 
+def load_point_folder(root: Path, pool_size: int = 2048, seed: int = 0,
+                      max_shapes: int | None = None) -> ShapeCollection:
+    """Every point file (``.npy``, ``.xyz``, ``.txt``, ``.pts``) under ``root``, any depth; the
+    class of a file is its first folder below ``root``, as in :func:`load_mesh_folder`."""
+    files = sorted(p for p in root.rglob("*") if p.suffix.lower() in POINT_EXTENSIONS)
+    files = files[:max_shapes] if max_shapes else files
+    if not files:
+        raise FileNotFoundError(f"no mesh or point files under {root}")
+    clouds = [normalize_unit_sphere(fit_points(read_shape_points(f, pool_size), pool_size, seed))
+              for f in files]
+    rel = [f.relative_to(root).parts for f in files]
+    classes = [r[0] if len(r) > 1 else None for r in rel]
+    class_names = sorted({c for c in classes if c})
+    labels = (np.array([class_names.index(c) if c else -1 for c in classes], dtype=np.int64)
+              if class_names else None)
+    return ShapeCollection(points=np.stack(clouds).astype(np.float32),
+                           names=[str(Path(*r).with_suffix("")).replace("/", "__") for r in rel],
+                           labels=labels, class_names=class_names, sources=[str(f) for f in files])
+
+
 def load_shapes(source: str | Path, pool_size: int = 2048, seed: int = 0,
                 max_shapes: int | None = None) -> ShapeCollection:
-    """A collection from an HDF5 file, a folder of meshes (any depth) or one shape file."""
+    """A collection from an HDF5 file, a folder of meshes or of point files (any depth), or
+    one shape file."""
     path = resolve_path(source)
     if path.is_dir():
-        return load_mesh_folder(path, pool_size=pool_size, seed=seed, max_shapes=max_shapes)
+        if any(p.suffix.lower() in MESH_EXTENSIONS for p in path.rglob("*")):
+            return load_mesh_folder(path, pool_size=pool_size, seed=seed, max_shapes=max_shapes)
+        return load_point_folder(path, pool_size, seed, max_shapes)
     if path.suffix.lower() in H5_EXTENSIONS:
         return load_h5(path, max_shapes=max_shapes)
     points = fit_points(read_shape_points(path, pool_size, seed), pool_size, seed)
