@@ -65,9 +65,9 @@ def main() -> None:
           f"{gt[on_object].mean():.3f} of object points on ground-truth parts\n")
     print("| patch diameter | patches | AUROC (objects) | view | gt share | gt recall | "
           "visible | mean d |\n|---|---|---|---|---|---|---|---|")
-    for diameter in args.patch_diameters:
+    for diameter, scene_norm in [(dm, sn) for sn in (False, True) for dm in args.patch_diameters]:
         t0 = time.perf_counter()
-        sd = predict_scene(points, det, diameter, seed=args.seed)
+        sd = predict_scene(points, det, diameter, seed=args.seed, scene_normalize=scene_norm)
         t_pred = time.perf_counter() - t0
         auroc = float(per_shape_auroc(sd.d[on_object][None], gt[on_object][None])[0])
         t1 = time.perf_counter()
@@ -80,14 +80,15 @@ def main() -> None:
         rows = {k: describe(v, gt[keep]) for k, v in by_d.items()}
         all_share = [describe(v, gt[keep])["gt_share"] for v in finite]
         rows["mean over 50 cameras"] = {"gt_share": float(np.nanmean(all_share))}
-        report["runs"][str(diameter)] = {"num_patches": len(sd.centres), "auroc_objects": auroc,
+        label = f"{diameter}{' scene-norm' if scene_norm else ''}"
+        report["runs"][label] = {"num_patches": len(sd.centres), "auroc_objects": auroc,
                                          "views": rows, "predict_time_s": round(t_pred, 2),
                                          "views_time_s": round(t_views, 2)}
         for k, r in rows.items():
-            print(f"| {diameter} | {len(sd.centres)} | {auroc:.3f} | {k} | {r['gt_share']:.3f} | "
+            print(f"| {label} | {len(sd.centres)} | {auroc:.3f} | {k} | {r['gt_share']:.3f} | "
                   f"{r.get('gt_recall', float('nan')):.3f} | {r.get('num_visible', '')} | "
                   f"{r.get('mean_d', float('nan')):.3f} |")
-        print(f"<!-- {diameter}: predict {t_pred:.1f} s, 50 views {t_views:.1f} s -->")
+        print(f"<!-- {label}: predict {t_pred:.1f} s, 50 views {t_views:.1f} s -->")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=2, default=float))

@@ -38,7 +38,8 @@ class PatchIndexPredictor:
 
     def predict_batch(self, points, reduce="max", batch_size=32, keep_refined=False):
         b, n = points.shape[:2]
-        return {"d": np.repeat((np.arange(b) / max(b - 1, 1))[:, None], n, axis=1)}
+        d = np.repeat((np.arange(b) / max(b - 1, 1))[:, None], n, axis=1)
+        return {"d": d, "raw": 3 * d + 1}
 
 
 # ------------------------------------------------------------------------------- retrieval
@@ -260,6 +261,10 @@ def test_patch_merge_averages_overlapping_patches():
     assert (sd.coverage >= 1).all() and (sd.coverage >= 2).mean() > 0.5  # patches overlap
     expected = (inside * (np.arange(num) / (num - 1))[None]).sum(1) / inside.sum(1)
     np.testing.assert_allclose(sd.d, expected, atol=1e-6)
+    # raw scores averaged, then one min-max over the scene
+    scene = views.predict_scene(pts, PatchIndexPredictor(), 1.0, 64, 0.6, scene_normalize=True)
+    raw = 3 * expected + 1
+    np.testing.assert_allclose(scene.d, (raw - raw.min()) / (raw.max() - raw.min()), atol=1e-5)
 
 
 def test_synthetic_scene_layout():

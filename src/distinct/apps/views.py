@@ -29,6 +29,7 @@ from scipy.spatial import cKDTree
 from distinct.apps.io import Predictor, write_json, write_point_ply
 from distinct.apps.scenes import Scene, build_synthetic_scene, load_scene
 from distinct.data.sources import normalize_unit_sphere
+from distinct.distinctiveness import minmax_normalize
 
 log = logging.getLogger(__name__)
 
@@ -59,11 +60,14 @@ class SceneDistinctiveness:
 
 def predict_scene(points: np.ndarray, predictor: Predictor, patch_diameter: float,
                   points_per_patch: int = 2048, cover: float = 0.6, reduce: str = "max",
-                  batch_size: int = 16, seed: int = 0) -> SceneDistinctiveness:
+                  batch_size: int = 16, seed: int = 0, scene_normalize: bool = False
+                  ) -> SceneDistinctiveness:
     """Patch-wise d of scene samples, averaged where patches overlap (see module docstring).
 
     ``cover`` < 1: every sample is within ``cover * radius`` of some patch centre, so it lies
-    inside at least one patch and patches overlap.
+    inside at least one patch and patches overlap. ``scene_normalize``: average the raw
+    network scores and min-max normalise once over the scene, instead of averaging d
+    normalised per patch (which stretches every patch, even a bare floor, to [0, 1]).
     """
     if patch_diameter <= 0 or not 0 < cover < 1:
         raise ValueError(f"views.patch_diameter must be > 0 and views.patch_cover in (0, 1), "
@@ -76,7 +80,8 @@ def predict_scene(points: np.ndarray, predictor: Predictor, patch_diameter: floa
     chosen = [np.asarray(m)[rng.choice(len(m), points_per_patch, replace=len(m) < points_per_patch)]
               for m in members]
     clouds = normalize_unit_sphere(points[np.stack(chosen)]).astype(np.float32)
-    patch_d = predictor.predict_batch(clouds, reduce=reduce, batch_size=batch_size)["d"]
+    out = predictor.predict_batch(clouds, reduce=reduce, batch_size=batch_size)
+    patch_d = out["raw"] if scene_normalize else out["d"]
     total = np.zeros(len(points))
     count = np.zeros(len(points), dtype=np.int64)
     for m, sel, dd in zip(members, chosen, patch_d, strict=True):
@@ -84,8 +89,10 @@ def predict_scene(points: np.ndarray, predictor: Predictor, patch_diameter: floa
         _, nearest = cKDTree(points[sel]).query(points[m])
         total[m] += dd[nearest]
         count[m] += 1
-    return SceneDistinctiveness(points, (total / np.maximum(count, 1)).astype(np.float32),
-                                count, centres)
+    merged = total / np.maximum(count, 1)
+    if scene_normalize:
+        merged = minmax_normalize(merged)
+    return SceneDistinctiveness(points, merged.astype(np.float32), count, centres)
 
 
 def hemisphere_directions(num: int) -> np.ndarray:
@@ -261,7 +268,7 @@ def run(cfg: DictConfig, predictor: Predictor | None = None) -> dict:
     scene = make_scene(vc, cfg.seed)
     points, faces = trimesh.sample.sample_surface(scene.mesh, int(vc.num_points), seed=cfg.seed)
     sd = predict_scene(points, predictor, vc.patch_diameter, vc.points_per_patch, vc.patch_cover,
-                       cfg.reduce, cfg.batch_size, cfg.seed)
+                       cfg.reduce, cfg.batch_size, cfg.seed, vc.scene_normalize)
     t_predict = time.perf_counter() - t0
     # visibility on a subset of the samples (rays are the cost)
     keep = np.random.default_rng(cfg.seed).permutation(len(points))[: int(vc.num_visibility_points)]
