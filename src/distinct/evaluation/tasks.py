@@ -73,7 +73,7 @@ def _clouds(collection: ShapeCollection, num_points: int | None, seed: int,
 
 def _require_labels(collection: ShapeCollection, task: str) -> None:
     if not collection.has_labels:
-        raise ValueError(f"task={task}: task.data has no class label for every shape")
+        raise ValueError(f"task={task}: task.collection has no class label for every shape")
 
 
 # --------------------------------------------------------------------------- downsample
@@ -191,7 +191,7 @@ def run_gt(
     Writes ``gt.csv`` (per provider and shape) and ``gt.md`` (per shape type and overall).
     """
     if collection.gt_mask is None:
-        raise ValueError("task=gt: task.data has no ground-truth masks (use a synthetic "
+        raise ValueError("task=gt: task.collection has no ground-truth masks (use a synthetic "
                          "part-labelled set, distinct.data.sources.load_synthetic)")
     shapes = _subset_shapes(collection, num_shapes, seed)
     points, idx = _clouds(collection, num_points, seed, shapes)
@@ -330,7 +330,8 @@ def run_clusters(
     _require_labels(collection, "clusters")
     if len(assignments) != len(collection):
         raise ValueError(f"task=clusters: {path} has clusters of {len(assignments)} shapes but "
-                         f"task.data has {len(collection)}: give the checkpoint's training set")
+                         f"task.collection has {len(collection)}: give the checkpoint's "
+                         "training set")
     rows = [["train (final clusters)", len(assignments),
              *cluster_metrics(collection.labels, assignments).values()]]
     summary = {f"train/{k}": v for k, v in cluster_metrics(collection.labels,
