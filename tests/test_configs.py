@@ -69,6 +69,7 @@ def test_data_options_train(tmp_path, name, monkeypatch):
     *[("logger", lg) for lg in options("logger")],
     ("bn_schedule", "code"),
     ("trainer", "cpu"),
+    ("trainer", "cpu_bf16"),
     ("trainer", "default"),
 ])
 def test_group_options_train(tmp_path, group, name):
