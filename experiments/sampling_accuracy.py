@@ -110,7 +110,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", required=True)
     ap.add_argument("--data", default=str(DATA / "test.h5"))
-    ap.add_argument("--meshes", default=str(DATA / "meshes"))
+    ap.add_argument("--meshes", default=str(DATA / "meshes"), help="'' skips the meshes")
     ap.add_argument("--sizes", type=int, nargs="+", default=[512, 256, 128, 64])
     ap.add_argument("--strength", type=float, default=0.6)
     ap.add_argument("--max-shapes", type=int, default=None)
@@ -125,11 +125,12 @@ def main() -> None:
     test = load_h5(args.data)
     keep = stratified(test.labels, args.max_shapes)
     sets = {"test clouds (2,048 candidates)": (test.points[keep], test.labels[keep])}
-    meshes = load_mesh_folder(args.meshes, pool_size=args.mesh_candidates, split="test",
-                              cache_dir=None)
-    mesh_labels = np.array([test.class_names.index(meshes.class_names[i])
-                            for i in meshes.labels])
-    sets[f"test meshes ({args.mesh_candidates} candidates)"] = (meshes.points, mesh_labels)
+    if args.meshes:
+        meshes = load_mesh_folder(args.meshes, pool_size=args.mesh_candidates, split="test",
+                                  cache_dir=None)
+        mesh_labels = np.array([test.class_names.index(meshes.class_names[i])
+                                for i in meshes.labels])
+        sets[f"test meshes ({args.mesh_candidates} candidates)"] = (meshes.points, mesh_labels)
 
     classifiers: dict[str, Classifier] = {}
     if args.classifier:
