@@ -185,7 +185,7 @@ def test_nan_loss_stops_names_the_step_and_keeps_the_last_good_checkpoint(tmp_pa
     with pytest.raises(FloatingPointError, match=r"non-finite loss \(nan\) at epoch 2, step 3"
                        rf".*last good checkpoint is {last}"):
         train(cfg)
-    assert saved == ["last.ckpt"]  # written once (epoch 1), through the atomic writer
+    assert set(saved) == {"last.ckpt"}  # at the end of epoch 1, through the atomic writer
     state = torch.load(last, weights_only=True)
     assert state["epoch"] == 0 and state["global_step"] == 2
     assert all(torch.isfinite(v).all() for v in state["state_dict"].values()

@@ -138,13 +138,13 @@ def train(cfg: DictConfig) -> dict[str, float]:
              type(module.net.attention).__name__, num_params, num_params / 1e6)
 
     # last.ckpt is (re)written at the end of every checkpointed epoch, so a killed run resumes
-    # from it (save_top_k=0 + save_last would write it only when training ends); never on an
-    # exception, so a NaN state cannot overwrite the last good one.
+    # from it (save_top_k=0 + save_last would write it only when training ends), and when
+    # training ends; never on an exception, so a NaN state cannot overwrite the last good one.
     keep_all = not cfg.get("keep_only_last", True)
     checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints",
                                  filename="epoch{epoch:03d}" if keep_all else "last",
                                  auto_insert_metric_name=False, enable_version_counter=False,
-                                 save_top_k=-1 if keep_all else 1, save_last=keep_all,
+                                 save_top_k=-1 if keep_all else 1, save_last=True,
                                  every_n_epochs=cfg.get("checkpoint_every_n_epochs", 1))
     callbacks = [recluster, checkpoint, RNGStateCallback(), EpochSummaryCallback(),
                  DistinctivenessRenderCallback(**cfg.get("render", {}))]
