@@ -2,7 +2,7 @@
 defaults:
   - _self_
   - data: airplanes
-  - backbone: pointnet2_local
+  - backbone: pointcnn          # the paper's network; measured best on the synthetic airplanes
   - attention: cbam
   - loss: joint
   - cluster: spectral
