@@ -17,7 +17,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
-from distinct.detector import CheckpointError
+from distinct.detector import load_net_weights, read_checkpoint
 
 CLASSIFIER_KEY = "distinct_classifier"
 CLASSIFIER_FORMAT = 1
@@ -84,22 +84,8 @@ class ClassifierModule(L.LightningModule):
 
 def load_classifier(path: str | Path, device: str | torch.device = "cpu") -> nn.Module:
     """Rebuild the network of a classifier checkpoint, in eval mode on ``device``."""
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"classifier checkpoint not found: {path}")
-    try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # pickle, zip and unsafe-global errors all mean "not ours"
-        raise CheckpointError(f"{path}: not a readable checkpoint ({err})") from err
-    if not isinstance(checkpoint, dict) or CLASSIFIER_KEY not in checkpoint:
-        raise CheckpointError(f"{path}: not a classifier checkpoint (no '{CLASSIFIER_KEY}' "
-                              "entry; train one with `python train.py experiment=classifier`)")
+    checkpoint = read_checkpoint(path, key=CLASSIFIER_KEY, kind="classifier",
+                                 hint="train one with `python train.py experiment=classifier`")
     net = instantiate(checkpoint[CLASSIFIER_KEY]["config"]["net"])
-    weights = {k.removeprefix("net."): v for k, v in checkpoint["state_dict"].items()
-               if k.startswith("net.")}
-    try:
-        net.load_state_dict(weights)
-    except RuntimeError as err:
-        raise CheckpointError(f"{path}: weights do not match the stored classifier "
-                              f"config ({err})") from err
+    load_net_weights(net, checkpoint, path)
     return net.to(device).eval()

@@ -30,20 +30,35 @@ class CheckpointError(ValueError):
     """A file that is missing, unreadable, or not a distinct checkpoint."""
 
 
-def read_checkpoint(path: str | Path) -> dict:
-    """Load a distinct checkpoint safely (tensors and plain containers only)."""
+def read_checkpoint(path: str | Path, key: str = CHECKPOINT_KEY, kind: str = "distinct",
+                    hint: str = "train one with `python train.py`") -> dict:
+    """Load a checkpoint safely (tensors and plain containers only) and check it is ours.
+
+    ``key`` is the entry our modules write (``kind`` names it in errors, ``hint`` says how to
+    make one).
+    """
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(f"checkpoint not found: {path}")
+        raise CheckpointError(f"{kind} checkpoint not found: {path}")
     try:
         checkpoint = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # pickle, zip and unsafe-global errors all mean "not ours"
-        raise CheckpointError(f"{path}: not a readable distinct checkpoint ({err})") from err
-    if not isinstance(checkpoint, dict) or CHECKPOINT_KEY not in checkpoint \
+        raise CheckpointError(f"{path}: not a readable {kind} checkpoint ({err})") from err
+    if not isinstance(checkpoint, dict) or key not in checkpoint \
             or "state_dict" not in checkpoint:
-        raise CheckpointError(f"{path}: not a distinct checkpoint (no '{CHECKPOINT_KEY}' entry; "
-                              "train one with `python train.py`)")
+        raise CheckpointError(f"{path}: not a {kind} checkpoint (no '{key}' entry; {hint})")
     return checkpoint
+
+
+def load_net_weights(net: torch.nn.Module, checkpoint: dict, path: str | Path) -> None:
+    """Load the ``net.*`` weights of a LightningModule checkpoint into ``net``."""
+    weights = {k.removeprefix("net."): v for k, v in checkpoint["state_dict"].items()
+               if k.startswith("net.")}
+    try:
+        net.load_state_dict(weights)
+    except RuntimeError as err:
+        raise CheckpointError(f"{path}: weights do not match the stored network "
+                              f"config ({err})") from err
 
 
 @dataclass
@@ -132,13 +147,7 @@ class Detector:
         config = checkpoint[CHECKPOINT_KEY]["config"]
         net = DistinctNet(backbone=instantiate(config["backbone"]),
                           attention=instantiate(config["attention"]))
-        weights = {k.removeprefix("net."): v for k, v in checkpoint["state_dict"].items()
-                   if k.startswith("net.")}
-        try:
-            net.load_state_dict(weights)
-        except RuntimeError as err:
-            raise CheckpointError(f"{path}: weights do not match the stored network "
-                                  f"config ({err})") from err
+        load_net_weights(net, checkpoint, path)
         recluster = checkpoint.get("callbacks", {}).get("ReclusterCallback", {})
         centroids = recluster.get("centroids")
         if isinstance(centroids, torch.Tensor):
