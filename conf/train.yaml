@@ -33,6 +33,9 @@ scheduler:                 # x0.7 every 200k samples (staircase), floored at 1e-
 
 evaluate:
   reduce: max              # channel reduction for d: max | top3 | l2 | mean
+  passes: 8                # gt_auroc's d: mean over 8 views (rotated about z, fresh subsets)
+  smooth_k: 16             # ... then over each point's 16 nearest neighbours; 1 and 1: the
+                           # paper's single pass (always reported too, as gt_auroc_single)
   curvature_k: 16          # neighbours of the PCA surface-variation baseline
 
 render:                    # TensorBoard images of a few shapes coloured by d

@@ -5,3 +5,5 @@ ckpt: ???
 reduce: max
 batch_size: 16
 device: ${device}
+passes: 1                  # > 1: mean d over rotated views / fresh subsets of the cloud
+smooth_k: 1                # > 1: then over each point's k nearest neighbours (train: 8 / 16)

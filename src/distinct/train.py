@@ -177,7 +177,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
                                         centroids=recluster.centroids,
                                         reduce=cfg.evaluate.reduce,
                                         curvature_k=cfg.evaluate.curvature_k,
-                                        device=module.device))
+                                        device=module.device,
+                                        passes=cfg.evaluate.get("passes", 1),
+                                        smooth_k=cfg.evaluate.get("smooth_k", 1)))
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
                         "skipped_inputs": num_skipped,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})

@@ -42,10 +42,22 @@ def load_provider_config(cfg: DictConfig, name: str) -> DictConfig:
     return merged.importance
 
 
-def distinct_config(cfg: DictConfig, label: str, ckpt: str) -> DictConfig:
-    """The ``distinct`` provider of one checkpoint, named ``label`` in tables."""
+def distinct_config(cfg: DictConfig, label: str, ckpt: str | DictConfig) -> DictConfig:
+    """The ``distinct`` provider of one checkpoint, named ``label`` in tables.
+
+    ``ckpt`` is a path, or a mapping of provider keys with at least ``ckpt``, e.g.
+    ``{ckpt: last.ckpt, passes: 8, smooth_k: 16}``.
+    """
     node = load_provider_config(cfg, "distinct")
-    node.ckpt, node.name = ckpt, str(label)
+    if isinstance(ckpt, DictConfig | dict):
+        unknown = sorted(set(ckpt) - set(node))
+        if unknown or "ckpt" not in ckpt:
+            raise ValueError(f"task.checkpoints.{label}: needs 'ckpt' and only keys of "
+                             f"conf/importance/distinct.yaml {sorted(node)}; got {sorted(ckpt)}")
+        node.merge_with(ckpt)
+    else:
+        node.ckpt = ckpt
+    node.name = str(label)
     return node
 
 

@@ -22,6 +22,7 @@ import torch
 import torch.nn.functional as F
 
 from distinct.data.sources import _resolve as _absolute
+from distinct.distinctiveness import ensemble_distinctiveness
 from distinct.evaluation.baselines import surface_variation
 from distinct.ops import farthest_point_sample
 
@@ -60,20 +61,32 @@ class ImportanceProvider:
 
 
 class DistinctImportance(ImportanceProvider):
-    """Our detector: d of a ``train.py`` checkpoint (min-max normalised per shape)."""
+    """Our detector: d of a ``train.py`` checkpoint (min-max normalised per shape).
+
+    ``passes`` / ``smooth_k`` > 1 average d over rotated views (and, for clouds larger than
+    the checkpoint's ``num_points``, fresh subsets) and over nearest neighbours
+    (:func:`~distinct.distinctiveness.ensemble_distinctiveness`); 1 / 1 is the paper's pass.
+    """
 
     def __init__(self, ckpt: str | Path, name: str = "distinct", reduce: str = "max",
-                 batch_size: int = 16, device: str = "cpu") -> None:
+                 batch_size: int = 16, device: str = "cpu", passes: int = 1,
+                 smooth_k: int = 1) -> None:
         from distinct.detector import Detector
 
         self.name = name
         self.reduce = reduce
         self.batch_size = int(batch_size)
+        self.passes, self.smooth_k = int(passes), int(smooth_k)
         self.detector = Detector.from_checkpoint(_absolute(ckpt), device=device)
 
     def score(self, points, labels, seed):
-        return self.detector.predict_batch(points, reduce=self.reduce,
-                                           batch_size=self.batch_size)["d"]
+        det = self.detector
+        if self.passes > 1 or self.smooth_k > 1:
+            return ensemble_distinctiveness(det.net, points, None, det.num_points, self.passes,
+                                            self.smooth_k, self.reduce, seed=seed,
+                                            batch_size=self.batch_size, device=det.device,
+                                            centroids=det.centroids)
+        return det.predict_batch(points, reduce=self.reduce, batch_size=self.batch_size)["d"]
 
 
 class CurvatureImportance(ImportanceProvider):

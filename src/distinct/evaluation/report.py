@@ -9,6 +9,7 @@ import torch
 
 from distinct.distinctiveness import (
     RULES,
+    ensemble_distinctiveness,
     minmax_normalize,
     predict_distinctiveness,
     raw_distinctiveness,
@@ -29,18 +30,30 @@ def distinctiveness_report(
     centroids: np.ndarray | None = None,
     labels: np.ndarray | None = None,
     class_names: list[str] | None = None,
+    pools: np.ndarray | None = None,
+    passes: int = 1,
+    smooth_k: int = 1,
 ) -> tuple[dict[str, float], dict[str, np.ndarray]]:
     """Score (S, N, 3) clouds; with ground-truth masks also AUROC of d and of the baselines.
 
-    Returns ``(metrics, arrays)``; ``metrics`` has ``{prefix}gt_auroc`` for the chosen reduce,
-    ``{prefix}gt_auroc_<r>`` for every reduce rule, the spatial attention weights, PCA surface
-    variation (k = ``curvature_k``) and random scores on the same points.
+    ``d`` is :func:`ensemble_distinctiveness` (``passes`` rotated views drawn from ``pools``,
+    smoothed over ``smooth_k`` neighbours); ``passes=1, smooth_k=1`` is the paper's single
+    pass. Returns ``(metrics, arrays)``; ``metrics`` has ``{prefix}gt_auroc`` of that d,
+    ``{prefix}gt_auroc_single`` of the single pass, ``{prefix}gt_auroc_<r>`` for every reduce
+    rule (single pass), the spatial attention weights, PCA surface variation (k =
+    ``curvature_k``) and random scores on the same points.
     """
     res = predict_distinctiveness(net, points, reduce=reduce, device=device, centroids=centroids,
                                   keep_refined=masks is not None)
+    res["d_single"] = res["d"]
+    if passes > 1 or smooth_k > 1:
+        res["d"] = ensemble_distinctiveness(net, points, pools, points.shape[1], passes,
+                                            smooth_k, reduce, device=device,
+                                            centroids=centroids)
     metrics: dict[str, float] = {}
     if masks is not None:
         metrics[f"{prefix}gt_auroc"] = gt_auroc(res["d"], masks)
+        metrics[f"{prefix}gt_auroc_single"] = gt_auroc(res["d_single"], masks)
         if labels is not None and class_names:
             for c, name in enumerate(class_names):  # per shape type: where d works, where not
                 sel = np.asarray(labels) == c
@@ -70,17 +83,25 @@ def final_report(
     reduce: str = "max",
     curvature_k: int = 16,
     device: str | torch.device = "cpu",
+    passes: int = 1,
+    smooth_k: int = 1,
 ) -> dict[str, float]:
-    """Metrics of a finished run; writes ``distinctiveness.npz`` (training shapes) to run_dir."""
+    """Metrics of a finished run; writes ``distinctiveness.npz`` (training shapes) to run_dir.
+
+    ``passes`` and ``smooth_k``: see :func:`distinctiveness_report`; the views are drawn from
+    each shape's pre-sampled pool.
+    """
     train = datamodule.train_collection
     metrics: dict[str, float] = {}
     if train.has_labels:
         metrics.update(cluster_metrics(train.labels, assignments))
     points = datamodule.bank_set.all_points()
     masks = datamodule.bank_set.all_masks()
+    ensemble = dict(passes=passes, smooth_k=smooth_k)
     m, res = distinctiveness_report(net, points, masks, reduce,
                                     curvature_k, device, prefix="train_", centroids=centroids,
-                                    labels=train.labels, class_names=train.class_names)
+                                    labels=train.labels, class_names=train.class_names,
+                                    pools=train.points, **ensemble)
     metrics.update(m)
     arrays = {"points": points, "d": res["d"], "raw": res["raw"], "g": res["g"],
               "names": np.array(train.names), "clusters": np.asarray(assignments)}
@@ -94,6 +115,7 @@ def final_report(
         m, _ = distinctiveness_report(net, ev.all_points(), ev.all_masks(), reduce, curvature_k,
                                       device, centroids=centroids,
                                       labels=ev.collection.labels,
-                                      class_names=ev.collection.class_names)
+                                      class_names=ev.collection.class_names,
+                                      pools=ev.collection.points, **ensemble)
         metrics.update(m)
     return metrics
