@@ -1,7 +1,7 @@
 """Adaptive vs uniform Poisson-disk sampling on ModelNet10 test: coverage and accuracy.
 
     python experiments/sampling_accuracy.py --checkpoint <modelnet10 last.ckpt> \\
-        [--classifier my_module:make_classifier] [--max-shapes 300]
+        [--classifier-ckpt outputs/classifier/<run>/checkpoints/last.ckpt] [--max-shapes 300]
 
 For n in {512, 256, 128, 64}: the 2,048-point test clouds are the candidate sets (a
 stratified random subset with --max-shapes), and the 50 test meshes of
@@ -51,6 +51,22 @@ def load_classifier(spec: str) -> Classifier:
     if not attr:
         raise ValueError(f"--classifier {spec!r}: expected module:factory")
     return getattr(importlib.import_module(module), attr)()
+
+
+def reference_classifier(ckpt: str) -> Classifier:
+    """The supervised PointNet of the evaluation suite (``experiment=classifier``)."""
+    import torch
+
+    from distinct.classifier import load_classifier as load_reference
+
+    net = load_reference(ckpt)
+
+    @torch.no_grad()
+    def classify(points: np.ndarray) -> np.ndarray:
+        x = torch.as_tensor(np.asarray(points, dtype=np.float32))
+        return torch.cat([net(x[i:i + 64]) for i in range(0, len(x), 64)]).numpy()
+
+    return classify
 
 
 def cluster_proxy(det: Detector, full_clouds: np.ndarray, labels: np.ndarray
@@ -116,6 +132,9 @@ def main() -> None:
     ap.add_argument("--max-shapes", type=int, default=None)
     ap.add_argument("--mesh-candidates", type=int, default=4096)
     ap.add_argument("--classifier", default=None, help="module:factory (see the docstring)")
+    ap.add_argument("--classifier-ckpt", default=None,
+                    help="the reference classifier: last.ckpt of "
+                         "`python train.py experiment=classifier data=modelnet10`")
     ap.add_argument("--no-proxy", action="store_true")
     ap.add_argument("--out", default="outputs/experiments/sampling_accuracy.json")
     args = ap.parse_args()
@@ -135,6 +154,8 @@ def main() -> None:
     classifiers: dict[str, Classifier] = {}
     if args.classifier:
         classifiers["reference classifier"] = load_classifier(args.classifier)
+    if args.classifier_ckpt:
+        classifiers["reference classifier"] = reference_classifier(args.classifier_ckpt)
     report: dict = {"checkpoint": args.checkpoint, "strength": args.strength, "sets": {}}
     for set_name, (cands, labels) in sets.items():
         t1 = time.perf_counter()

@@ -37,8 +37,8 @@ def distinctiveness_report(
     """Score (S, N, 3) clouds; with ground-truth masks also AUROC of d and of the baselines.
 
     ``d`` is :func:`ensemble_distinctiveness` (``passes`` rotated views drawn from ``pools``,
-    smoothed over ``smooth_k`` neighbours); ``passes=1, smooth_k=1`` is the paper's single
-    pass. Returns ``(metrics, arrays)``; ``metrics`` has ``{prefix}gt_auroc`` of that d,
+    smoothed over ``smooth_k`` neighbours) where ground-truth ``masks`` are given, else the
+    single pass; ``passes=1, smooth_k=1`` is the paper's single pass. Returns ``(metrics, arrays)``; ``metrics`` has ``{prefix}gt_auroc`` of that d,
     ``{prefix}gt_auroc_single`` of the single pass, ``{prefix}gt_auroc_<r>`` for every reduce
     rule (single pass), the spatial attention weights, PCA surface variation (k =
     ``curvature_k``) and random scores on the same points.
@@ -46,7 +46,7 @@ def distinctiveness_report(
     res = predict_distinctiveness(net, points, reduce=reduce, device=device, centroids=centroids,
                                   keep_refined=masks is not None)
     res["d_single"] = res["d"]
-    if passes > 1 or smooth_k > 1:
+    if masks is not None and (passes > 1 or smooth_k > 1):  # only scored against masks
         res["d"] = ensemble_distinctiveness(net, points, pools, points.shape[1], passes,
                                             smooth_k, reduce, device=device,
                                             centroids=centroids)
