@@ -49,3 +49,25 @@ def test_bad_checkpoints_name_the_file(tmp_path, trained):
         Detector.from_checkpoint(foreign)
     with pytest.raises(ValueError, match=r"\(B, N, 3\)"):
         Detector.from_checkpoint(trained).predict_batch(np.zeros((2, 5)))
+
+
+def test_inference_export_is_small_and_predicts_the_same(tmp_path, trained):
+    """export_inference_checkpoint drops the resume state; the Detector output is unchanged."""
+    from distinct.checkpointing import export_inference_checkpoint
+    from distinct.detector import Detector, read_checkpoint
+
+    trained_checkpoint = trained
+    slim = export_inference_checkpoint(trained_checkpoint, tmp_path / "slim.ckpt",
+                                       {"epochs": 2, "note": "test"})
+    full, small = read_checkpoint(trained_checkpoint), read_checkpoint(slim)
+    assert "optimizer_states" in full and "optimizer_states" not in small
+    assert "bank" not in small["callbacks"]["ReclusterCallback"]
+    assert small["distinct"]["model_card"] == {"epochs": 2, "note": "test"}
+    assert slim.stat().st_size < trained_checkpoint.stat().st_size
+    pts = np.random.default_rng(0).normal(size=(2, 128, 3)).astype(np.float32)
+    a = Detector.from_checkpoint(trained_checkpoint, device="cpu").predict_batch(pts)
+    b = Detector.from_checkpoint(slim, device="cpu").predict_batch(pts)
+    np.testing.assert_array_equal(a["d"], b["d"])
+    np.testing.assert_array_equal(Detector.from_checkpoint(slim, device="cpu").centroids,
+                                  Detector.from_checkpoint(trained_checkpoint,
+                                                           device="cpu").centroids)

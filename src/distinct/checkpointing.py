@@ -16,6 +16,7 @@ from typing import Any
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
 from distinct.detector import CheckpointError, read_checkpoint
+from distinct.module import CHECKPOINT_KEY
 
 RESUME_KEYS = ("state_dict", "optimizer_states", "loops", "callbacks")
 
@@ -65,3 +66,33 @@ def check_resume_checkpoint(path: str | Path) -> Path:
         raise CheckpointError(f"ckpt_path={path}: cannot resume training from it, it lacks "
                               f"{', '.join(missing)}")
     return path.resolve()
+
+
+INFERENCE_CALLBACK_KEYS = ("centroids", "assignments", "num_clusters")
+
+
+def export_inference_checkpoint(src: str | Path, dst: str | Path,
+                                metadata: dict[str, Any] | None = None) -> Path:
+    """Write a small copy of a ``train.py`` checkpoint that only serves inference.
+
+    Keeps the weights (fp32), the network config (``"distinct"``), the cluster centroids and
+    final assignments; drops optimizer and scheduler states, loop progress, RNG states and
+    the memory bank, so the file is about the size of the weights. ``metadata`` (data,
+    epochs, metrics, ...) is stored under ``"distinct"]["model_card"]``. The copy loads with
+    :meth:`distinct.detector.Detector.from_checkpoint`, not as a resume point.
+    """
+
+    checkpoint = read_checkpoint(src)
+    recluster = checkpoint.get("callbacks", {}).get("ReclusterCallback", {})
+    card = dict(checkpoint[CHECKPOINT_KEY])
+    if metadata:
+        card["model_card"] = dict(metadata)
+    slim = {"state_dict": {k: v.float() if v.is_floating_point() else v
+                           for k, v in checkpoint["state_dict"].items() if k.startswith("net.")},
+            CHECKPOINT_KEY: card,
+            "callbacks": {"ReclusterCallback": {k: recluster[k] for k in INFERENCE_CALLBACK_KEYS
+                                                if k in recluster}}}
+    dst = Path(dst)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    AtomicCheckpointIO().save_checkpoint(slim, dst)
+    return dst
