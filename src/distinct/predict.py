@@ -60,6 +60,18 @@ def _check_settings(cfg: DictConfig) -> None:
                          f"{list(OUTPUT_KINDS)}")
 
 
+def resolve_checkpoint(path: str | Path) -> Path:
+    """A checkpoint path as given; a relative one missing from the working directory is
+    looked up in the project folder too (so the shipped ``pretrained/`` model is found when
+    ``predict.py`` is launched from elsewhere)."""
+    path = Path(str(path)).expanduser()
+    if not path.is_absolute() and not path.exists():
+        in_project = Path(CONFIG_DIR).parent / path
+        if in_project.exists():
+            return in_project
+    return path
+
+
 def run_prediction(cfg: DictConfig) -> dict:
     """Score every shape of ``cfg.input`` and write the outputs; returns the summary."""
     from tqdm import tqdm
@@ -68,7 +80,7 @@ def run_prediction(cfg: DictConfig) -> dict:
     t_start = time.perf_counter()
     out_dir = Path(cfg.out if cfg.out else cfg.paths.output_dir).expanduser()
     files, names, is_folder = _input_files(Path(str(cfg.input)).expanduser())
-    detector = Detector.from_checkpoint(Path(str(cfg.ckpt)).expanduser(), device=cfg.device)
+    detector = Detector.from_checkpoint(resolve_checkpoint(cfg.ckpt), device=cfg.device)
     out_dir.mkdir(parents=True, exist_ok=True)
     settings = dict(reduce=cfg.reduce or detector.default_reduce,
                     samplings=int(cfg.predict.samplings),
