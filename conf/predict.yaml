@@ -1,5 +1,6 @@
 # distinct prediction: python predict.py ckpt=<run>/checkpoints/last.ckpt input=<file or folder>
-ckpt: ???                  # a train.py checkpoint (last.ckpt)
+ckpt: pretrained/modelnet10_pointcnn_c10.ckpt  # shipped ModelNet10 model (its card: .md
+                           # beside it); or any train.py checkpoint (last.ckpt)
 input: ???                 # a mesh / point-cloud / .h5 file, or a folder of them (recursive)
 out: null                  # null: the Hydra run dir, outputs/predict/<date_time>
 task_name: predict

@@ -17,6 +17,7 @@ from pathlib import Path
 from omegaconf import OmegaConf
 
 from distinct.checkpointing import export_inference_checkpoint
+from distinct.detector import read_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 SHOWN = ("nmi", "ari", "cluster_acc", "epochs", "num_parameters", "wall_time_s")
@@ -29,12 +30,15 @@ def main() -> None:
     ap.add_argument("--extra-metrics", nargs="*", default=[],
                     help="metrics.json files of evaluate.py runs on this checkpoint")
     ap.add_argument("--command", default="", help="the train.py command of the run")
+    ap.add_argument("--note", default="", help="a line for the card (e.g. how the run ended)")
     args = ap.parse_args()
 
     run = Path(args.run)
     cfg = OmegaConf.load(run / ".hydra" / "config.yaml")
     overrides = OmegaConf.load(run / ".hydra" / "overrides.yaml")
-    metrics = json.loads((run / "metrics.json").read_text())
+    # a run stopped early has no metrics.json: its evaluations (--extra-metrics) still count
+    metrics = json.loads((run / "metrics.json").read_text()) if (run / "metrics.json").exists() \
+        else {"epochs": read_checkpoint(run / "checkpoints" / "last.ckpt").get("epoch", -1) + 1}
     extra = {str(p): json.loads(Path(p).read_text()) for p in args.extra_metrics}
     command = args.command or "python train.py " + " ".join(overrides)
     card = {"name": args.name, "command": command, "data": cfg.data.name,
@@ -42,7 +46,8 @@ def main() -> None:
             "num_points": cfg.data.num_points, "num_clusters": cfg.data.num_clusters,
             "backbone": cfg.backbone._target_, "attention": cfg.attention._target_,
             "loss": cfg.loss._target_, "epochs": metrics.get("epochs"),
-            "metrics": {k: metrics[k] for k in SHOWN if k in metrics}, "evaluations": extra}
+            "metrics": {k: metrics[k] for k in SHOWN if k in metrics}, "evaluations": extra,
+            "note": args.note}
     dst = export_inference_checkpoint(run / "checkpoints" / "last.ckpt",
                                       ROOT / "pretrained" / f"{args.name}.ckpt", card)
     size_mb = dst.stat().st_size / 2**20
@@ -50,6 +55,7 @@ def main() -> None:
              f"`{dst.relative_to(ROOT)}` ({size_mb:.1f} MB): a distinct network trained without "
              "labels; load it with `distinct.detector.Detector.from_checkpoint` or "
              f"`python predict.py ckpt={dst.relative_to(ROOT)} input=<mesh or folder>`.", "",
+             *([args.note, ""] if args.note else []),
              "| field | value |", "|---|---|"]
     for key in ("command", "data", "data_path", "max_shapes", "num_points", "num_clusters",
                 "backbone", "attention", "loss", "epochs"):

@@ -350,6 +350,23 @@ def test_cli_default_out_is_the_hydra_run_dir(ckpt, tmp_path):
     assert (run_dir / ".hydra" / "config.yaml").is_file()
 
 
+def test_cli_default_checkpoint_is_the_shipped_modelnet10_model(tmp_path):
+    """No ckpt=: the pretrained/ model (found from any working directory) scores a mesh."""
+    proc = run_cli([f"input={CHAIR}", "export.outputs=[npz]", "out=o"], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["checkpoint"] == "pretrained/modelnet10_pointcnn_c10.ckpt"
+    out = np.load(tmp_path / "o" / f"{CHAIR.stem}.npz")
+    assert out["vertex_d"].shape == (summary["shapes"][0]["num_vertices"],)
+    assert out["vertex_d"].min() == 0 and out["vertex_d"].max() == 1
+    assert np.ptp(out["d"]) > 0 and len(np.unique(out["d"])) > 100  # a real, varied score
+    from distinct.detector import read_checkpoint
+
+    card = read_checkpoint(ROOT / "pretrained" / "modelnet10_pointcnn_c10.ckpt")["distinct"][
+        "model_card"]
+    assert card["data"] == "modelnet10" and card["num_clusters"] == 10
+
+
 def bad_case(case, ckpt, tmp_path):
     """Overrides for one kind of bad input, and the text the error must name."""
     if case == "missing":
