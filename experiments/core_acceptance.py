@@ -20,7 +20,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-COLUMNS = ["gt_auroc", "gt_auroc_max", "gt_auroc_contrast", "gt_auroc_l2", "gt_auroc_mean",
+COLUMNS = ["gt_auroc", "gt_auroc_single", "gt_auroc_max", "gt_auroc_contrast", "gt_auroc_l2",
+           "gt_auroc_mean",
            "gt_auroc_spatial_attention", "curvature_auroc", "random_auroc", "nmi",
            "cluster_acc", "wall_time_s"]
 
