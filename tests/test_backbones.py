@@ -255,6 +255,90 @@ def test_fused_bn_relu_max_matches_reference(training):
         torch.testing.assert_close(getattr(bn_new, name), getattr(bn_ref, name))
 
 
+@pytest.mark.parametrize("training", [True, False])
+def test_fused_linear_bn_relu_max_matches_unfused_layers(training):
+    """Values, running statistics and gradients of linear_bn_relu_max against the literal
+    Linear -> BatchNorm -> ReLU -> amax; ties (repeated neighbour rows) only move the input
+    gradient among the copies, whose sum is unchanged."""
+    import torch.nn.functional as F
+
+    from distinct.models.backbones.pointnet import bn_act, linear_bn_relu_max
+
+    torch.manual_seed(6)
+    x = torch.randn(2, 4, 9, 5, dtype=torch.float64).relu()
+    x[0, 1, 3:] = x[0, 1, 2]  # padded neighbours repeat one row
+    w = torch.randn(6, 5, dtype=torch.float64)
+    bn_ref = torch.nn.BatchNorm1d(6, momentum=0.3).double()
+    with torch.no_grad():  # mixed signs (arg-max and arg-min channels); gamma = 0 with a
+        bn_ref.weight.copy_(torch.tensor([1.5, -0.7, 0.0, 0.3, 1.0, -2.0]))  # dead ReLU
+        bn_ref.bias.copy_(torch.tensor([0.1, 0.2, -0.3, 0.5, -0.1, 0.2]))
+        bn_ref.running_mean.uniform_(-1, 1)
+        bn_ref.running_var.uniform_(0.5, 2)
+    bn_new = copy.deepcopy(bn_ref)
+    bn_ref.train(training)
+    bn_new.train(training)
+    x1, x2 = x.clone().requires_grad_(), x.clone().requires_grad_()
+    w1, w2 = w.clone().requires_grad_(), w.clone().requires_grad_()
+    ref = bn_act(F.linear(x1, w1), bn_ref).amax(dim=-2)
+    out = linear_bn_relu_max(x2, w2, bn_new)
+    torch.testing.assert_close(out, ref)
+    g = torch.randn_like(ref)
+    (ref * g).sum().backward()
+    (out * g).sum().backward()
+    torch.testing.assert_close(w2.grad, w1.grad)
+    torch.testing.assert_close(bn_new.weight.grad, bn_ref.weight.grad)
+    torch.testing.assert_close(bn_new.bias.grad, bn_ref.bias.grad)
+    untied = torch.ones(2, 4, dtype=torch.bool)
+    untied[0, 1] = False
+    torch.testing.assert_close(x2.grad[untied], x1.grad[untied])
+    torch.testing.assert_close(x2.grad[0, 1, :2], x1.grad[0, 1, :2])
+    torch.testing.assert_close(x2.grad[0, 1, 2:].sum(0), x1.grad[0, 1, 2:].sum(0))
+    for name in ("running_mean", "running_var", "num_batches_tracked"):
+        torch.testing.assert_close(getattr(bn_new, name), getattr(bn_ref, name))
+    if training:  # BatchNorm's own error for a single value per channel
+        with pytest.raises(ValueError, match="more than 1 value"):
+            linear_bn_relu_max(x[:1, :1, :1], w, bn_new)
+
+
+def _unfused(monkeypatch):
+    from distinct.models.backbones import pointnet
+
+    monkeypatch.setattr(pointnet, "_fusable", lambda *args: False)
+
+
+@pytest.mark.parametrize("name", ["pointnet2", "pointnet2_lite", "pointnet2_local",
+                                  "pointnet2_msg"])
+def test_fused_pointnet2_equals_unfused_layers_same_weights(name, monkeypatch):
+    """Same state_dict (keys and shapes unchanged, so old checkpoints load) -> same outputs
+    and parameter gradients: float64 to 1e-10, float32 within float rounding."""
+    for dtype, tol in ((torch.float64, 1e-10), (torch.float32, 2e-3)):
+        torch.manual_seed(7)
+        fused = _from_yaml(name).to(dtype).train()
+        plain = _from_yaml(name).to(dtype).train()
+        assert fused.state_dict().keys() == plain.state_dict().keys()
+        plain.load_state_dict(fused.state_dict())
+        x = _cloud(2, n=N).to(dtype)
+        out = fused(x)
+        out.square().mean().backward()
+        with monkeypatch.context() as m:
+            _unfused(m)
+            ref = plain(x)
+            ref.square().mean().backward()
+        torch.testing.assert_close(out, ref, atol=tol, rtol=tol)
+        # (a BatchNorm bias feeding only another BatchNorm has a gradient of 0 + rounding)
+        floor = max(tol, 1e-6) * max(q.grad.abs().max() for q in plain.parameters())
+        for (key, p), q in zip(fused.named_parameters(), plain.parameters(), strict=True):
+            scale = q.grad.abs().max() + floor
+            assert ((p.grad - q.grad).abs().max() / scale) < tol, key
+        for key, buf in fused.named_buffers():
+            torch.testing.assert_close(buf, dict(plain.named_buffers())[key], atol=tol, rtol=tol)
+        with torch.no_grad():
+            ev = fused.eval()(x)
+            with monkeypatch.context() as m:
+                _unfused(m)
+                torch.testing.assert_close(ev, plain.eval()(x), atol=tol, rtol=tol)
+
+
 BACKBONE_CONFS = sorted(
     p.stem for p in (Path(__file__).resolve().parents[1] / "conf" / "backbone").glob("*.yaml"))
 

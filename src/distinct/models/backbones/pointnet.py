@@ -16,7 +16,15 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.autograd.function import once_differentiable
 
-__all__ = ["HEADS", "PointHead", "PointNetBackbone", "SharedMLP", "bn_act", "bn_relu_max"]
+__all__ = [
+    "HEADS",
+    "PointHead",
+    "PointNetBackbone",
+    "SharedMLP",
+    "bn_act",
+    "bn_relu_max",
+    "linear_bn_relu_max",
+]
 
 HEADS = ("bn_relu", "elu_bn", "linear")
 
@@ -103,20 +111,139 @@ def bn_relu_max(y: Tensor, bn: nn.BatchNorm1d, dim: int) -> Tensor:
                 raise ValueError(
                     f"Expected more than 1 value per channel when training, got {tuple(y.shape)}"
                 )
-            if bn.training and bn.track_running_stats:
-                bn.num_batches_tracked.add_(1)
-                mom = 1.0 / float(bn.num_batches_tracked) if bn.momentum is None else bn.momentum
-                mean, var = torch.batch_norm_update_stats(
-                    flat, bn.running_mean, bn.running_var, mom
-                )
-            else:
-                mean, var = torch.batch_norm_update_stats(flat, None, None, 0.0)
+            mean, var = _batch_stats(flat, bn)
     else:
         mean, var = bn.running_mean, bn.running_var
     invstd = torch.rsqrt(var + bn.eps)
     weight = bn.weight if bn.affine else torch.ones_like(mean)
     bias = bn.bias if bn.affine else torch.zeros_like(mean)
     return _BNReLUMaxFn.apply(y, weight, bias, mean, invstd, dim, use_batch_stats)
+
+
+class _LinearBNReLUMaxFn(torch.autograd.Function):
+    """``amax_K relu(bn(x @ W^T))`` for ``x (G, K, Cin)``, never materialising ``y = x W^T``
+    for backward.
+
+    Forward keeps only the arg-max (arg-min where ``gamma < 0``) neighbour of every
+    ``(group, channel)``.  The BatchNorm backward of the pooled output is
+    ``dy = P + coef_y * y + const`` with ``P`` sparse (one entry per group and channel, at
+    the arg-max) and a dense part that is a per-channel affine function of ``y = x W^T``.
+    Both weight and input gradients of the dense part are then small matrix products:
+    ``dW = coef_y * (W x^T x) + const colsum(x)^T`` and ``dx = x (W^T diag(coef_y) W) +
+    W^T const``; the sparse part is two weighted gathers (``embedding_bag``).  So the
+    ``(G*K, Cout)`` gradient of ``y`` is never written and the two backward GEMMs shrink from
+    ``G K Cin Cout`` to ``G K Cin^2`` multiply-adds.  Ties along ``K`` (padded neighbours
+    repeat the same point) send the sparse gradient to the first maximum instead of
+    splitting it; for repeated rows the sum over the copies, hence every parameter gradient,
+    is the same.
+    """
+
+    @staticmethod
+    def forward(ctx, x, weight, gamma, beta, bn: nn.BatchNorm1d, batch_stats: bool):
+        groups, k, c_in = x.shape
+        x2 = x.reshape(groups * k, c_in)
+        y = torch.mm(x2, weight.t())
+        if batch_stats:
+            if bn.training and y.shape[0] < 2:
+                raise ValueError(
+                    f"Expected more than 1 value per channel when training, got {(groups, k)}"
+                )
+            mean, var = _batch_stats(y, bn)
+        else:
+            mean, var = bn.running_mean, bn.running_var
+        invstd = torch.rsqrt(var + bn.eps)
+        a = gamma * invstd
+        b = beta - mean * a
+        y3 = y.view(groups, k, -1)
+        pos = a >= 0
+        if bool(pos.all()):
+            sel, arg = y3.max(1)
+        elif not bool(pos.any()):
+            sel, arg = y3.min(1)
+        else:
+            hi, arg_hi = y3.max(1)
+            lo, arg_lo = y3.min(1)
+            sel, arg = torch.where(pos, hi, lo), torch.where(pos, arg_hi, arg_lo)
+        del y, y3
+        pre = torch.addcmul(b, sel, a)
+        ctx.batch_stats = batch_stats
+        ctx.save_for_backward(x2, weight, arg, sel, pre, a, mean, invstd)
+        return F.relu(pre)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, grad):
+        x2, weight, arg, sel, pre, a, mean, invstd = ctx.saved_tensors
+        groups, c_out = arg.shape
+        m, c_in = x2.shape
+        k = m // groups
+        g = torch.where(pre > 0, grad, 0.0)  # gradient w.r.t. the BN output at the arg-max
+        dbeta = g.sum(0)
+        dgamma = (g * ((sel - mean) * invstd)).sum(0)
+        coef = a * g  # sparse part of dy: value at row arg[j, c] of group j, channel c
+        first_row = (torch.arange(groups, device=arg.device) * k)[:, None]
+        rows = arg + first_row
+        need_x, need_w = ctx.needs_input_grad[0], ctx.needs_input_grad[1]
+        dx = dw = None
+        if need_w:  # P^T x: per output channel, a weighted sum of the selected rows of x
+            dw = F.embedding_bag(rows.t().contiguous(), x2,
+                                 per_sample_weights=coef.t().contiguous().to(x2.dtype),
+                                 mode="sum")
+        if need_x:  # P W: per row of x, the weighted sum of the channels it is selected for
+            arg_sorted, chan = arg.sort(dim=1)
+            keys = (arg_sorted + first_row).reshape(-1)
+            counts = torch.bincount(keys, minlength=m)
+            offsets = counts.cumsum(0) - counts
+            dx = F.embedding_bag(chan.reshape(-1), weight, offsets,
+                                 per_sample_weights=coef.gather(1, chan).reshape(-1)
+                                 .to(weight.dtype), mode="sum")
+        if ctx.batch_stats:
+            # dense part of the BatchNorm backward: dy_dense = coef_y * y + const per channel
+            coef_y = -a * invstd * dgamma / m
+            const = -a * dbeta / m - coef_y * mean
+            if need_w:
+                gram = torch.mm(x2.t(), x2)
+                dw += coef_y[:, None] * torch.mm(weight, gram) + const[:, None] * x2.sum(0)
+            if need_x:
+                dx.addmm_(x2, torch.mm(weight.t(), coef_y[:, None] * weight))
+                dx += torch.mv(weight.t(), const)
+        if dx is not None:
+            dx = dx.view(groups, k, c_in)
+        return dx, dw, dgamma, dbeta, None, None
+
+
+def _batch_stats(y: Tensor, bn: nn.BatchNorm1d) -> tuple[Tensor, Tensor]:
+    """Biased batch mean and variance of ``y (M, C)``; updates ``bn``'s running statistics
+    (train mode with ``track_running_stats``), exactly as ``nn.BatchNorm1d`` does."""
+    if bn.training and bn.track_running_stats:
+        bn.num_batches_tracked.add_(1)
+        mom = 1.0 / float(bn.num_batches_tracked) if bn.momentum is None else bn.momentum
+        return torch.batch_norm_update_stats(y, bn.running_mean, bn.running_var, mom)
+    return torch.batch_norm_update_stats(y, None, None, 0.0)
+
+
+def linear_bn_relu_max(x: Tensor, weight: Tensor, bn: nn.BatchNorm1d) -> Tensor:
+    """Equivalent to ``bn_act(F.linear(x, weight), bn).amax(-2)`` for ``x (..., K, Cin)``.
+
+    Same forward values, running-statistics update and parameter gradients (up to float
+    rounding) as the unfused layers, computed by :class:`_LinearBNReLUMaxFn`: nothing of
+    the size of the ``(..., K, Cout)`` pre-activation is kept for backward or written in
+    it.  Not twice differentiable.  Returns ``(..., Cout)``.
+    """
+    *lead, k, c_in = x.shape
+    use_batch_stats = bn.training or not bn.track_running_stats
+    gamma = bn.weight if bn.affine else weight.new_ones(weight.shape[0])
+    beta = bn.bias if bn.affine else weight.new_zeros(weight.shape[0])
+    x3 = x.reshape(-1, k, c_in)
+    out = _LinearBNReLUMaxFn.apply(x3, weight, gamma, beta, bn, use_batch_stats)
+    return out.view(*lead, -1)
+
+
+def _fusable(x: Tensor, pool_dim: int) -> bool:
+    """Whether :func:`linear_bn_relu_max` serves a pooled last layer on ``x``: pooling over
+    the neighbour dim (second to last) and no autocast (its GEMMs and statistics run in
+    ``x``'s dtype; under bf16 autocast the unfused layers keep autocast's casting rules)."""
+    return pool_dim % x.dim() == x.dim() - 2 and not torch.is_autocast_enabled(x.device.type)
 
 
 def _int_list(xs: Sequence, name: str) -> list[int]:
@@ -196,10 +323,12 @@ class SharedMLP(nn.Module):
         """
         last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
+            if i == last and pool_dim is not None:
+                if i > 0 and _fusable(y, pool_dim):
+                    return linear_bn_relu_max(y, layer.linear.weight, layer.bn)
+                return bn_relu_max(layer.linear(y) if i > 0 else y, layer.bn, pool_dim)
             if i > 0:
                 y = layer.linear(y)
-            if i == last and pool_dim is not None:
-                return bn_relu_max(y, layer.bn, pool_dim)
             y = bn_act(y, layer.bn)
         return y
 
