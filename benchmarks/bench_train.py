@@ -1,27 +1,40 @@
-"""Train-step and inference time per backbone, against a naive PointNet++ port.
+"""Train-step and inference time of the full network per backbone, against a naive port.
 
     flock /tmp/distinct-cpu.lock python benchmarks/bench_train.py [--quick] [--bf16]
         [--batch 8] [--points 1024 2048] [--backbones pointnet2 ...] [--repeats 5]
 
-A train step is forward + backward + Adam on a (batch, points, 3) batch of unit-sphere
-clouds with a mean-square loss on the per-point features (the backbone is >90% of a
-DistinctNet step).  Inference is an eval-mode ``inference_mode`` forward at batch 1 and 32.
-Every row is one JSON line with ``ms_per_cloud``; PointNet++ SSG configs also run the naive
-port of ``naive_reference.py`` (Conv2d layout, ops inside autograd, python-loop FPS,
-sort-based ball query) on the same clouds in the same process and report
-``naive_ms_per_cloud`` and ``speedup``.  ``variant=torch_ops`` is distinct's model with the
-torch implementation of the point ops forced on the CPU (what the KD-tree/fpsample path
-saves); ``variant=bf16`` is the step under ``torch.autocast("cpu", torch.bfloat16)``.
+The timed model is the whole ``DistinctNet``: backbone + CBAM attention + pooled ``g``.  A
+train step is forward + backward + Adam on a (batch, points, 3) batch of unit-sphere clouds
+with a mean-square loss on the refined per-point features plus ``g``.  Inference is an
+eval-mode ``inference_mode`` forward at batch 1 and 32.  Every row is one JSON line with
+``ms_per_cloud`` (median).
+
+All variants of one row run **interleaved** in this process (one step of each in turn,
+``--repeats`` rounds), so load from other processes hits them alike; ``ratio`` is a
+variant's time over the default's (> 1: slower than the default):
+
+* ``default``: distinct as shipped (fused pooled layers, ``keep_freed_memory``);
+* ``unfused``: the same weights through the unfused Linear -> BN -> ReLU -> amax layers
+  (the code before the fused pooled layer), PointNet++ configs only;
+* ``glibc_malloc``: default model with glibc's malloc defaults (mmap per large block);
+* ``torch_ops``: the torch implementation of the point ops forced on the CPU (PointNet++);
+* ``bf16`` (``--bf16``): the default step under ``torch.autocast("cpu", torch.bfloat16)``;
+* ``naive``: the naive PointNet++ SSG port of ``naive_reference.py`` (Conv2d layout, ops
+  inside autograd, python-loop FPS, sort-based ball query) + the same CBAM, SSG configs;
+  ``speedup`` = naive / default.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import statistics
+import time
+from collections.abc import Callable
 
 import _common
 import torch
-from _common import emit, machine, median_time, unit_clouds
+from _common import emit, machine, unit_clouds
 from bench_backbones import build
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
@@ -29,6 +42,10 @@ from naive_reference import NaivePointNet2SSG
 from omegaconf import OmegaConf
 
 from distinct import ops
+from distinct.models.attention import CBAMAttention
+from distinct.models.backbones import pointnet
+from distinct.models.network import DistinctNet
+from distinct.runtime import keep_freed_memory
 
 CONF = _common.ROOT / "conf"
 SSG_TARGET = "distinct.models.backbones.PointNet2SSGBackbone"
@@ -41,41 +58,104 @@ def backbone_config(name: str) -> dict:
     return OmegaConf.to_container(cfg.backbone, resolve=True)
 
 
+def network(backbone: torch.nn.Module) -> DistinctNet:
+    return DistinctNet(backbone, CBAMAttention(backbone.out_channels))
+
+
 def naive_for(name: str) -> torch.nn.Module | None:
-    """The naive port with the same widths, for PointNet++ SSG configs; else None."""
+    """The naive port with the same widths (+ CBAM), for PointNet++ SSG configs; else None."""
     cfg = backbone_config(name)
     if cfg.get("_target_") != SSG_TARGET:
         return None
-    return NaivePointNet2SSG(**{k: v for k, v in cfg.items() if k != "_target_"})
+    naive = NaivePointNet2SSG(**{k: v for k, v in cfg.items() if k != "_target_"})
+    naive.out_channels = int(cfg["out_channels"])
+    return network(naive)
 
 
-def autocast(bf16: bool):
-    return torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
+@contextlib.contextmanager
+def unfused_layers():
+    """Run PointNet++ pooled last layers unfused (Linear, BN + ReLU, amax as before)."""
+    fusable = pointnet._fusable
+    pointnet._fusable = lambda *args: False
+    try:
+        yield
+    finally:
+        pointnet._fusable = fusable
 
 
-def train_step_ms(model: torch.nn.Module, x: torch.Tensor, repeats: int,
-                  bf16: bool = False) -> float:
-    model.train()
-    opt = torch.optim.Adam(model.parameters())
+@contextlib.contextmanager
+def glibc_malloc():
+    keep_freed_memory(False)
+    try:
+        yield
+    finally:
+        keep_freed_memory(True)
+
+
+def autocast_bf16():
+    return torch.autocast("cpu", dtype=torch.bfloat16)
+
+
+def train_step(net: torch.nn.Module, x: torch.Tensor, context=contextlib.nullcontext,
+               bf16: bool = False) -> Callable[[], None]:
+    net.train()
+    opt = torch.optim.Adam(net.parameters())
 
     def step() -> None:
-        with autocast(bf16):
-            loss = model(x).float().square().mean()
-        loss.backward()
+        with context(), (autocast_bf16() if bf16 else contextlib.nullcontext()):
+            out = net(x)
+            loss = out["refined"].float().square().mean() + out["g"].float().sum()
+            loss.backward()
         opt.step()
         opt.zero_grad(set_to_none=True)
 
-    return median_time(step, repeats) / x.shape[0] * 1e3
+    return step
 
 
-def inference_ms(model: torch.nn.Module, x: torch.Tensor, repeats: int) -> float:
-    model.eval()
+def inference(net: torch.nn.Module, x: torch.Tensor, context=contextlib.nullcontext):
+    net.eval()
 
     def fwd() -> None:
-        with torch.inference_mode():
-            model(x)
+        with context(), torch.inference_mode():
+            net(x)
 
-    return median_time(fwd, repeats) / x.shape[0] * 1e3
+    return fwd
+
+
+def interleaved(fns: dict[str, Callable[[], None]], repeats: int,
+                rewarm: frozenset = frozenset({"glibc_malloc"})) -> dict[str, float]:
+    """Median seconds of each fn over ``repeats`` rounds; one call of each per round.
+
+    Every fn is called once untimed first; after a ``rewarm`` variant (one that changes
+    process state such as malloc's settings) the next fn gets an untimed call again.
+    """
+    for fn in fns.values():
+        fn()
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(max(1, repeats)):
+        previous = None
+        for key, fn in fns.items():
+            if previous in rewarm:
+                fn()
+            t0 = time.perf_counter()
+            fn()
+            times[key].append(time.perf_counter() - t0)
+            previous = key
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
+def emit_rows(bench: str, name: str, points: int, batch: int, ms: dict[str, float],
+              **extra: object) -> None:
+    base = ms["default"]
+    row = dict(bench=bench, backbone=name, points=points, batch=batch, variant="default",
+               ms_per_cloud=base, **extra)
+    if "naive" in ms:
+        row.update(naive_ms_per_cloud=ms["naive"], speedup=ms["naive"] / base)
+    emit(**row)
+    for key, value in ms.items():
+        if key not in ("default", "naive"):
+            emit(bench=bench, backbone=name, points=points, batch=batch, variant=key,
+                 ms_per_cloud=value, ratio=value / base)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -91,45 +171,45 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--bf16", action="store_true", help="also time bf16 autocast steps")
     parser.add_argument("--no-naive", action="store_true", help="skip the naive port")
+    parser.add_argument("--no-train", action="store_true", help="inference rows only")
     args = parser.parse_args(argv)
     names = args.backbones or sorted(p.stem for p in (CONF / "backbone").glob("*.yaml"))
     if args.quick:
         args.batch, args.points, args.repeats = 2, [256], 1
         args.infer_points, args.infer_batches = 256, [1, 2]
         names = args.backbones or ["pointnet", "pointnet2_local"]
+    keep_freed_memory(True)  # what train.py does (keep_freed_memory: true)
     torch.manual_seed(0)
     machine("train")
     for name in names:
-        model = build(name)
+        net = network(build(name))
         naive = None if args.no_naive else naive_for(name)
-        params = sum(p.numel() for p in model.parameters())
-        for points in args.points:
+        params = sum(p.numel() for p in net.parameters())
+        pointnet2 = name.startswith("pointnet2")
+        for points in [] if args.no_train else args.points:
             x = unit_clouds(args.batch, points)
-            ms = train_step_ms(model, x, args.repeats)
-            row = dict(bench="train_step", backbone=name, points=points, batch=args.batch,
-                       params=params, ms_per_cloud=ms)
-            if naive is not None:
-                naive_ms = train_step_ms(naive, x, max(1, args.repeats // 2))
-                row.update(naive_ms_per_cloud=naive_ms, speedup=naive_ms / ms)
-            emit(**row)
-            if name.startswith("pointnet2"):
-                with ops.use_backend("torch"):
-                    torch_ms = train_step_ms(model, x, args.repeats)
-                emit(bench="train_step", backbone=name, points=points, batch=args.batch,
-                     variant="torch_ops", ms_per_cloud=torch_ms, ratio_to_default=torch_ms / ms)
+            fns = {"default": train_step(net, x)}
+            if pointnet2:
+                fns["unfused"] = train_step(net, x, unfused_layers)
+                fns["torch_ops"] = train_step(net, x, lambda: ops.use_backend("torch"))
             if args.bf16:
-                bf_ms = train_step_ms(model, x, args.repeats, bf16=True)
-                emit(bench="train_step", backbone=name, points=points, batch=args.batch,
-                     variant="bf16", ms_per_cloud=bf_ms, speedup_vs_fp32=ms / bf_ms)
+                fns["bf16"] = train_step(net, x, bf16=True)
+            if naive is not None:
+                fns["naive"] = train_step(naive, x)
+            fns["glibc_malloc"] = train_step(net, x, glibc_malloc)
+            sec = interleaved(fns, args.repeats)
+            emit_rows("train_step", name, points, args.batch,
+                      {k: v / args.batch * 1e3 for k, v in sec.items()}, params=params)
         for batch in args.infer_batches:
             x = unit_clouds(batch, args.infer_points, seed=1)
-            ms = inference_ms(model, x, args.repeats)
-            row = dict(bench="inference", backbone=name, points=args.infer_points, batch=batch,
-                       ms_per_cloud=ms)
+            fns = {"default": inference(net, x)}
+            if pointnet2:
+                fns["unfused"] = inference(net, x, unfused_layers)
             if naive is not None:
-                naive_ms = inference_ms(naive, x, max(1, args.repeats // 2))
-                row.update(naive_ms_per_cloud=naive_ms, speedup=naive_ms / ms)
-            emit(**row)
+                fns["naive"] = inference(naive, x)
+            sec = interleaved(fns, args.repeats)
+            emit_rows("inference", name, args.infer_points, batch,
+                      {k: v / batch * 1e3 for k, v in sec.items()})
 
 
 if __name__ == "__main__":

@@ -44,6 +44,8 @@ render:                    # TensorBoard images of a few shapes coloured by d
   reduce: ${evaluate.reduce}
 
 checkpoint_every_n_epochs: 1
+keep_freed_memory: true    # glibc malloc keeps freed activations (no mmap + page faults per
+                           # step): ~1.4x faster CPU steps; distinct.runtime.keep_freed_memory
 
 paths:
   output_dir: ${hydra:runtime.output_dir}

@@ -125,6 +125,10 @@ def train(cfg: DictConfig) -> dict[str, float]:
     from distinct.evaluation.report import final_report
 
     t0 = time.perf_counter()
+    if cfg.get("keep_freed_memory"):
+        from distinct.runtime import keep_freed_memory
+
+        keep_freed_memory()
     run_dir = Path(cfg.paths.output_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True)
