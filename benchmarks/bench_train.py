@@ -2,6 +2,7 @@
 
     flock /tmp/distinct-cpu.lock python benchmarks/bench_train.py [--quick] [--bf16]
         [--batch 8] [--points 1024 2048] [--backbones pointnet2 ...] [--repeats 5]
+        [--threads 1] [--no-train] [--no-naive]
 
 The timed model is the whole ``DistinctNet``: backbone + CBAM attention + pooled ``g``.  A
 train step is forward + backward + Adam on a (batch, points, 3) batch of unit-sphere clouds
@@ -172,7 +173,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--bf16", action="store_true", help="also time bf16 autocast steps")
     parser.add_argument("--no-naive", action="store_true", help="skip the naive port")
     parser.add_argument("--no-train", action="store_true", help="inference rows only")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch threads (default: torch's); 1 is robust to other load")
     args = parser.parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
     names = args.backbones or sorted(p.stem for p in (CONF / "backbone").glob("*.yaml"))
     if args.quick:
         args.batch, args.points, args.repeats = 2, [256], 1

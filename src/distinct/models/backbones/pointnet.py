@@ -30,9 +30,15 @@ HEADS = ("bn_relu", "elu_bn", "linear")
 
 
 def bn_act(x: Tensor, bn: nn.BatchNorm1d, relu: bool = True) -> Tensor:
-    """BatchNorm over the last (channel) dim of a ``(..., C)`` tensor, then ReLU."""
+    """BatchNorm over the last (channel) dim of a ``(..., C)`` tensor, then ReLU.
+
+    The ReLU is out of place while autograd records (in place after the reshaped BN output
+    doubles backward time) and in place on the fresh BN output otherwise (inference).
+    """
     y = bn(x.reshape(-1, x.shape[-1])).view(x.shape)
-    return F.relu(y) if relu else y
+    if not relu:
+        return y
+    return F.relu(y) if torch.is_grad_enabled() else F.relu_(y)
 
 
 class _BNReLUMaxFn(torch.autograd.Function):
@@ -140,32 +146,9 @@ class _LinearBNReLUMaxFn(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, x, weight, gamma, beta, bn: nn.BatchNorm1d, batch_stats: bool):
-        groups, k, c_in = x.shape
-        x2 = x.reshape(groups * k, c_in)
-        y = torch.mm(x2, weight.t())
-        if batch_stats:
-            if bn.training and y.shape[0] < 2:
-                raise ValueError(
-                    f"Expected more than 1 value per channel when training, got {(groups, k)}"
-                )
-            mean, var = _batch_stats(y, bn)
-        else:
-            mean, var = bn.running_mean, bn.running_var
-        invstd = torch.rsqrt(var + bn.eps)
-        a = gamma * invstd
-        b = beta - mean * a
-        y3 = y.view(groups, k, -1)
-        pos = a >= 0
-        if bool(pos.all()):
-            sel, arg = y3.max(1)
-        elif not bool(pos.any()):
-            sel, arg = y3.min(1)
-        else:
-            hi, arg_hi = y3.max(1)
-            lo, arg_lo = y3.min(1)
-            sel, arg = torch.where(pos, hi, lo), torch.where(pos, arg_hi, arg_lo)
-        del y, y3
-        pre = torch.addcmul(b, sel, a)
+        x2, sel, arg, pre, a, mean, invstd = _pooled_forward(
+            x, weight, gamma, beta, bn, batch_stats, with_index=True
+        )
         ctx.batch_stats = batch_stats
         ctx.save_for_backward(x2, weight, arg, sel, pre, a, mean, invstd)
         return F.relu(pre)
@@ -212,6 +195,51 @@ class _LinearBNReLUMaxFn(torch.autograd.Function):
         return dx, dw, dgamma, dbeta, None, None
 
 
+def _pooled_forward(x: Tensor, weight: Tensor, gamma: Tensor, beta: Tensor,
+                    bn: nn.BatchNorm1d, batch_stats: bool, with_index: bool):
+    """``y = x W^T`` for ``x (G, K, Cin)``, BatchNorm statistics of ``y`` (running ones
+    updated), and per group and channel the neighbour that maximises the BN output.
+
+    Returns ``(x (G*K, Cin), sel, arg | None, pre, a, mean, invstd)`` with ``pre = a * sel
+    + b`` the BN output at the selected neighbour (``a = gamma * invstd``); ``y`` is freed.
+    """
+    groups, k, c_in = x.shape
+    x2 = x.reshape(groups * k, c_in)
+    y = torch.mm(x2, weight.t())
+    if batch_stats:
+        if bn.training and y.shape[0] < 2:
+            raise ValueError(
+                f"Expected more than 1 value per channel when training, got {(groups, k)}"
+            )
+        mean, var = _batch_stats(y, bn)
+    else:
+        mean, var = bn.running_mean, bn.running_var
+    invstd = torch.rsqrt(var + bn.eps)
+    a = gamma * invstd
+    sel, arg = _select_extremes(y.view(groups, k, -1), a >= 0, with_index)
+    del y
+    pre = torch.addcmul(beta - mean * a, sel, a)
+    return x2, sel, arg, pre, a, mean, invstd
+
+
+def _select_extremes(y: Tensor, pos: Tensor, with_index: bool) -> tuple[Tensor, Tensor | None]:
+    """Per channel of ``y (G, K, C)``: max over ``K`` where ``pos`` else min (the entry
+    that maximises ``a * y`` for a per-channel ``a`` of that sign), with its index."""
+    if not with_index:  # amax / amin: several times faster than max with indices
+        if bool(pos.all()):
+            return y.amax(1), None
+        if not bool(pos.any()):
+            return y.amin(1), None
+        return torch.where(pos, y.amax(1), y.amin(1)), None
+    if bool(pos.all()):
+        return y.max(1)
+    if not bool(pos.any()):
+        return y.min(1)
+    hi, arg_hi = y.max(1)
+    lo, arg_lo = y.min(1)
+    return torch.where(pos, hi, lo), torch.where(pos, arg_hi, arg_lo)
+
+
 def _batch_stats(y: Tensor, bn: nn.BatchNorm1d) -> tuple[Tensor, Tensor]:
     """Biased batch mean and variance of ``y (M, C)``; updates ``bn``'s running statistics
     (train mode with ``track_running_stats``), exactly as ``nn.BatchNorm1d`` does."""
@@ -235,7 +263,12 @@ def linear_bn_relu_max(x: Tensor, weight: Tensor, bn: nn.BatchNorm1d) -> Tensor:
     gamma = bn.weight if bn.affine else weight.new_ones(weight.shape[0])
     beta = bn.bias if bn.affine else weight.new_zeros(weight.shape[0])
     x3 = x.reshape(-1, k, c_in)
-    out = _LinearBNReLUMaxFn.apply(x3, weight, gamma, beta, bn, use_batch_stats)
+    if torch.is_grad_enabled() and (x.requires_grad or weight.requires_grad
+                                    or gamma.requires_grad or beta.requires_grad):
+        out = _LinearBNReLUMaxFn.apply(x3, weight, gamma, beta, bn, use_batch_stats)
+    else:  # nothing to differentiate: no arg-max needed
+        pre = _pooled_forward(x3, weight, gamma, beta, bn, use_batch_stats, with_index=False)[3]
+        out = F.relu(pre)
     return out.view(*lead, -1)
 
 
