@@ -307,7 +307,7 @@ def _unfused(monkeypatch):
 
 
 @pytest.mark.parametrize("name", ["pointnet2", "pointnet2_lite", "pointnet2_local",
-                                  "pointnet2_msg"])
+                                  "pointnet2_msg", "pointnet"])
 def test_fused_pointnet2_equals_unfused_layers_same_weights(name, monkeypatch):
     """Same state_dict (keys and shapes unchanged, so old checkpoints load) -> same outputs
     and parameter gradients: float64 to 1e-10, float32 within float rounding."""

@@ -2,37 +2,50 @@
 
 from __future__ import annotations
 
+import os
 import platform
-import resource
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
-import torch
 
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+# Minor page faults of three rounds of allocating, writing and freeing 4-24 MiB tensors (the
+# activations of a train step) after two warm-up rounds, in a fresh process (the heap a
+# process already grew serves later blocks either way, so only a fresh one shows glibc's
+# default behaviour).
+PROBE = """
+import resource, sys, torch
 from distinct.runtime import keep_freed_memory
+applied = keep_freed_memory(sys.argv[1] == "keep")
+def rounds(n):
+    for _ in range(n):
+        blocks = [torch.ones(mib << 18) for mib in (4, 16, 8, 24, 12)]
+        del blocks
+rounds(2)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+rounds(3)
+print(int(applied), resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
 
 
-def _faults_of_step_like_allocations() -> int:
-    """Minor page faults of three rounds of allocating, writing and freeing 4-24 MiB tensors
-    (the activations of a train step), after one warm-up round."""
-    def rounds(n: int) -> None:
-        for _ in range(n):
-            blocks = [torch.ones(mib << 18) for mib in (4, 16, 8, 24, 12)]  # float32: MiB
-            del blocks
-
-    rounds(2)
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    rounds(3)
-    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+def _probe(mode: str) -> tuple[bool, int]:
+    env = {**os.environ, "PYTHONPATH": str(SRC)}
+    out = subprocess.run([sys.executable, "-c", PROBE, mode], capture_output=True, text=True,
+                         env=env, timeout=120, check=True)
+    applied, faults = out.stdout.split()
+    return applied == "1", int(faults)
 
 
 @pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="needs glibc malloc")
 def test_keep_freed_memory_avoids_page_faults_of_reallocation():
-    pages_per_round = (4 + 16 + 8 + 24 + 12) * (1 << 20) // resource.getpagesize()
-    try:
-        assert keep_freed_memory(False)  # glibc defaults: mmap / munmap and heap trimming
-        default_faults = _faults_of_step_like_allocations()
-        assert default_faults > pages_per_round  # every round page-faults most blocks again
-        assert keep_freed_memory(True)
-        assert _faults_of_step_like_allocations() < default_faults / 4
-    finally:
-        keep_freed_memory(True)  # what train.py applies by default (keep_freed_memory: true)
+    pages_per_round = (4 + 16 + 8 + 24 + 12) * (1 << 20) // os.sysconf("SC_PAGE_SIZE")
+    applied, default_faults = _probe("default")
+    assert applied
+    assert default_faults > pages_per_round  # glibc defaults: the blocks page-fault again
+    applied, kept_faults = _probe("keep")
+    assert applied
+    assert kept_faults < default_faults / 4
+

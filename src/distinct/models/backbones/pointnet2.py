@@ -28,8 +28,11 @@ Efficiency (same function and parameters as the textbook layers):
 * FP projects the coarse features with the first Linear *before* the 3-NN
   interpolation (interpolation is linear, so they commute) and adds the skip
   projection, so the concat is never materialised either;
-* the last layer of every pooled MLP fuses BatchNorm + ReLU + max-pool
-  (:func:`~distinct.models.backbones.pointnet.bn_relu_max`).
+* the last layer of every pooled MLP fuses Linear + BatchNorm + ReLU + max-pool
+  (:func:`~distinct.models.backbones.pointnet.linear_bn_relu_max`): only the arg-max
+  neighbour per channel is kept, the ``(B, S, K, C)`` pre-activation is neither saved for
+  backward nor its gradient written (:func:`~distinct.models.backbones.pointnet.bn_relu_max`
+  when that layer is the MLP's first, or under autocast).
 """
 
 from __future__ import annotations
