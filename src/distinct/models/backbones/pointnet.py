@@ -16,15 +16,29 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.autograd.function import once_differentiable
 
-__all__ = ["HEADS", "PointHead", "PointNetBackbone", "SharedMLP", "bn_act", "bn_relu_max"]
+__all__ = [
+    "HEADS",
+    "PointHead",
+    "PointNetBackbone",
+    "SharedMLP",
+    "bn_act",
+    "bn_relu_max",
+    "linear_bn_relu_max",
+]
 
 HEADS = ("bn_relu", "elu_bn", "linear")
 
 
 def bn_act(x: Tensor, bn: nn.BatchNorm1d, relu: bool = True) -> Tensor:
-    """BatchNorm over the last (channel) dim of a ``(..., C)`` tensor, then ReLU."""
+    """BatchNorm over the last (channel) dim of a ``(..., C)`` tensor, then ReLU.
+
+    The ReLU is out of place while autograd records (in place after the reshaped BN output
+    doubles backward time) and in place on the fresh BN output otherwise (inference).
+    """
     y = bn(x.reshape(-1, x.shape[-1])).view(x.shape)
-    return F.relu(y) if relu else y
+    if not relu:
+        return y
+    return F.relu(y) if torch.is_grad_enabled() else F.relu_(y)
 
 
 class _BNReLUMaxFn(torch.autograd.Function):
@@ -103,20 +117,166 @@ def bn_relu_max(y: Tensor, bn: nn.BatchNorm1d, dim: int) -> Tensor:
                 raise ValueError(
                     f"Expected more than 1 value per channel when training, got {tuple(y.shape)}"
                 )
-            if bn.training and bn.track_running_stats:
-                bn.num_batches_tracked.add_(1)
-                mom = 1.0 / float(bn.num_batches_tracked) if bn.momentum is None else bn.momentum
-                mean, var = torch.batch_norm_update_stats(
-                    flat, bn.running_mean, bn.running_var, mom
-                )
-            else:
-                mean, var = torch.batch_norm_update_stats(flat, None, None, 0.0)
+            mean, var = _batch_stats(flat, bn)
     else:
         mean, var = bn.running_mean, bn.running_var
     invstd = torch.rsqrt(var + bn.eps)
     weight = bn.weight if bn.affine else torch.ones_like(mean)
     bias = bn.bias if bn.affine else torch.zeros_like(mean)
     return _BNReLUMaxFn.apply(y, weight, bias, mean, invstd, dim, use_batch_stats)
+
+
+class _LinearBNReLUMaxFn(torch.autograd.Function):
+    """``amax_K relu(bn(x @ W^T))`` for ``x (G, K, Cin)``, never materialising ``y = x W^T``
+    for backward.
+
+    Forward keeps only the arg-max (arg-min where ``gamma < 0``) neighbour of every
+    ``(group, channel)``.  The BatchNorm backward of the pooled output is
+    ``dy = P + coef_y * y + const`` with ``P`` sparse (one entry per group and channel, at
+    the arg-max) and a dense part that is a per-channel affine function of ``y = x W^T``.
+    Both weight and input gradients of the dense part are then small matrix products:
+    ``dW = coef_y * (W x^T x) + const colsum(x)^T`` and ``dx = x (W^T diag(coef_y) W) +
+    W^T const``; the sparse part is two weighted gathers (``embedding_bag``).  So the
+    ``(G*K, Cout)`` gradient of ``y`` is never written and the two backward GEMMs shrink from
+    ``G K Cin Cout`` to ``G K Cin^2`` multiply-adds.  Ties along ``K`` (padded neighbours
+    repeat the same point) send the sparse gradient to the first maximum instead of
+    splitting it; for repeated rows the sum over the copies, hence every parameter gradient,
+    is the same.
+    """
+
+    @staticmethod
+    def forward(ctx, x, weight, gamma, beta, bn: nn.BatchNorm1d, batch_stats: bool):
+        x2, sel, arg, pre, a, mean, invstd = _pooled_forward(
+            x, weight, gamma, beta, bn, batch_stats, with_index=True
+        )
+        ctx.batch_stats = batch_stats
+        ctx.save_for_backward(x2, weight, arg, sel, pre, a, mean, invstd)
+        return F.relu(pre)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx, grad):
+        x2, weight, arg, sel, pre, a, mean, invstd = ctx.saved_tensors
+        groups, c_out = arg.shape
+        m, c_in = x2.shape
+        k = m // groups
+        g = torch.where(pre > 0, grad, 0.0)  # gradient w.r.t. the BN output at the arg-max
+        dbeta = g.sum(0)
+        dgamma = (g * ((sel - mean) * invstd)).sum(0)
+        coef = a * g  # sparse part of dy: value at row arg[j, c] of group j, channel c
+        first_row = (torch.arange(groups, device=arg.device) * k)[:, None]
+        rows = arg + first_row
+        need_x, need_w = ctx.needs_input_grad[0], ctx.needs_input_grad[1]
+        dx = dw = None
+        if need_w:  # P^T x: per output channel, a weighted sum of the selected rows of x
+            dw = F.embedding_bag(rows.t().contiguous(), x2,
+                                 per_sample_weights=coef.t().contiguous().to(x2.dtype),
+                                 mode="sum")
+        if need_x:  # P W: per row of x, the weighted sum of the channels it is selected for
+            arg_sorted, chan = arg.sort(dim=1)
+            keys = (arg_sorted + first_row).reshape(-1)
+            counts = torch.bincount(keys, minlength=m)
+            offsets = counts.cumsum(0) - counts
+            dx = F.embedding_bag(chan.reshape(-1), weight, offsets,
+                                 per_sample_weights=coef.gather(1, chan).reshape(-1)
+                                 .to(weight.dtype), mode="sum")
+        if ctx.batch_stats:
+            # dense part of the BatchNorm backward: dy_dense = coef_y * y + const per channel
+            coef_y = -a * invstd * dgamma / m
+            const = -a * dbeta / m - coef_y * mean
+            if need_w:
+                gram = torch.mm(x2.t(), x2)
+                dw += coef_y[:, None] * torch.mm(weight, gram) + const[:, None] * x2.sum(0)
+            if need_x:
+                dx.addmm_(x2, torch.mm(weight.t(), coef_y[:, None] * weight))
+                dx += torch.mv(weight.t(), const)
+        if dx is not None:
+            dx = dx.view(groups, k, c_in)
+        return dx, dw, dgamma, dbeta, None, None
+
+
+def _pooled_forward(x: Tensor, weight: Tensor, gamma: Tensor, beta: Tensor,
+                    bn: nn.BatchNorm1d, batch_stats: bool, with_index: bool):
+    """``y = x W^T`` for ``x (G, K, Cin)``, BatchNorm statistics of ``y`` (running ones
+    updated), and per group and channel the neighbour that maximises the BN output.
+
+    Returns ``(x (G*K, Cin), sel, arg | None, pre, a, mean, invstd)`` with ``pre = a * sel
+    + b`` the BN output at the selected neighbour (``a = gamma * invstd``); ``y`` is freed.
+    """
+    groups, k, c_in = x.shape
+    x2 = x.reshape(groups * k, c_in)
+    y = torch.mm(x2, weight.t())
+    if batch_stats:
+        if bn.training and y.shape[0] < 2:
+            raise ValueError(
+                f"Expected more than 1 value per channel when training, got {(groups, k)}"
+            )
+        mean, var = _batch_stats(y, bn)
+    else:
+        mean, var = bn.running_mean, bn.running_var
+    invstd = torch.rsqrt(var + bn.eps)
+    a = gamma * invstd
+    sel, arg = _select_extremes(y.view(groups, k, -1), a >= 0, with_index)
+    del y
+    pre = torch.addcmul(beta - mean * a, sel, a)
+    return x2, sel, arg, pre, a, mean, invstd
+
+
+def _select_extremes(y: Tensor, pos: Tensor, with_index: bool) -> tuple[Tensor, Tensor | None]:
+    """Per channel of ``y (G, K, C)``: max over ``K`` where ``pos`` else min (the entry
+    that maximises ``a * y`` for a per-channel ``a`` of that sign), with its index."""
+    if not with_index:  # amax / amin: several times faster than max with indices
+        if bool(pos.all()):
+            return y.amax(1), None
+        if not bool(pos.any()):
+            return y.amin(1), None
+        return torch.where(pos, y.amax(1), y.amin(1)), None
+    if bool(pos.all()):
+        return y.max(1)
+    if not bool(pos.any()):
+        return y.min(1)
+    hi, arg_hi = y.max(1)
+    lo, arg_lo = y.min(1)
+    return torch.where(pos, hi, lo), torch.where(pos, arg_hi, arg_lo)
+
+
+def _batch_stats(y: Tensor, bn: nn.BatchNorm1d) -> tuple[Tensor, Tensor]:
+    """Biased batch mean and variance of ``y (M, C)``; updates ``bn``'s running statistics
+    (train mode with ``track_running_stats``), exactly as ``nn.BatchNorm1d`` does."""
+    if bn.training and bn.track_running_stats:
+        bn.num_batches_tracked.add_(1)
+        mom = 1.0 / float(bn.num_batches_tracked) if bn.momentum is None else bn.momentum
+        return torch.batch_norm_update_stats(y, bn.running_mean, bn.running_var, mom)
+    return torch.batch_norm_update_stats(y, None, None, 0.0)
+
+
+def linear_bn_relu_max(x: Tensor, weight: Tensor, bn: nn.BatchNorm1d) -> Tensor:
+    """Equivalent to ``bn_act(F.linear(x, weight), bn).amax(-2)`` for ``x (..., K, Cin)``.
+
+    Same forward values, running-statistics update and parameter gradients (up to float
+    rounding) as the unfused layers, computed by :class:`_LinearBNReLUMaxFn`: nothing of
+    the size of the ``(..., K, Cout)`` pre-activation is kept for backward or written in
+    it.  Not twice differentiable.  Returns ``(..., Cout)``.
+    """
+    *lead, k, c_in = x.shape
+    use_batch_stats = bn.training or not bn.track_running_stats
+    gamma = bn.weight if bn.affine else weight.new_ones(weight.shape[0])
+    beta = bn.bias if bn.affine else weight.new_zeros(weight.shape[0])
+    x3 = x.reshape(-1, k, c_in)
+    if torch.is_grad_enabled() and (x.requires_grad or weight.requires_grad
+                                    or gamma.requires_grad or beta.requires_grad):
+        out = _LinearBNReLUMaxFn.apply(x3, weight, gamma, beta, bn, use_batch_stats)
+    else:  # nothing to differentiate: no arg-max needed
+        pre = _pooled_forward(x3, weight, gamma, beta, bn, use_batch_stats, with_index=False)[3]
+        out = F.relu(pre)
+    return out.view(*lead, -1)
+
+
+def _fusable(x: Tensor, pool_dim: int) -> bool:
+    """Whether :func:`linear_bn_relu_max` serves a pooled last layer on ``x``: pooling over
+    the neighbour dim (second to last) and no autocast (its GEMMs and statistics run in
+    ``x``'s dtype; under bf16 autocast the unfused layers keep autocast's casting rules)."""
+    return pool_dim % x.dim() == x.dim() - 2 and not torch.is_autocast_enabled(x.device.type)
 
 
 def _int_list(xs: Sequence, name: str) -> list[int]:
@@ -196,10 +356,12 @@ class SharedMLP(nn.Module):
         """
         last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
+            if i == last and pool_dim is not None:
+                if i > 0 and _fusable(y, pool_dim):
+                    return linear_bn_relu_max(y, layer.linear.weight, layer.bn)
+                return bn_relu_max(layer.linear(y) if i > 0 else y, layer.bn, pool_dim)
             if i > 0:
                 y = layer.linear(y)
-            if i == last and pool_dim is not None:
-                return bn_relu_max(y, layer.bn, pool_dim)
             y = bn_act(y, layer.bn)
         return y
 
