@@ -254,15 +254,15 @@ def test_patch_merge_averages_overlapping_patches():
     rng = np.random.default_rng(0)
     pts = np.c_[rng.uniform(0, 3, (3000, 2)), np.zeros(3000)]
     sd = views.predict_scene(pts, PatchIndexPredictor(), patch_diameter=1.0, points_per_patch=64,
-                             cover=0.6)
+                             cover=0.6, scene_normalize=False)
     num = len(sd.centres)
     inside = np.linalg.norm(pts[:, None] - sd.centres[None], axis=2) <= 0.5
     np.testing.assert_array_equal(sd.coverage, inside.sum(1))
     assert (sd.coverage >= 1).all() and (sd.coverage >= 2).mean() > 0.5  # patches overlap
     expected = (inside * (np.arange(num) / (num - 1))[None]).sum(1) / inside.sum(1)
     np.testing.assert_allclose(sd.d, expected, atol=1e-6)
-    # raw scores averaged, then one min-max over the scene
-    scene = views.predict_scene(pts, PatchIndexPredictor(), 1.0, 64, 0.6, scene_normalize=True)
+    # the default: raw scores averaged, then one min-max over the scene
+    scene = views.predict_scene(pts, PatchIndexPredictor(), 1.0, 64, 0.6)
     raw = 3 * expected + 1
     np.testing.assert_allclose(scene.d, (raw - raw.min()) / (raw.max() - raw.min()), atol=1e-5)
 

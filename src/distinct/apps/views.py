@@ -60,7 +60,7 @@ class SceneDistinctiveness:
 
 def predict_scene(points: np.ndarray, predictor: Predictor, patch_diameter: float,
                   points_per_patch: int = 2048, cover: float = 0.6, reduce: str = "max",
-                  batch_size: int = 16, seed: int = 0, scene_normalize: bool = False
+                  batch_size: int = 16, seed: int = 0, scene_normalize: bool = True
                   ) -> SceneDistinctiveness:
     """Patch-wise d of scene samples, averaged where patches overlap (see module docstring).
 
