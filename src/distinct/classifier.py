@@ -18,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
 from distinct.detector import load_net_weights, read_checkpoint
+from distinct.optim import lightning_optimizers
 
 CLASSIFIER_KEY = "distinct_classifier"
 CLASSIFIER_FORMAT = 1
@@ -75,11 +76,8 @@ class ClassifierModule(L.LightningModule):
         checkpoint[CLASSIFIER_KEY] = {"format": CLASSIFIER_FORMAT, "config": self.config}
 
     def configure_optimizers(self) -> dict:
-        optimizer = self.optimizer_factory(params=self.parameters())
-        if self.scheduler_factory is None:
-            return {"optimizer": optimizer}
-        return {"optimizer": optimizer, "lr_scheduler": {
-            "scheduler": self.scheduler_factory(optimizer), "interval": "step"}}
+        return lightning_optimizers(self.parameters(), self.optimizer_factory,
+                                    self.scheduler_factory)
 
 
 def load_classifier(path: str | Path, device: str | torch.device = "cpu") -> nn.Module:

@@ -13,6 +13,8 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from distinct.optim import lightning_optimizers
+
 CHECKPOINT_KEY = "distinct"
 CHECKPOINT_FORMAT = 1
 _OUTPUT_NAME = {"anchor": "g", "positive": "g_pos", "negative": "g_neg"}
@@ -93,9 +95,5 @@ class DistinctModule(L.LightningModule):
         checkpoint[CHECKPOINT_KEY] = {"format": CHECKPOINT_FORMAT, "config": self.config}
 
     def configure_optimizers(self) -> dict:
-        optimizer = self.optimizer_factory(params=self.parameters())
-        if self.scheduler_factory is None:
-            return {"optimizer": optimizer}
-        scheduler = self.scheduler_factory(optimizer)
-        return {"optimizer": optimizer,
-                "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
+        return lightning_optimizers(self.parameters(), self.optimizer_factory,
+                                    self.scheduler_factory)

@@ -1,8 +1,9 @@
-"""Learning-rate schedule of the authors' code: staircase exponential decay with a floor."""
+"""Optimisation: the authors' staircase exponential decay with a floor, and our modules' optimizer config."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 
 from torch.optim import Optimizer
 from torch.optim.lr_scheduler import LambdaLR
@@ -34,3 +35,14 @@ def staircase_exponential_decay(
             step, samples_per_step, decay_samples, decay_rate, min_factor
         ),
     )
+
+
+def lightning_optimizers(params: Iterable, optimizer_factory: Callable[..., Optimizer],
+                         scheduler_factory: Callable[[Optimizer], object] | None = None) -> dict:
+    """``configure_optimizers`` of our LightningModules: the optimizer over ``params`` and,
+    when given, its scheduler stepped once per optimiser step."""
+    optimizer = optimizer_factory(params=params)
+    if scheduler_factory is None:
+        return {"optimizer": optimizer}
+    return {"optimizer": optimizer,
+            "lr_scheduler": {"scheduler": scheduler_factory(optimizer), "interval": "step"}}

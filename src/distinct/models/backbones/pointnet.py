@@ -56,13 +56,7 @@ class _BNReLUMaxFn(torch.autograd.Function):
     def forward(ctx, y, weight, bias, mean, invstd, dim: int, batch_stats: bool):
         a = weight * invstd
         b = bias - mean * a
-        pos = a >= 0
-        if bool(pos.all()):
-            sel = y.amax(dim)
-        elif not bool(pos.any()):
-            sel = y.amin(dim)
-        else:
-            sel = torch.where(pos, y.amax(dim), y.amin(dim))
+        sel = _select_extremes(y, dim, a >= 0, with_index=False)[0]
         pre = torch.addcmul(b, sel, a)
         ctx.dim = dim
         ctx.batch_stats = batch_stats
@@ -110,17 +104,9 @@ def bn_relu_max(y: Tensor, bn: nn.BatchNorm1d, dim: int) -> Tensor:
     if dim == y.dim() - 1:
         raise ValueError("cannot pool over the channel dim")
     use_batch_stats = bn.training or not bn.track_running_stats
-    if use_batch_stats:
-        with torch.no_grad():
-            flat = y.detach().reshape(-1, c)
-            if bn.training and flat.shape[0] < 2:
-                raise ValueError(
-                    f"Expected more than 1 value per channel when training, got {tuple(y.shape)}"
-                )
-            mean, var = _batch_stats(flat, bn)
-    else:
-        mean, var = bn.running_mean, bn.running_var
-    invstd = torch.rsqrt(var + bn.eps)
+    with torch.no_grad():
+        mean, invstd = _bn_statistics(y.detach().reshape(-1, c), bn, use_batch_stats,
+                                      tuple(y.shape))
     weight = bn.weight if bn.affine else torch.ones_like(mean)
     bias = bn.bias if bn.affine else torch.zeros_like(mean)
     return _BNReLUMaxFn.apply(y, weight, bias, mean, invstd, dim, use_batch_stats)
@@ -206,38 +192,45 @@ def _pooled_forward(x: Tensor, weight: Tensor, gamma: Tensor, beta: Tensor,
     groups, k, c_in = x.shape
     x2 = x.reshape(groups * k, c_in)
     y = torch.mm(x2, weight.t())
-    if batch_stats:
-        if bn.training and y.shape[0] < 2:
-            raise ValueError(
-                f"Expected more than 1 value per channel when training, got {(groups, k)}"
-            )
-        mean, var = _batch_stats(y, bn)
-    else:
-        mean, var = bn.running_mean, bn.running_var
-    invstd = torch.rsqrt(var + bn.eps)
+    mean, invstd = _bn_statistics(y, bn, batch_stats, (groups, k))
     a = gamma * invstd
-    sel, arg = _select_extremes(y.view(groups, k, -1), a >= 0, with_index)
+    sel, arg = _select_extremes(y.view(groups, k, -1), 1, a >= 0, with_index)
     del y
     pre = torch.addcmul(beta - mean * a, sel, a)
     return x2, sel, arg, pre, a, mean, invstd
 
 
-def _select_extremes(y: Tensor, pos: Tensor, with_index: bool) -> tuple[Tensor, Tensor | None]:
-    """Per channel of ``y (G, K, C)``: max over ``K`` where ``pos`` else min (the entry
+def _select_extremes(y: Tensor, dim: int, pos: Tensor, with_index: bool
+                     ) -> tuple[Tensor, Tensor | None]:
+    """Per channel (last dim) of ``y``: max over ``dim`` where ``pos`` else min (the entry
     that maximises ``a * y`` for a per-channel ``a`` of that sign), with its index."""
     if not with_index:  # amax / amin: several times faster than max with indices
         if bool(pos.all()):
-            return y.amax(1), None
+            return y.amax(dim), None
         if not bool(pos.any()):
-            return y.amin(1), None
-        return torch.where(pos, y.amax(1), y.amin(1)), None
+            return y.amin(dim), None
+        return torch.where(pos, y.amax(dim), y.amin(dim)), None
     if bool(pos.all()):
-        return y.max(1)
+        return y.max(dim)
     if not bool(pos.any()):
-        return y.min(1)
-    hi, arg_hi = y.max(1)
-    lo, arg_lo = y.min(1)
+        return y.min(dim)
+    hi, arg_hi = y.max(dim)
+    lo, arg_lo = y.min(dim)
     return torch.where(pos, hi, lo), torch.where(pos, arg_hi, arg_lo)
+
+
+def _bn_statistics(y: Tensor, bn: nn.BatchNorm1d, batch_stats: bool,
+                   shape: tuple) -> tuple[Tensor, Tensor]:
+    """``(mean, 1 / sqrt(var + eps))`` that ``bn`` normalises ``y (M, C)`` with: batch
+    statistics (running ones updated) or the running ones; ``shape`` names the input in the
+    error BatchNorm raises for a single value per channel in training."""
+    if batch_stats:
+        if bn.training and y.shape[0] < 2:
+            raise ValueError(f"Expected more than 1 value per channel when training, got {shape}")
+        mean, var = _batch_stats(y, bn)
+    else:
+        mean, var = bn.running_mean, bn.running_var
+    return mean, torch.rsqrt(var + bn.eps)
 
 
 def _batch_stats(y: Tensor, bn: nn.BatchNorm1d) -> tuple[Tensor, Tensor]:
