@@ -2,11 +2,15 @@
 
     python experiments/airplane_figures.py --checkpoint <last.ckpt> [--family airplanes] \\
         [--out docs/figures/airplanes.png] [--per-type 2]
+    python experiments/airplane_figures.py --checkpoint <C=2 ckpt> <C=5 ckpt> ... \\
+        --labels "C=2" "C=5" ...           # one d column per checkpoint (effect of C)
 
 The paper's intra-class figure: for ``--per-type`` held-out shapes of each type (generator
 seed 100000, as gt_auroc uses), one row with the ground-truth distinctive parts, d (the
 multi-view rule of the training report, and the paper's single pass) and PCA surface
 variation (k = 16), each from the same oblique view; the row title gives each map's AUROC.
+With several checkpoints (same family and points per cloud), one multi-view d column per
+checkpoint replaces the single-pass column.
 """
 
 from __future__ import annotations
@@ -26,39 +30,43 @@ from distinct.detector import Detector  # noqa: E402
 from distinct.distinctiveness import ensemble_distinctiveness  # noqa: E402
 from distinct.evaluation.baselines import surface_variation  # noqa: E402
 from distinct.evaluation.metrics import per_shape_auroc  # noqa: E402
-from distinct.rendering import figure_to_array, render_point_views  # noqa: E402
-
-
-def crop_white(img: np.ndarray, pad: int = 4) -> np.ndarray:
-    """Cut the white margin around a rendered image."""
-    ink = np.flatnonzero((img < 250).any(axis=2).any(axis=0))
-    rows = np.flatnonzero((img < 250).any(axis=2).any(axis=1))
-    if not len(ink):
-        return img
-    return img[max(rows[0] - pad, 0):rows[-1] + pad, max(ink[0] - pad, 0):ink[-1] + pad]
+from distinct.rendering import crop_white, figure_to_array, render_point_views  # noqa: E402
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--checkpoint", required=True)
+    ap.add_argument("--checkpoint", required=True, nargs="+")
+    ap.add_argument("--labels", nargs="+", help="column titles, one per checkpoint")
     ap.add_argument("--family", default="airplanes")
     ap.add_argument("--per-type", type=int, default=2)
     ap.add_argument("--out", default="docs/figures/airplanes.png")
     args = ap.parse_args()
 
-    det = Detector.from_checkpoint(args.checkpoint, device="cpu")
+    labels = args.labels or [Path(c).parent.parent.name for c in args.checkpoint]
+    if len(labels) != len(args.checkpoint):
+        raise SystemExit(f"--labels: {len(labels)} given for {len(args.checkpoint)} checkpoints")
+    detectors = [Detector.from_checkpoint(c, device="cpu") for c in args.checkpoint]
+    det = detectors[0]
+    if any(d.num_points != det.num_points for d in detectors):
+        raise SystemExit("--checkpoint: all checkpoints must use the same points per cloud")
     col = load_synthetic(args.family, 32, 2048, seed=100000)
     fixed = FixedSampleDataset(col, det.num_points, 0)
     pick = np.concatenate([np.flatnonzero(col.labels == c)[: args.per_type]
                            for c in range(len(col.class_names))])
     pts = fixed.points(pick)
     masks = np.stack([col.gt_mask[i][fixed.indices(i)] for i in pick]).astype(float)
-    maps = {"ground truth": masks,
-            "d (8 views, 16-NN)": ensemble_distinctiveness(det.net, pts, col.points[pick],
-                                                           det.num_points, 8, 16),
-            "d (single pass)": det.predict_batch(pts)["d"],
-            "curvature": surface_variation(pts, 16)}
-    fig, axes = plt.subplots(len(pick), len(maps), figsize=(3.2 * len(maps), 2.6 * len(pick)))
+    maps = {"ground truth": masks}
+    if len(detectors) == 1:
+        maps["d (8 views, 16-NN)"] = ensemble_distinctiveness(det.net, pts, col.points[pick],
+                                                              det.num_points, 8, 16)
+        maps["d (single pass)"] = det.predict_batch(pts)["d"]
+    else:
+        for label, d in zip(labels, detectors, strict=True):
+            maps[f"d {label}"] = ensemble_distinctiveness(d.net, pts, col.points[pick],
+                                                          d.num_points, 8, 16)
+    maps["curvature"] = surface_variation(pts, 16)
+    fig, axes = plt.subplots(len(pick), len(maps), figsize=(3.2 * len(maps), 2.6 * len(pick)),
+                             squeeze=False)
     for r, shape in enumerate(pick):
         for c, (name, values) in enumerate(maps.items()):
             v = values[r]
@@ -74,7 +82,7 @@ def main() -> None:
                 f" AUROC {per_shape_auroc(values[r][None], masks[r][None])[0]:.2f}"
             ax.set_title(f"{col.names[shape]}\n{name}{auroc}" if c == 0 else f"{name}{auroc}",
                          fontsize=8)
-    fig.suptitle(f"{args.family}: held-out shapes, {Path(args.checkpoint).parent.parent.name}",
+    fig.suptitle(f"{args.family}: held-out shapes, {', '.join(labels)}",
                  fontsize=10)
     fig.tight_layout()
     out = Path(args.out)

@@ -138,6 +138,7 @@ def test_metrics_json_contents(tmp_path):
     run_one_step(tmp_path, TINY_SYNTHETIC)
     m = json.loads((tmp_path / "metrics.json").read_text())
     for key in ("loss", "cluster", "contrastive", "nmi", "ari", "gt_auroc", "curvature_auroc",
+                "rarity_auroc",
                 "gt_auroc_spatial_attention", "num_parameters", "epochs",
                 "gt_auroc_type_four_engine", "gt_auroc_type_tail_engine", "random_auroc"):
         assert key in m, key

@@ -132,6 +132,15 @@ def render_point_views(
     return fig
 
 
+def crop_white(img: np.ndarray, pad: int = 4) -> np.ndarray:
+    """Cut the white margin around an (H, W, 3) uint8 image, keeping ``pad`` pixels."""
+    cols = np.flatnonzero((img < 250).any(axis=2).any(axis=0))
+    rows = np.flatnonzero((img < 250).any(axis=2).any(axis=1))
+    if not len(cols):
+        return img
+    return img[max(rows[0] - pad, 0):rows[-1] + pad, max(cols[0] - pad, 0):cols[-1] + pad]
+
+
 def figure_to_array(fig: Figure) -> np.ndarray:
     """Rasterise a figure to an (H, W, 3) uint8 array and close it."""
     fig.canvas.draw()

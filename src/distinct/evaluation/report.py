@@ -14,7 +14,11 @@ from distinct.distinctiveness import (
     predict_distinctiveness,
     raw_distinctiveness,
 )
-from distinct.evaluation.baselines import random_importance, surface_variation
+from distinct.evaluation.baselines import (
+    population_rarity,
+    random_importance,
+    surface_variation,
+)
 from distinct.evaluation.metrics import cluster_metrics, gt_auroc
 
 
@@ -33,6 +37,8 @@ def distinctiveness_report(
     pools: np.ndarray | None = None,
     passes: int = 1,
     smooth_k: int = 1,
+    reference: np.ndarray | None = None,
+    reference_exclude: np.ndarray | None = None,
 ) -> tuple[dict[str, float], dict[str, np.ndarray]]:
     """Score (S, N, 3) clouds; with ground-truth masks also AUROC of d and of the baselines.
 
@@ -71,6 +77,9 @@ def distinctiveness_report(
         metrics[f"{prefix}curvature_auroc"] = gt_auroc(surface_variation(points, curvature_k), masks)
         rand = np.stack([random_importance(points.shape[1], i) for i in range(len(points))])
         metrics[f"{prefix}random_auroc"] = gt_auroc(rand, masks)
+        if reference is not None:
+            rarity = population_rarity(points, reference, reference_exclude)
+            metrics[f"{prefix}rarity_auroc"] = gt_auroc(rarity, masks)
     return metrics, res
 
 
@@ -101,7 +110,8 @@ def final_report(
     m, res = distinctiveness_report(net, points, masks, reduce,
                                     curvature_k, device, prefix="train_", centroids=centroids,
                                     labels=train.labels, class_names=train.class_names,
-                                    pools=train.points, **ensemble)
+                                    pools=train.points, reference=train.points,
+                                    reference_exclude=np.arange(len(points)), **ensemble)
     metrics.update(m)
     arrays = {"points": points, "d": res["d"], "raw": res["raw"], "g": res["g"],
               "names": np.array(train.names), "clusters": np.asarray(assignments)}
@@ -116,6 +126,7 @@ def final_report(
                                       device, centroids=centroids,
                                       labels=ev.collection.labels,
                                       class_names=ev.collection.class_names,
-                                      pools=ev.collection.points, **ensemble)
+                                      pools=ev.collection.points, reference=train.points,
+                                      **ensemble)
         metrics.update(m)
     return metrics
