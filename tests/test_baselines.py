@@ -52,3 +52,20 @@ def test_surface_variation_plane_and_line():
     np.testing.assert_allclose(surface_variation(plane, 16), 0.0, atol=1e-9)
     blob = rng.normal(size=(300, 3))
     assert surface_variation(blob, 32).mean() > 0.15  # isotropic clutter: up to 1/3
+
+
+def test_rarity_provider_reference_and_subsampling():
+    from types import SimpleNamespace
+
+    from distinct.evaluation.importance import RarityImportance
+
+    rng = np.random.default_rng(2)
+    reference = rng.normal(size=(10, 50, 3)).astype(np.float32)
+    provider = RarityImportance(SimpleNamespace(points=reference), max_reference=4)
+    np.testing.assert_array_equal(provider.reference, reference[[0, 3, 6, 9]])  # evenly spaced
+    points = rng.normal(size=(2, 20, 3)).astype(np.float32)
+    np.testing.assert_allclose(provider(points), population_rarity(points, reference[[0, 3, 6, 9]]),
+                               rtol=1e-6)
+    assert not provider.seeded and not provider.supervised
+    with pytest.raises(ValueError, match="reference must hold"):
+        RarityImportance(np.zeros((4, 3)))

@@ -100,7 +100,9 @@ def test_gt_fne_fpe_and_clusters_tasks(checkpoints, tmp_path):
     metrics = evaluate_in_process(["task=gt", f"task.checkpoints={{ours:{checkpoints['a']}}}",
                                    "task.collection.num_shapes=6", "task.num_points=128"],
                                   tmp_path / "gt")
-    assert {"ours/auroc", "curvature/auroc", "random/auroc", "ours/ap"} <= set(metrics)
+    assert {"ours/auroc", "curvature/auroc", "random/auroc", "rarity/auroc", "ours/ap"} <= set(metrics)
+    # training-free population rarity finds the extra parts of the synthetic planes
+    assert metrics["rarity/auroc"] > 0.7
     assert (tmp_path / "gt" / "gt.md").is_file() and (tmp_path / "gt" / "gt.csv").is_file()
 
     # a detector against itself: Q = Q^, every point covers itself even at r = 0

@@ -27,3 +27,5 @@ augmentation:
   jitter_clip: 0.015
   perturb_sigma: 0.03
   perturb_clip: 0.09
+  cutout_prob: 0.0         # drop a ball of cutout_radius from the pool before sampling (0: off)
+  cutout_radius: 0.25

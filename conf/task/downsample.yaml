@@ -7,6 +7,10 @@ collection:                 # the test clouds (full 2,048 points each)
   path: ../shared/data/modelnet10/test.h5
   max_shapes: null
 providers: [random, curvature, critical, saliency, fps]   # names in conf/importance/
+reference_collection:       # training shapes for `rarity` (task.providers=[...,rarity])
+  _target_: distinct.data.sources.load_h5
+  path: ../shared/data/modelnet10/train.h5
+  max_shapes: 200
 checkpoints: null           # {label: path}: one `distinct` row per checkpoint (ablations)
 sizes: [1024, 512, 256, 128, 64, 32]
 seeds: [0, 1, 2]

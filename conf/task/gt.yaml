@@ -7,7 +7,13 @@ collection:                 # held-out synthetic airplanes, as train.py's report
   num_shapes: 32
   pool_size: 2048
   seed: 100000
-providers: [curvature, random]
+providers: [curvature, rarity, random]
+reference_collection:       # the training shapes, for providers that compare with a collection (rarity)
+  _target_: distinct.data.sources.load_synthetic
+  family: ${..collection.family}
+  num_shapes: 64
+  pool_size: 2048
+  seed: 0
 checkpoints: null           # {label: path} of distinct checkpoints
 num_points: 1024          # random subset per shape (null: the whole pool)
 num_shapes: null

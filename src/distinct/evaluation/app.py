@@ -26,7 +26,7 @@ log = logging.getLogger(__name__)
 
 # task keys the app builds objects from (the rest are passed to the task's run function)
 _BUILT = ("name", "run", "providers", "checkpoints", "detectors", "classifier", "collection",
-          "eval_collection")
+          "eval_collection", "reference_collection")
 
 
 def load_provider_config(cfg: DictConfig, name: str) -> DictConfig:

@@ -23,7 +23,7 @@ import torch.nn.functional as F
 
 from distinct.data.sources import _resolve as _absolute
 from distinct.distinctiveness import ensemble_distinctiveness
-from distinct.evaluation.baselines import surface_variation
+from distinct.evaluation.baselines import population_rarity, surface_variation
 from distinct.ops import farthest_point_sample
 
 
@@ -98,6 +98,28 @@ class CurvatureImportance(ImportanceProvider):
 
     def score(self, points, labels, seed):
         return np.maximum(surface_variation(points, self.k), 0.0)  # eigenvalue round-off
+
+
+class RarityImportance(ImportanceProvider):
+    """Population rarity (:func:`~distinct.evaluation.baselines.population_rarity`): the mean
+    distance of a point to the nearest point of each ``reference`` shape. Training-free and
+    unsupervised, meaningful on aligned collections only (ModelNet, the synthetic sets).
+
+    Args:
+        reference: a shape collection (``.points`` (R, P, 3)) or an (R, P, 3) array, e.g. the
+            training shapes; at most ``max_reference`` of them, evenly spaced, are used.
+    """
+
+    def __init__(self, reference, name: str = "rarity", max_reference: int | None = 200) -> None:
+        pts = np.asarray(getattr(reference, "points", reference), dtype=np.float32)
+        if pts.ndim != 3 or pts.shape[-1] != 3 or not len(pts):
+            raise ValueError(f"{name}: reference must hold (R, P, 3) clouds, got {pts.shape}")
+        if max_reference and len(pts) > int(max_reference):
+            pts = pts[np.linspace(0, len(pts) - 1, int(max_reference)).round().astype(int)]
+        self.name, self.reference = name, pts
+
+    def score(self, points, labels, seed):
+        return population_rarity(points, self.reference, workers=-1)
 
 
 class RandomImportance(ImportanceProvider):
