@@ -117,9 +117,15 @@ def steps() -> list[Step]:
              [(f"{train} backbone={b} trainer.enable_progress_bar=false render.every_n_epochs=0 "
                f"hydra.run.dir=outputs/backbones_airplanes/{b}",
                f"outputs/backbones_airplanes/{b}/metrics.json") for b in AIRPLANE_BACKBONES]
-             + [f"{PY} experiments/collect_metrics.py outputs/backbones_airplanes/* "
-                "--out docs/results/backbones_airplanes.csv"],
-             "docs/results/backbones_airplanes.csv"),
+             + [f"{PY} experiments/collect_metrics.py "
+                + " ".join(f"outputs/backbones_airplanes/{b}" for b in AIRPLANE_BACKBONES)
+                + " --out docs/results/backbones_airplanes.csv",
+                f"{evaluate} task=gt 'task.checkpoints={{"
+                + ",".join(f"{b}:{{ckpt:outputs/backbones_airplanes/{b}/checkpoints/last.ckpt,"
+                           "passes:8,smooth_k:16}" for b in AIRPLANE_BACKBONES)
+                + "}' hydra.run.dir=outputs/evaluate/gt_backbones",
+                "cp outputs/evaluate/gt_backbones/gt.md docs/results/gt_backbones_airplanes.md"],
+             "docs/results/gt_backbones_airplanes.md"),
         Step("gallery", "gallery of the 150 real meshes (item 7) with the shipped model",
              [f"{PY} experiments/gallery.py --samplings 4"], "docs/gallery.md"),
     ]

@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from conftest import CONF, ROOT
 from hydra import compose, initialize_config_dir
@@ -123,3 +124,23 @@ def test_gt_fne_fpe_and_clusters_tasks(checkpoints, tmp_path):
     with pytest.raises(ValueError, match="clusters of 24 shapes"):
         evaluate_in_process(["task=clusters", f"task.ckpt={checkpoints['a']}",
                              "task.collection.max_shapes=20"], tmp_path / "bad")
+
+
+def test_distinct_fps_provider_is_fps_at_strength_zero(checkpoints):
+    from distinct.evaluation.importance import DistinctFPSImportance, FPSImportance
+
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-1, 1, (3, 300, 3)).astype(np.float32)
+    plain = FPSImportance(max_points=100)(points, seed=4)
+    zero = DistinctFPSImportance(checkpoints["a"], strength=0.0, max_points=100)
+    np.testing.assert_array_equal(zero(points, seed=4), plain)
+    strong = DistinctFPSImportance(checkpoints["a"], strength=3.0, max_points=100)
+    imp = strong(points, seed=4)
+    assert ((imp > 0).sum(1) == 100).all() and strong.rule == "top" and strong.seeded
+    d = strong.detector.predict_batch(points)["d"]
+    first32 = np.argsort(-imp, axis=1)[:, :32]
+    # weighting by d pulls the first samples toward high d (vs plain FPS from the same start)
+    assert np.take_along_axis(d, first32, 1).mean() > \
+        np.take_along_axis(d, np.argsort(-plain, axis=1)[:, :32], 1).mean()
+    with pytest.raises(ValueError, match="strength must be >= 0"):
+        DistinctFPSImportance(checkpoints["a"], strength=-1)

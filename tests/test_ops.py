@@ -392,3 +392,30 @@ def test_cuda_tensors_take_the_torch_path_and_match_cpu():
         assert gpu.is_cuda and torch.equal(cpu.sort(-1)[0], gpu.cpu().sort(-1)[0])
         fps = ops.farthest_point_sample(xyz.cuda(), 64)
         assert fps.is_cuda and torch.equal(fps.cpu(), ops.farthest_point_sample(xyz, 64))
+
+
+def test_weighted_fps_matches_brute_force_and_plain_fps():
+    from distinct.ops import weighted_farthest_point_sample
+
+    g = torch.Generator().manual_seed(3)
+    xyz = torch.rand(3, 200, 3, generator=g, dtype=torch.float64)
+    w = 0.5 + torch.rand(3, 200, generator=g, dtype=torch.float64)
+    got = weighted_farthest_point_sample(xyz, w, 40)
+    for b in range(3):  # brute force: python loop over the weighted distance rule
+        sel = [0]
+        for _ in range(39):
+            dist = torch.cdist(xyz[b], xyz[b, sel]).min(1).values * w[b]
+            dist[sel] = -1
+            sel.append(int(dist.argmax()))
+        assert got[b].tolist() == sel
+    # constant weights: exact FPS from the same first point
+    plain = ops.farthest_point_sample(xyz, 40, start="first", backend="torch")
+    assert torch.equal(weighted_farthest_point_sample(xyz, torch.ones(3, 200, dtype=xyz.dtype),
+                                                      40), plain)
+    # a heavily weighted half of the cloud gets most of the samples, the cover stays
+    heavy = torch.where(xyz[..., 0] > 0.5, 4.0, 1.0).to(xyz.dtype)
+    idx = weighted_farthest_point_sample(xyz, heavy, 40)
+    share = (torch.gather(xyz[..., 0], 1, idx) > 0.5).double().mean()
+    assert share > 0.75
+    with pytest.raises(ValueError, match="weights must be positive"):
+        weighted_farthest_point_sample(xyz, torch.zeros(3, 200), 4)

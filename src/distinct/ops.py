@@ -70,6 +70,7 @@ __all__ = [
     "square_distance",
     "three_nn_interpolate",
     "use_backend",
+    "weighted_farthest_point_sample",
 ]
 
 FPS_STARTS = ("farthest_from_centroid", "first", "random")
@@ -177,6 +178,48 @@ def _fps_torch(pts: Tensor, num_samples: int, first: Tensor) -> Tensor:
         torch.sum(diff, dim=1, out=d2)
         torch.minimum(min_d2, d2, out=min_d2)
         cur = min_d2.argmax(dim=1)
+    return out
+
+
+def weighted_farthest_point_sample(xyz: Tensor, weights: Tensor, num_samples: int,
+                                   first: Tensor | None = None) -> Tensor:
+    """Farthest point sampling with per-point weights: each new point maximises
+    ``weights * distance to the selected set`` (``weights`` > 0).
+
+    Constant weights give exact FPS; larger weights on some points let them be picked while
+    closer to the selected set, so the samples cover the shape and concentrate where the
+    weight is high (e.g. ``1 + s * d`` for distinctiveness ``d``). The sequence is nested:
+    its first ``n`` points are the weighted-FPS sample of size ``n`` for every ``n``.
+
+    Args:
+        xyz: (B, N, 3) clouds.
+        weights: (B, N) positive weights.
+        num_samples: ``1 <= S <= N``.
+        first: (B,) start indices (default: point 0).
+    Returns:
+        (B, S) long indices in selection order (ties: lowest index).
+    """
+    _check_points("xyz", xyz)
+    bsz, n, _ = xyz.shape
+    if weights.shape != (bsz, n) or not bool((weights > 0).all()):
+        raise ValueError(f"weights must be positive and of shape {(bsz, n)}, got "
+                         f"{tuple(weights.shape)}")
+    if not 1 <= num_samples <= n:
+        raise ValueError(f"num_samples must be in [1, {n}], got {num_samples}")
+    first = torch.zeros(bsz, dtype=torch.long, device=xyz.device) if first is None else first
+    w2 = weights.to(xyz.dtype).square()  # compare weighted squared distances
+    with torch.no_grad():
+        pts_t = xyz.transpose(1, 2).contiguous()
+        out = torch.empty(bsz, num_samples, dtype=torch.long, device=xyz.device)
+        min_d2 = torch.full((bsz, n), float("inf"), dtype=xyz.dtype, device=xyz.device)
+        cur = first
+        for i in range(num_samples):
+            out[:, i] = cur
+            if i + 1 == num_samples:
+                break
+            last = torch.gather(pts_t, 2, cur.view(bsz, 1, 1).expand(bsz, 3, 1))
+            torch.minimum(min_d2, (pts_t - last).square_().sum(1), out=min_d2)
+            cur = (min_d2 * w2).argmax(dim=1)
     return out
 
 

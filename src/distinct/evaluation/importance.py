@@ -15,6 +15,7 @@ Flags read by the evaluation tasks:
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,7 @@ import torch.nn.functional as F
 from distinct.data.sources import _resolve as _absolute
 from distinct.distinctiveness import ensemble_distinctiveness
 from distinct.evaluation.baselines import population_rarity, surface_variation
-from distinct.ops import farthest_point_sample
+from distinct.ops import farthest_point_sample, weighted_farthest_point_sample
 
 
 class ImportanceProvider:
@@ -159,6 +160,43 @@ class FPSImportance(ImportanceProvider):
         perm = (torch.arange(n)[None] + shift[:, None]) % n
         rolled = torch.gather(xyz, 1, perm[..., None].expand(-1, -1, 3))
         order = torch.gather(perm, 1, farthest_point_sample(rolled, m, start="first"))
+        importance = torch.zeros(b, n, dtype=torch.float64)
+        importance.scatter_(1, order, ((n - torch.arange(m)).double() / n).expand(b, m))
+        return importance.numpy()
+
+
+class DistinctFPSImportance(DistinctImportance):
+    """Coverage plus distinctiveness: the order of farthest point sampling weighted by
+    ``1 + strength * d`` (:func:`~distinct.ops.weighted_farthest_point_sample`), d of a
+    checkpoint as in :class:`DistinctImportance`. With ``rule: top`` the downsampling test
+    keeps its first n points: ``strength = 0`` is plain FPS (random start per seed), a
+    larger strength moves samples toward distinctive regions while keeping the cover.
+    """
+
+    seeded = True
+    rule = "top"
+
+    def __init__(self, ckpt: str | Path, name: str = "distinct_fps", strength: float = 1.0,
+                 max_points: int | None = None, **kwargs) -> None:
+        super().__init__(ckpt, name=name, **kwargs)
+        if float(strength) < 0:
+            raise ValueError(f"importance {name}: strength must be >= 0, got {strength}")
+        self.strength, self.max_points = float(strength), max_points
+        self._d_cache: tuple[bytes, np.ndarray] | None = None
+
+    def score(self, points, labels, seed):
+        # d does not depend on the seed: computed once per set of clouds
+        key = hashlib.blake2b(np.ascontiguousarray(points).tobytes(), digest_size=16).digest()
+        if self._d_cache is None or self._d_cache[0] != key:
+            self._d_cache = (key, np.asarray(super().score(points, labels, seed)))
+        d = self._d_cache[1]
+        b, n, _ = points.shape
+        m = n if self.max_points is None else min(int(self.max_points), n)
+        gen = torch.Generator().manual_seed(int(seed))
+        first = torch.randint(0, n, (b,), generator=gen)
+        weights = 1.0 + self.strength * torch.from_numpy(d).double()
+        order = weighted_farthest_point_sample(torch.from_numpy(points).double(), weights, m,
+                                               first)
         importance = torch.zeros(b, n, dtype=torch.float64)
         importance.scatter_(1, order, ((n - torch.arange(m)).double() / n).expand(b, m))
         return importance.numpy()
