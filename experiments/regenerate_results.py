@@ -79,14 +79,20 @@ def steps() -> list[Step]:
               f"'task.checkpoints={{{distinct_rows},weak_sup:{ckpt('weak_sup')}}}' "
               "hydra.run.dir=outputs/evaluate/downsample_ablations",
               "cp outputs/evaluate/downsample_ablations/downsample.csv "
-              "docs/results/downsample_modelnet10.csv"],
+              "docs/results/downsample_modelnet10.csv"]
+             + [f"{evaluate} task=downsample classifier.ckpt={CLASSIFIER} importance=distinct_fps "
+                f"importance.ckpt={ckpt('full')} importance.strength={s} "
+                f"importance.name=distinct_fps_s{s} "
+                f"hydra.run.dir=outputs/evaluate/downsample_distinct_fps_s{s}" for s in (1, 3)],
              "outputs/evaluate/downsample_ablations/metrics.json", ["classifier", "ablations"]),
         Step("fne_fpe", "FNE / FPE vs r: unsupervised (tested) vs weakly supervised (reference)",
              [f"{evaluate} task=fne_fpe task.tested={ckpt('full')} "
               f"task.reference={ckpt('weak_sup')} task.num_shapes=400 "
               "hydra.run.dir=outputs/evaluate/fne_fpe_unsup_vs_weak",
               "cp outputs/evaluate/fne_fpe_unsup_vs_weak/fne_fpe.csv "
-              "docs/results/fne_fpe_modelnet10.csv"],
+              "docs/results/fne_fpe_modelnet10.csv",
+              "cp outputs/evaluate/fne_fpe_unsup_vs_weak/fne_fpe.png "
+              "docs/figures/fne_fpe_modelnet10.png"],
              "outputs/evaluate/fne_fpe_unsup_vs_weak/metrics.json", ["ablations"]),
         Step("clusters", "clustering algorithms on one ModelNet10 embedding (item 5)",
              [f"{PY} experiments/clustering_modelnet10.py --checkpoint {ckpt('full')} "

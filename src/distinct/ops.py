@@ -212,14 +212,18 @@ def weighted_farthest_point_sample(xyz: Tensor, weights: Tensor, num_samples: in
         pts_t = xyz.transpose(1, 2).contiguous()
         out = torch.empty(bsz, num_samples, dtype=torch.long, device=xyz.device)
         min_d2 = torch.full((bsz, n), float("inf"), dtype=xyz.dtype, device=xyz.device)
+        d2, score, diff = torch.empty_like(min_d2), torch.empty_like(min_d2), torch.empty_like(pts_t)
         cur = first
-        for i in range(num_samples):
+        for i in range(num_samples):  # buffers reused: no allocation per iteration
             out[:, i] = cur
             if i + 1 == num_samples:
                 break
             last = torch.gather(pts_t, 2, cur.view(bsz, 1, 1).expand(bsz, 3, 1))
-            torch.minimum(min_d2, (pts_t - last).square_().sum(1), out=min_d2)
-            cur = (min_d2 * w2).argmax(dim=1)
+            torch.sub(pts_t, last, out=diff)
+            diff.square_()
+            torch.sum(diff, dim=1, out=d2)
+            torch.minimum(min_d2, d2, out=min_d2)
+            cur = torch.mul(min_d2, w2, out=score).argmax(dim=1)
     return out
 
 

@@ -194,8 +194,8 @@ class DistinctFPSImportance(DistinctImportance):
         m = n if self.max_points is None else min(int(self.max_points), n)
         gen = torch.Generator().manual_seed(int(seed))
         first = torch.randint(0, n, (b,), generator=gen)
-        weights = 1.0 + self.strength * torch.from_numpy(d).double()
-        order = weighted_farthest_point_sample(torch.from_numpy(points).double(), weights, m,
+        weights = 1.0 + self.strength * torch.from_numpy(d).float()
+        order = weighted_farthest_point_sample(torch.from_numpy(points).float(), weights, m,
                                                first)
         importance = torch.zeros(b, n, dtype=torch.float64)
         importance.scatter_(1, order, ((n - torch.arange(m)).double() / n).expand(b, m))
