@@ -26,6 +26,7 @@ from _common import emit, machine
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
+from distinct.runtime import keep_freed_memory
 from distinct.train import build_module
 
 DATA = _common.ROOT.parent / "shared" / "data" / "modelnet10"
@@ -74,6 +75,8 @@ def main(argv: list[str] | None = None) -> None:
     overrides += args.overrides
     with initialize_config_dir(config_dir=str(_common.ROOT / "conf"), version_base="1.3"):
         cfg = compose("train", overrides=overrides)
+    if cfg.get("keep_freed_memory"):  # what train.py does (earlier runs of this script did not)
+        keep_freed_memory()
     machine("epoch")
     L.seed_everything(cfg.seed, workers=True)
     datamodule = instantiate(cfg.data)

@@ -19,7 +19,12 @@ variant's time over the default's (> 1: slower than the default):
   (the code before the fused pooled layer), PointNet++ configs only;
 * ``glibc_malloc``: default model with glibc's malloc defaults (mmap per large block);
 * ``torch_ops``: the torch implementation of the point ops forced on the CPU (PointNet++);
-* ``bf16`` (``--bf16``): the default step under ``torch.autocast("cpu", torch.bfloat16)``;
+* ``bf16`` (``--bf16``): the default step / forward under ``torch.autocast("cpu",
+  torch.bfloat16)`` (the folded eval layers then run in bf16 without casts);
+* ``unfolded`` (inference): BatchNorm applied as its own pass instead of folded into the
+  Linear before it, and the whole batch in one pass (no ``eval_chunk_points`` chunks): the
+  inference path before the BatchNorm folding;
+* ``whole_batch`` (inference, batch > 1): folded, but the batch in one pass;
 * ``naive``: the naive PointNet++ SSG port of ``naive_reference.py`` (Conv2d layout, ops
   inside autograd, python-loop FPS, sort-based ball query) + the same CBAM, SSG configs;
   ``speedup`` = naive / default.
@@ -29,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import statistics
 import time
 from collections.abc import Callable
@@ -93,6 +99,26 @@ def glibc_malloc():
         keep_freed_memory(True)
 
 
+@contextlib.contextmanager
+def unfolded_whole_batch(net: DistinctNet):
+    """Eval layers with a separate BatchNorm pass and no chunking (the earlier inference)."""
+    fold, chunk = pointnet.FOLD_BATCHNORM_IN_EVAL, net.eval_chunk_points
+    pointnet.FOLD_BATCHNORM_IN_EVAL, net.eval_chunk_points = False, 0
+    try:
+        yield
+    finally:
+        pointnet.FOLD_BATCHNORM_IN_EVAL, net.eval_chunk_points = fold, chunk
+
+
+@contextlib.contextmanager
+def whole_batch(net: DistinctNet):
+    chunk, net.eval_chunk_points = net.eval_chunk_points, 0
+    try:
+        yield
+    finally:
+        net.eval_chunk_points = chunk
+
+
 def autocast_bf16():
     return torch.autocast("cpu", dtype=torch.bfloat16)
 
@@ -113,11 +139,13 @@ def train_step(net: torch.nn.Module, x: torch.Tensor, context=contextlib.nullcon
     return step
 
 
-def inference(net: torch.nn.Module, x: torch.Tensor, context=contextlib.nullcontext):
+def inference(net: torch.nn.Module, x: torch.Tensor, context=contextlib.nullcontext,
+              bf16: bool = False):
     net.eval()
 
     def fwd() -> None:
-        with context(), torch.inference_mode():
+        with context(), torch.inference_mode(), \
+                (autocast_bf16() if bf16 else contextlib.nullcontext()):
             net(x)
 
     return fwd
@@ -208,8 +236,11 @@ def main(argv: list[str] | None = None) -> None:
         for batch in args.infer_batches:
             x = unit_clouds(batch, args.infer_points, seed=1)
             fns = {"default": inference(net, x)}
-            if pointnet2:
-                fns["unfused"] = inference(net, x, unfused_layers)
+            fns["unfolded"] = inference(net, x, functools.partial(unfolded_whole_batch, net))
+            if batch > 1:
+                fns["whole_batch"] = inference(net, x, functools.partial(whole_batch, net))
+            if args.bf16:
+                fns["bf16"] = inference(net, x, bf16=True)
             if naive is not None:
                 fns["naive"] = inference(naive, x)
             sec = interleaved(fns, args.repeats)

@@ -648,3 +648,89 @@ def test_dgcnn_errors():
         DGCNNBackbone(num_neighbors=0)
     with pytest.raises(ValueError):
         DGCNNBackbone(seg_mlp=[])
+
+
+def test_fold_batchnorm_matches_eval_batchnorm_by_hand():
+    """x W'^T + b == BN_eval(x W^T) for hand-set statistics, affine and not."""
+    from distinct.models.backbones.pointnet import fold_batchnorm
+
+    w = torch.tensor([[1.0, 2.0], [-1.0, 0.5], [0.0, 3.0]])
+    x = torch.tensor([[1.0, -1.0], [2.0, 0.5]])
+    for affine in (True, False):
+        bn = torch.nn.BatchNorm1d(3, affine=affine, eps=0.0).eval()
+        bn.running_mean.copy_(torch.tensor([1.0, -2.0, 0.5]))
+        bn.running_var.copy_(torch.tensor([4.0, 0.25, 1.0]))
+        if affine:
+            bn.weight.data.copy_(torch.tensor([2.0, -1.0, 0.5]))
+            bn.bias.data.copy_(torch.tensor([0.0, 1.0, -3.0]))
+        w2, b = fold_batchnorm(w, bn)
+        gamma = bn.weight.data if affine else torch.ones(3)
+        beta = bn.bias.data if affine else torch.zeros(3)
+        # by hand: ((x W^T) - mean) / sqrt(var) * gamma + beta
+        expect = ((x @ w.t()) - bn.running_mean) / bn.running_var.sqrt() * gamma + beta
+        torch.testing.assert_close(x @ w2.t() + b, expect)
+        torch.testing.assert_close(x @ w2.t() + b, bn(x @ w.t()))
+    with pytest.raises(ValueError, match="eval mode"):
+        fold_batchnorm(w, torch.nn.BatchNorm1d(3).train())
+
+
+@pytest.mark.parametrize("name", ["pointnet2", "pointnet2_local", "pointnet2_msg", "pointnet"])
+def test_eval_batchnorm_folding_equals_plain_layers(name, monkeypatch):
+    """Eval mode folds every BatchNorm (and takes the pool before bias + ReLU): same outputs
+    as the plain layers with trained running statistics, and same input gradients."""
+    from distinct.models.backbones import pointnet
+
+    torch.manual_seed(3)
+    m = _from_yaml(name).double().train()
+    x = _cloud(3, n=N).double()
+    for _ in range(3):  # running statistics away from (0, 1)
+        m(x + 0.05 * torch.randn_like(x))
+    m.eval()
+    xg = x.clone().requires_grad_(True)
+    out = m(xg)
+    out.square().sum().backward()
+    with torch.no_grad():
+        folded_nograd = m(x)
+    with monkeypatch.context() as mp:
+        mp.setattr(pointnet, "FOLD_BATCHNORM_IN_EVAL", False)
+        xr = x.clone().requires_grad_(True)
+        ref = m(xr)
+        ref.square().sum().backward()
+    torch.testing.assert_close(out, ref, atol=1e-10, rtol=1e-10)
+    torch.testing.assert_close(folded_nograd, ref.detach(), atol=1e-10, rtol=1e-10)
+    torch.testing.assert_close(xg.grad, xr.grad, atol=1e-9, rtol=1e-9)
+    # under bf16 autocast the folded path stays in bf16 and close to float32
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        low = m.float()(x.float())
+    rel = (low.float() - ref.float()).norm() / ref.float().norm()
+    assert low.dtype == torch.bfloat16 and rel < 0.05
+
+
+def test_distinct_net_eval_chunks_match_one_batch():
+    """Eval batches run in chunks of eval_chunk_points // N clouds: same outputs as one pass,
+    training and autograd-recording passes are never chunked."""
+    from distinct.models.attention import CBAMAttention
+    from distinct.models.network import DistinctNet
+
+    torch.manual_seed(0)
+    backbone = _from_yaml("pointnet2_local")
+    net = DistinctNet(backbone, CBAMAttention(backbone.out_channels), eval_chunk_points=2 * N)
+    whole = DistinctNet(backbone, net.attention, eval_chunk_points=0)
+    x = _cloud(5, n=N)
+    net.train()
+    net(x)
+    net.eval()
+    calls = []
+    hook = backbone.register_forward_hook(lambda mod, inp, out: calls.append(inp[0].shape[0]))
+    with torch.no_grad():
+        chunked, ref = net(x), whole(x)
+    assert calls == [2, 2, 1, 5]
+    assert chunked.keys() == ref.keys()
+    for key in ref:
+        torch.testing.assert_close(chunked[key], ref[key], atol=1e-6, rtol=1e-5)
+    calls.clear()
+    net(x)  # autograd records: one pass
+    assert calls == [5]
+    hook.remove()
+    with pytest.raises(ValueError, match="eval_chunk_points"):
+        DistinctNet(backbone, net.attention, eval_chunk_points=-1)

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
-from distinct.models.backbones.pointnet import SharedMLP, bn_act
+from distinct.models.backbones.pointnet import SharedMLP
 
 
 class PointNetClassifier(nn.Module):
@@ -56,13 +56,7 @@ class PointNetClassifier(nn.Module):
     def point_features(self, points: Tensor) -> Tensor:
         """Per-point features before the max-pool, (B, N, feature_dim)."""
         self._check(points)
-        mlp = self.point_mlp
-        y = mlp.project(points)
-        for i, layer in enumerate(mlp.layers):
-            if i > 0:
-                y = layer.linear(y)
-            y = bn_act(y, layer.bn)
-        return y
+        return self.point_mlp(points)  # same layers as forward, without the pool
 
     def forward(self, points: Tensor) -> Tensor:
         """Class logits (B, num_classes)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
@@ -13,17 +14,36 @@ class DistinctNet(nn.Module):
         backbone: any module mapping (B, N, 3) points to (B, N, M) features with an
             ``out_channels`` attribute.
         attention: a module mapping F to ``(F_r, weights_dict)``.
+        eval_chunk_points: in eval mode without autograd, a batch is run in chunks of
+            ``max(1, eval_chunk_points // N)`` clouds (the clouds are independent there:
+            BatchNorm uses its running statistics). Keeping the ``(S, K, C)`` grouped
+            activations of a chunk small instead of streaming a whole batch's through
+            memory made PointNet++ inference at batch 32 of 2,048-point clouds 1.6x faster
+            per cloud on the CPU (1 thread: 178 -> 106 ms; 4 clouds per chunk was best,
+            PointCNN unchanged; benchmarks/README.md). ``0`` runs every batch whole.
     """
 
-    def __init__(self, backbone: nn.Module, attention: nn.Module) -> None:
+    def __init__(self, backbone: nn.Module, attention: nn.Module,
+                 eval_chunk_points: int = 8192) -> None:
         super().__init__()
+        if eval_chunk_points < 0:
+            raise ValueError(f"eval_chunk_points must be >= 0, got {eval_chunk_points}")
         self.backbone = backbone
         self.attention = attention
         self.feature_dim = int(backbone.out_channels)
+        self.eval_chunk_points = int(eval_chunk_points)
 
     def forward(self, points: Tensor) -> dict[str, Tensor]:
         if points.ndim != 3 or points.shape[-1] != 3:
             raise ValueError(f"points must be (B, N, 3), got {tuple(points.shape)}")
+        chunk = max(1, self.eval_chunk_points // max(1, points.shape[1]))
+        if (self.eval_chunk_points and points.shape[0] > chunk and not self.training
+                and not torch.is_grad_enabled()):
+            parts = [self._forward(c) for c in points.split(chunk)]
+            return {key: torch.cat([p[key] for p in parts]) for key in parts[0]}
+        return self._forward(points)
+
+    def _forward(self, points: Tensor) -> dict[str, Tensor]:
         feats = self.backbone(points)  # (B, N, M)
         refined, weights = self.attention(feats)  # (B, N, M)
         g = F.normalize(refined.mean(dim=1), dim=1)  # (B, M)

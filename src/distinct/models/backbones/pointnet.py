@@ -23,7 +23,9 @@ __all__ = [
     "SharedMLP",
     "bn_act",
     "bn_relu_max",
+    "fold_batchnorm",
     "linear_bn_relu_max",
+    "uses_running_stats",
 ]
 
 HEADS = ("bn_relu", "elu_bn", "linear")
@@ -38,6 +40,57 @@ def bn_act(x: Tensor, bn: nn.BatchNorm1d, relu: bool = True) -> Tensor:
     y = bn(x.reshape(-1, x.shape[-1])).view(x.shape)
     if not relu:
         return y
+    return F.relu(y) if torch.is_grad_enabled() else F.relu_(y)
+
+
+def uses_running_stats(bn: nn.BatchNorm1d) -> bool:
+    """Whether ``bn`` normalises with its running statistics (eval mode), i.e. is a fixed
+    per-channel affine map that can be folded into the Linear before it."""
+    return not bn.training and bn.track_running_stats and bn.running_mean is not None
+
+
+def fold_batchnorm(weight: Tensor, bn: nn.BatchNorm1d) -> tuple[Tensor, Tensor]:
+    """``(W', b)`` with ``x W'^T + b == bn(x W^T)`` for a BatchNorm in eval mode.
+
+    ``W' = diag(a) W``, ``b = beta - mean * a``, ``a = gamma / sqrt(var + eps)``. Folding
+    removes the BatchNorm pass over every activation (a fifth of PointNet++ inference time
+    on the CPU); it is recomputed per call (a ``C_out x C_in`` product), so it stays right
+    while training changes the weights between evaluation passes.
+    """
+    if not uses_running_stats(bn):
+        raise ValueError("fold_batchnorm needs a BatchNorm in eval mode with running stats")
+    a = torch.rsqrt(bn.running_var + bn.eps)
+    if bn.affine:
+        a = a * bn.weight
+    b = -bn.running_mean * a
+    if bn.affine:
+        b = b + bn.bias
+    return weight * a[:, None], b
+
+
+# Eval-mode PointNet++ layers fold their BatchNorm (see fold_batchnorm); the benchmarks and
+# tests switch it off to compare with the plain layers.
+FOLD_BATCHNORM_IN_EVAL = True
+
+
+def _folds(bn: nn.BatchNorm1d) -> bool:
+    return FOLD_BATCHNORM_IN_EVAL and uses_running_stats(bn)
+
+
+def _folded(weight: Tensor, bn: nn.BatchNorm1d) -> tuple[Tensor, Tensor]:
+    """:func:`fold_batchnorm` in the compute dtype: under CPU/GPU autocast the folded weight
+    and bias are cast once here, so the activations never meet a float32 operand (a mixed
+    bf16 + fp32 add or a cast of a ``(B, S, K, C)`` tensor costs more than the GEMM)."""
+    w, b = fold_batchnorm(weight, bn)
+    device = weight.device.type
+    if torch.is_autocast_enabled(device):
+        dtype = torch.get_autocast_dtype(device)
+        w, b = w.to(dtype), b.to(dtype)
+    return w, b
+
+
+def _relu(y: Tensor) -> Tensor:
+    """ReLU, in place on a fresh tensor when autograd does not record."""
     return F.relu(y) if torch.is_grad_enabled() else F.relu_(y)
 
 
@@ -288,6 +341,8 @@ class _Layer(nn.Module):
         self.bn = nn.BatchNorm1d(out_channels, momentum=bn_momentum)
 
     def forward(self, x: Tensor) -> Tensor:
+        if _folds(self.bn):
+            return _relu(F.linear(x, *_folded(self.linear.weight, self.bn)))
         return bn_act(self.linear(x), self.bn)
 
 
@@ -323,8 +378,13 @@ class SharedMLP(nn.Module):
         )
 
     def input_weights(self) -> list[Tensor]:
-        """Column blocks of the first Linear weight, one per input."""
-        return list(torch.split(self.layers[0].linear.weight, self.in_channels, dim=1))
+        """Column blocks of the first Linear weight, one per input (in eval mode with its
+        BatchNorm scale folded in: :meth:`post` then adds the folded bias)."""
+        first = self.layers[0]
+        weight = first.linear.weight
+        if _folds(first.bn):
+            weight = _folded(weight, first.bn)[0]
+        return list(torch.split(weight, self.in_channels, dim=1))
 
     def project(self, *inputs: Tensor | None) -> Tensor:
         """First Linear on the (virtual) concat of ``inputs`` (broadcast sum).
@@ -345,8 +405,12 @@ class SharedMLP(nn.Module):
         """Rest of the MLP after :meth:`project`: BN+ReLU of layer 0, layers 1...
 
         With ``pool_dim`` the output is max-pooled over that dim; the last
-        layer's BN+ReLU+max is then fused (:func:`bn_relu_max`).
+        layer's BN+ReLU+max is then fused (:func:`bn_relu_max`).  In eval mode every
+        BatchNorm is folded into its Linear (:func:`fold_batchnorm`) and a pooled last layer
+        takes the max before the bias and ReLU (both monotone per channel).
         """
+        if _folds(self.layers[0].bn):
+            return self._post_folded(y, pool_dim)
         last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
             if i == last and pool_dim is not None:
@@ -356,6 +420,25 @@ class SharedMLP(nn.Module):
             if i > 0:
                 y = layer.linear(y)
             y = bn_act(y, layer.bn)
+        return y
+
+    def _post_folded(self, y: Tensor, pool_dim: int | None) -> Tensor:
+        """:meth:`post` for eval mode, ``y`` already projected by the folded first weight."""
+        last = len(self.layers) - 1
+        for i, layer in enumerate(self.layers):
+            weight, bias = _folded(layer.linear.weight, layer.bn)
+            if i == 0:
+                weight = None  # already applied by the caller (input_weights)
+            if i == last and pool_dim is not None:
+                if weight is not None:
+                    y = F.linear(y, weight)
+                return _relu(y.amax(pool_dim) + bias)
+            if weight is None:  # in place only on a fresh, dense projection
+                y = y.add_(bias) if not torch.is_grad_enabled() and y.is_contiguous() \
+                    else y + bias
+            else:
+                y = F.linear(y, weight, bias)
+            y = _relu(y)
         return y
 
     def forward(self, *inputs: Tensor | None, pool_dim: int | None = None) -> Tensor:
@@ -382,6 +465,8 @@ class PointHead(nn.Module):
         self.bn = nn.BatchNorm1d(out_channels, momentum=bn_momentum) if head != "linear" else None
 
     def forward(self, x: Tensor) -> Tensor:
+        if self.head == "bn_relu" and _folds(self.bn):
+            return _relu(F.linear(x, *_folded(self.linear.weight, self.bn)))
         y = self.linear(x)
         if self.head == "bn_relu":
             return bn_act(y, self.bn)
