@@ -734,3 +734,31 @@ def test_distinct_net_eval_chunks_match_one_batch():
     hook.remove()
     with pytest.raises(ValueError, match="eval_chunk_points"):
         DistinctNet(backbone, net.attention, eval_chunk_points=-1)
+
+
+@pytest.mark.parametrize("name", ["pointnet2", "pointnet2_msg"])
+def test_fused_pooled_layers_under_bf16_autocast_match_unfused(name, monkeypatch):
+    """Under CPU bf16 autocast the fused pooled layers run their GEMMs in bf16 and keep
+    float32 parameter gradients that agree with the unfused autocast layers (same bf16
+    rounding class: relative error of a few per cent, gradient cosine ~1)."""
+    torch.manual_seed(5)
+    fused = _from_yaml(name).train()
+    plain = _from_yaml(name).train()
+    plain.load_state_dict(fused.state_dict())
+    x = _cloud(2, n=N)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        out = fused(x)
+    out.float().square().mean().backward()
+    with monkeypatch.context() as m, torch.autocast("cpu", dtype=torch.bfloat16):
+        _unfused(m)
+        ref = plain(x)
+    ref.float().square().mean().backward()
+    rel = (out.float() - ref.float()).norm() / ref.float().norm()
+    assert rel < 0.05
+    # (a BatchNorm bias feeding only another BatchNorm has a gradient of 0 + rounding)
+    floor = 1e-3 * max(r.grad.abs().max() for r in plain.parameters())
+    for (key, p), q in zip(fused.named_parameters(), plain.parameters(), strict=True):
+        assert p.grad.dtype == torch.float32, key
+        a, b = p.grad.flatten(), q.grad.flatten()
+        if b.abs().max() > floor:
+            assert torch.nn.functional.cosine_similarity(a, b, dim=0) > 0.98, key

@@ -120,12 +120,14 @@ def predict_distinctiveness(
         chunk = torch.as_tensor(points[start : start + batch_size], dtype=torch.float32)
         res = net(chunk.to(device))
         cent = None if centroids is None else torch.as_tensor(centroids, device=res["g"].device)
-        out["raw"].append(raw_distinctiveness(res["refined"], reduce, cent).cpu().numpy())
-        out["g"].append(res["g"].cpu().numpy())
+        # .float(): under bf16 autocast the outputs are bfloat16, which numpy lacks
+        refined = res["refined"].float()
+        out["raw"].append(raw_distinctiveness(refined, reduce, cent).cpu().numpy())
+        out["g"].append(res["g"].float().cpu().numpy())
         if keep_refined:
-            out["refined"].append(res["refined"].cpu().numpy())
+            out["refined"].append(refined.cpu().numpy())
         if "spatial_weights" in res:
-            out["spatial_weights"].append(res["spatial_weights"][..., 0].cpu().numpy())
+            out["spatial_weights"].append(res["spatial_weights"][..., 0].float().cpu().numpy())
     net.train(was_training)
     result = {k: np.concatenate(v) for k, v in out.items() if v}
     result["d"] = minmax_normalize(result["raw"]).astype(np.float32)

@@ -220,17 +220,23 @@ class _LinearBNReLUMaxFn(torch.autograd.Function):
                                  per_sample_weights=coef.gather(1, chan).reshape(-1)
                                  .to(weight.dtype), mode="sum")
         if ctx.batch_stats:
-            # dense part of the BatchNorm backward: dy_dense = coef_y * y + const per channel
+            # dense part of the BatchNorm backward: dy_dense = coef_y * y + const per channel;
+            # the (Cin, Cin) / (Cout, Cin) products in >= float32 (x2 and W may be bf16)
             coef_y = -a * invstd * dgamma / m
             const = -a * dbeta / m - coef_y * mean
+            acc = torch.promote_types(weight.dtype, torch.float32)
+            w32 = weight.to(acc)
             if need_w:
-                gram = torch.mm(x2.t(), x2)
-                dw += coef_y[:, None] * torch.mm(weight, gram) + const[:, None] * x2.sum(0)
+                gram = torch.mm(x2.t(), x2).to(acc)
+                dw = dw.to(acc) + coef_y[:, None] * torch.mm(w32, gram) \
+                    + const[:, None] * x2.sum(0, dtype=acc)
             if need_x:
-                dx.addmm_(x2, torch.mm(weight.t(), coef_y[:, None] * weight))
-                dx += torch.mv(weight.t(), const)
+                dx.addmm_(x2, torch.mm(w32.t(), coef_y[:, None] * w32).to(x2.dtype))
+                dx += torch.mv(w32.t(), const).to(dx.dtype)
         if dx is not None:
             dx = dx.view(groups, k, c_in)
+        if dw is not None:
+            dw = dw.to(weight.dtype)
         return dx, dw, dgamma, dbeta, None, None
 
 
@@ -302,27 +308,35 @@ def linear_bn_relu_max(x: Tensor, weight: Tensor, bn: nn.BatchNorm1d) -> Tensor:
     Same forward values, running-statistics update and parameter gradients (up to float
     rounding) as the unfused layers, computed by :class:`_LinearBNReLUMaxFn`: nothing of
     the size of the ``(..., K, Cout)`` pre-activation is kept for backward or written in
-    it.  Not twice differentiable.  Returns ``(..., Cout)``.
+    it.  Under autocast the GEMMs run in the autocast dtype (``x`` and ``weight`` cast as
+    autocast casts a Linear's operands; the cast of ``weight`` is differentiated, so its
+    gradient arrives in float32) and the BatchNorm statistics, affine and output in float32.
+    Not twice differentiable.  Returns ``(..., Cout)``.
     """
     *lead, k, c_in = x.shape
     use_batch_stats = bn.training or not bn.track_running_stats
     gamma = bn.weight if bn.affine else weight.new_ones(weight.shape[0])
     beta = bn.bias if bn.affine else weight.new_zeros(weight.shape[0])
     x3 = x.reshape(-1, k, c_in)
-    if torch.is_grad_enabled() and (x.requires_grad or weight.requires_grad
-                                    or gamma.requires_grad or beta.requires_grad):
-        out = _LinearBNReLUMaxFn.apply(x3, weight, gamma, beta, bn, use_batch_stats)
-    else:  # nothing to differentiate: no arg-max needed
-        pre = _pooled_forward(x3, weight, gamma, beta, bn, use_batch_stats, with_index=False)[3]
-        out = F.relu(pre)
+    device = x.device.type
+    if torch.is_autocast_enabled(device):
+        dtype = torch.get_autocast_dtype(device)
+        x3, weight = x3.to(dtype), weight.to(dtype)
+    with torch.autocast(device, enabled=False):
+        if torch.is_grad_enabled() and (x3.requires_grad or weight.requires_grad
+                                        or gamma.requires_grad or beta.requires_grad):
+            out = _LinearBNReLUMaxFn.apply(x3, weight, gamma, beta, bn, use_batch_stats)
+        else:  # nothing to differentiate: no arg-max needed
+            pre = _pooled_forward(x3, weight, gamma, beta, bn, use_batch_stats,
+                                  with_index=False)[3]
+            out = F.relu(pre)
     return out.view(*lead, -1)
 
 
 def _fusable(x: Tensor, pool_dim: int) -> bool:
     """Whether :func:`linear_bn_relu_max` serves a pooled last layer on ``x``: pooling over
-    the neighbour dim (second to last) and no autocast (its GEMMs and statistics run in
-    ``x``'s dtype; under bf16 autocast the unfused layers keep autocast's casting rules)."""
-    return pool_dim % x.dim() == x.dim() - 2 and not torch.is_autocast_enabled(x.device.type)
+    the neighbour dim (second to last)."""
+    return pool_dim % x.dim() == x.dim() - 2
 
 
 def _int_list(xs: Sequence, name: str) -> list[int]:
