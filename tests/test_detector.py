@@ -36,6 +36,32 @@ def test_checkpoint_rebuilds_network_and_matches_direct_prediction(trained):
     np.testing.assert_allclose(one["raw"], out["raw"][0], rtol=1e-4, atol=1e-5)
 
 
+def test_bf16_precision_agrees_with_float32(trained):
+    """precision="bf16" runs the forward under bfloat16 autocast: float32 arrays out, d and g
+    close to the float32 ones; an unknown precision is refused by name."""
+    from distinct.data.sources import load_synthetic
+    from distinct.models.attention import CBAMAttention
+    from distinct.models.backbones import PointNet2SSGBackbone
+    from distinct.models.network import DistinctNet
+
+    torch.manual_seed(0)
+    backbone = PointNet2SSGBackbone()
+    net = DistinctNet(backbone, CBAMAttention(backbone.out_channels))
+    clouds = load_synthetic("airplanes", 6, pool_size=256, seed=0).points
+    net.train()
+    for _ in range(3):  # running statistics of real clouds (the tiny run's d is constant)
+        net(torch.from_numpy(clouds))
+    ref = Detector(net, device="cpu").predict_batch(clouds)
+    low = Detector(net, device="cpu", precision="bf16").predict_batch(clouds)
+    assert low["d"].dtype == np.float32 and low["g"].dtype == np.float32
+    assert np.corrcoef(ref["d"].ravel(), low["d"].ravel())[0, 1] > 0.98
+    cos = (ref["g"] * low["g"]).sum(1) / np.linalg.norm(ref["g"], axis=1) / np.linalg.norm(
+        low["g"], axis=1)
+    assert cos.min() > 0.99
+    with pytest.raises(ValueError, match="precision='fp16'"):
+        Detector.from_checkpoint(trained, device="cpu", precision="fp16")
+
+
 def test_bad_checkpoints_name_the_file(tmp_path, trained):
     with pytest.raises(CheckpointError, match="not found"):
         Detector.from_checkpoint(tmp_path / "missing.ckpt")

@@ -387,11 +387,13 @@ def bad_case(case, ckpt, tmp_path):
     if case == "junk_ckpt":
         (tmp_path / "junk.ckpt").write_bytes(b"\x00" * 64)
         return [f"ckpt={tmp_path / 'junk.ckpt'}", f"input={CHAIR}"], "junk.ckpt"
+    if case == "bad_precision":
+        return [f"ckpt={ckpt}", f"input={CHAIR}", "precision=fp8"], "precision='fp8'"
     return [f"ckpt={ckpt}", f"input={CHAIR}", "reduce=median"], "reduce='median'"
 
 
 @pytest.mark.parametrize("case", ["missing", "unsupported", "empty_mesh", "empty_folder",
-                                  "foreign_ckpt", "junk_ckpt", "bad_reduce"])
+                                  "foreign_ckpt", "junk_ckpt", "bad_reduce", "bad_precision"])
 def test_bad_inputs_give_one_clear_error_naming_them(ckpt, tmp_path, case):
     overrides, named = bad_case(case, ckpt, tmp_path)
     GlobalHydra.instance().clear()

@@ -25,6 +25,8 @@ from distinct.models.network import DistinctNet
 from distinct.module import CHECKPOINT_KEY
 from distinct.projection import project_to_vertices
 
+PRECISIONS = ("fp32", "bf16")
+
 
 class CheckpointError(ValueError):
     """A file that is missing, unreadable, or not a distinct checkpoint."""
@@ -128,11 +130,17 @@ class Detector:
         centroids: (C, M) cluster centroids of the checkpoint (for ``reduce="contrast"``).
         config: the settings stored in the checkpoint.
         device: where the network runs.
+        precision: ``"fp32"``, or ``"bf16"``: the forward under bfloat16 autocast (faster on
+            CPUs with AVX512-BF16 / AMX and on GPUs; on ModelNet10 d agrees with float32 to a
+            correlation of 0.9999: ``benchmarks/bench_precision.py``).
     """
 
     def __init__(self, net: torch.nn.Module, num_points: int = 1024,
                  centroids: np.ndarray | None = None, config: dict | None = None,
-                 device: str | torch.device = "cpu") -> None:
+                 device: str | torch.device = "cpu", precision: str = "fp32") -> None:
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision={precision!r}: choose one of {', '.join(PRECISIONS)}")
+        self.precision = precision
         self.device = torch.device(device)
         self.net = net.to(self.device).eval()
         self.num_points = int(num_points)
@@ -140,8 +148,8 @@ class Detector:
         self.config = config or {}
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, device: str | torch.device | None = None
-                        ) -> Detector:
+    def from_checkpoint(cls, path: str | Path, device: str | torch.device | None = None,
+                        precision: str = "fp32") -> Detector:
         """Rebuild the network of a ``train.py`` checkpoint (``last.ckpt``)."""
         checkpoint = read_checkpoint(path)
         config = checkpoint[CHECKPOINT_KEY]["config"]
@@ -154,7 +162,7 @@ class Detector:
             centroids = centroids.numpy()
         device = device or ("cuda" if torch.cuda.is_available() else "cpu")
         return cls(net, num_points=config.get("num_points") or 1024, centroids=centroids,
-                   config=config, device=device)
+                   config=config, device=device, precision=precision)
 
     def predict_batch(self, points: np.ndarray, reduce: str = "max", batch_size: int = 32,
                       keep_refined: bool = False) -> dict[str, np.ndarray]:
@@ -171,9 +179,11 @@ class Detector:
             points = points[None]
         if points.ndim != 3 or points.shape[-1] != 3:
             raise ValueError(f"points must be (B, N, 3) or (N, 3), got {points.shape}")
-        out = predict_distinctiveness(self.net, points, reduce=reduce, batch_size=batch_size,
-                                      device=self.device, centroids=self.centroids,
-                                      keep_refined=keep_refined)
+        with torch.autocast(self.device.type, dtype=torch.bfloat16,
+                            enabled=self.precision == "bf16"):
+            out = predict_distinctiveness(self.net, points, reduce=reduce,
+                                          batch_size=batch_size, device=self.device,
+                                          centroids=self.centroids, keep_refined=keep_refined)
         return {k: v[0] for k, v in out.items()} if single else out
 
     @property

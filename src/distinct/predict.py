@@ -19,7 +19,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from distinct.data.readers import InputError, find_inputs, read_shapes
-from distinct.detector import Detector
+from distinct.detector import PRECISIONS, Detector
 from distinct.distinctiveness import RULES
 from distinct.export import OUTPUT_KINDS, write_gallery, write_prediction
 from distinct.train import CONFIG_DIR
@@ -52,6 +52,8 @@ def _unique(name: str, taken: set[str]) -> str:
 def _check_settings(cfg: DictConfig) -> None:
     if cfg.reduce is not None and cfg.reduce not in RULES:
         raise ValueError(f"reduce={cfg.reduce!r}: choose one of {', '.join(RULES)}")
+    if cfg.get("precision") not in (None, *PRECISIONS):
+        raise ValueError(f"precision={cfg.precision!r}: choose one of {', '.join(PRECISIONS)}")
     if int(cfg.predict.samplings) < 1:
         raise ValueError(f"predict.samplings={cfg.predict.samplings}: must be >= 1")
     unknown = set(cfg.export.outputs) - set(OUTPUT_KINDS)
@@ -80,7 +82,8 @@ def run_prediction(cfg: DictConfig) -> dict:
     t_start = time.perf_counter()
     out_dir = Path(cfg.out if cfg.out else cfg.paths.output_dir).expanduser()
     files, names, is_folder = _input_files(Path(str(cfg.input)).expanduser())
-    detector = Detector.from_checkpoint(resolve_checkpoint(cfg.ckpt), device=cfg.device)
+    detector = Detector.from_checkpoint(resolve_checkpoint(cfg.ckpt), device=cfg.device,
+                                        precision=str(cfg.get("precision") or "fp32"))
     out_dir.mkdir(parents=True, exist_ok=True)
     settings = dict(reduce=cfg.reduce or detector.default_reduce,
                     samplings=int(cfg.predict.samplings),
