@@ -4,12 +4,13 @@
         [--points 2048] [--threads N]
 
 Scores the first ``--shapes`` ModelNet10 test clouds (``../shared/data/modelnet10/test.h5``)
-with a trained checkpoint (default: the shipped ``pretrained/`` model) in float32 and under
-``torch.autocast("cpu", torch.bfloat16)``, interleaved, and prints one JSON line with the
-agreement of the two (Pearson correlation of d over all points, mean |d_fp32 - d_bf16|,
-AUROC of bf16 d against fp32's top-10 % points, mean cosine of g, fraction of shapes whose
-nearest neighbour by g is unchanged) and the median time per cloud of each (``ms_per_cloud``: float32).  ``--quick``:
-8 synthetic airplanes with an untrained pointnet2_local (a smoke test).
+with a trained checkpoint (default: the shipped ``pretrained/`` model) in float32 and with
+``Detector(precision="bf16")`` (``predict.py precision=bf16``: bfloat16 autocast),
+interleaved, and prints one JSON line with the agreement of the two (Pearson correlation of
+d over all points, mean |d_fp32 - d_bf16|, AUROC of bf16 d against fp32's top-10 % points,
+mean cosine of g, fraction of shapes whose nearest neighbour by g is unchanged) and the
+median time per cloud of each (``ms_per_cloud``: float32).  ``--quick``: 8 synthetic
+airplanes with an untrained pointnet2_local (a smoke test).
 """
 
 from __future__ import annotations
@@ -74,8 +75,8 @@ def main(argv: list[str] | None = None) -> None:
     det = _detector(args)
 
     def run(bf16: bool) -> dict[str, np.ndarray]:
-        with torch.inference_mode(), torch.autocast("cpu", dtype=torch.bfloat16,
-                                                    enabled=bf16):
+        det.precision = "bf16" if bf16 else "fp32"  # Detector(precision=...): predict.py's
+        with torch.inference_mode():
             return det.predict_batch(clouds, batch_size=args.batch)
 
     times: dict[bool, list[float]] = {False: [], True: []}

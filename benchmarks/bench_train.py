@@ -22,9 +22,9 @@ variant's time over the default's (> 1: slower than the default):
 * ``bf16`` (``--bf16``): the default step / forward under ``torch.autocast("cpu",
   torch.bfloat16)`` (the folded eval layers then run in bf16 without casts);
 * ``unfolded`` (inference): BatchNorm applied as its own pass instead of folded into the
-  Linear before it, and the whole batch in one pass (no ``eval_chunk_points`` chunks): the
-  inference path before the BatchNorm folding;
-* ``whole_batch`` (inference, batch > 1): folded, but the batch in one pass;
+  Linear before it (the inference path before the folding);
+* ``chunked`` (inference, batch > 1): the batch run in chunks of 8,192 points
+  (``DistinctNet(eval_chunk_points=8192)``; off by default);
 * ``naive``: the naive PointNet++ SSG port of ``naive_reference.py`` (Conv2d layout, ops
   inside autograd, python-loop FPS, sort-based ball query) + the same CBAM, SSG configs;
   ``speedup`` = naive / default.
@@ -100,19 +100,18 @@ def glibc_malloc():
 
 
 @contextlib.contextmanager
-def unfolded_whole_batch(net: DistinctNet):
-    """Eval layers with a separate BatchNorm pass and no chunking (the earlier inference)."""
-    fold, chunk = pointnet.FOLD_BATCHNORM_IN_EVAL, net.eval_chunk_points
-    pointnet.FOLD_BATCHNORM_IN_EVAL, net.eval_chunk_points = False, 0
+def unfolded():
+    """Eval layers with a separate BatchNorm pass (the inference before the folding)."""
+    fold, pointnet.FOLD_BATCHNORM_IN_EVAL = pointnet.FOLD_BATCHNORM_IN_EVAL, False
     try:
         yield
     finally:
-        pointnet.FOLD_BATCHNORM_IN_EVAL, net.eval_chunk_points = fold, chunk
+        pointnet.FOLD_BATCHNORM_IN_EVAL = fold
 
 
 @contextlib.contextmanager
-def whole_batch(net: DistinctNet):
-    chunk, net.eval_chunk_points = net.eval_chunk_points, 0
+def chunked(net: DistinctNet, points: int = 8192):
+    chunk, net.eval_chunk_points = net.eval_chunk_points, points
     try:
         yield
     finally:
@@ -236,9 +235,9 @@ def main(argv: list[str] | None = None) -> None:
         for batch in args.infer_batches:
             x = unit_clouds(batch, args.infer_points, seed=1)
             fns = {"default": inference(net, x)}
-            fns["unfolded"] = inference(net, x, functools.partial(unfolded_whole_batch, net))
+            fns["unfolded"] = inference(net, x, unfolded)
             if batch > 1:
-                fns["whole_batch"] = inference(net, x, functools.partial(whole_batch, net))
+                fns["chunked"] = inference(net, x, functools.partial(chunked, net))
             if args.bf16:
                 fns["bf16"] = inference(net, x, bf16=True)
             if naive is not None:

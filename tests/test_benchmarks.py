@@ -48,7 +48,8 @@ def test_benchmark_quick_prints_json_rows(script):
     if script == "bench_ops.py":
         fps = [r for r in rows if r["bench"] == "fps" and r.get("start") == "first"]
         assert all(r["covering_ratio"] == pytest.approx(1.0) for r in fps)  # exact FPS
-    if script == "bench_precision.py":  # bf16 inference agrees with float32
+    if script == "bench_precision.py":  # bf16 inference ran (d differs) and agrees with fp32
+        assert rows[1]["d_mean_abs_diff"] > 0
         assert rows[1]["d_pearson"] > 0.99 and rows[1]["g_cosine_min"] > 0.99
     if script == "bench_clustering.py":
         assert {r["method"] for r in rows[1:]} == {"dense_rbf", "spectral_knn", "kmeans"}

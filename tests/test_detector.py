@@ -54,6 +54,7 @@ def test_bf16_precision_agrees_with_float32(trained):
     ref = Detector(net, device="cpu").predict_batch(clouds)
     low = Detector(net, device="cpu", precision="bf16").predict_batch(clouds)
     assert low["d"].dtype == np.float32 and low["g"].dtype == np.float32
+    assert not np.array_equal(low["raw"], ref["raw"])  # the forward did run in bf16
     assert np.corrcoef(ref["d"].ravel(), low["d"].ravel())[0, 1] > 0.98
     cos = (ref["g"] * low["g"]).sum(1) / np.linalg.norm(ref["g"], axis=1) / np.linalg.norm(
         low["g"], axis=1)

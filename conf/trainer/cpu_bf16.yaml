@@ -1,7 +1,8 @@
-# EXPERIMENTAL. CPU training under bfloat16 autocast (Lightning "bf16-mixed"): matmuls in
-# bf16, weights, BatchNorm statistics and the loss in float32. Needs a CPU with AVX512-BF16 /
-# AMX to be faster (1.3-1.5x per step here). Quality vs float32 measured on one seed only
-# (pointnet2_local: gt_auroc 0.544 vs 0.556, within the seed spread): benchmarks/README.md.
+# CPU training under bfloat16 autocast (Lightning "bf16-mixed"): matmuls in bf16, weights,
+# BatchNorm statistics and the loss in float32. Needs a CPU with AVX512-BF16 / AMX to be
+# faster (pointnet2 step 1.37x, ModelNet10 epoch 11.3 -> 7.9 min here). Quality on the
+# synthetic default, seeds 0-2: gt_auroc 0.708 mean vs 0.691 in float32, NMI 0.91 vs 0.81
+# (benchmarks/README.md, 2026-12-15).
 defaults:
   - cpu
   - _self_

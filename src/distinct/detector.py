@@ -11,6 +11,7 @@ when loaded; a file that is not a distinct checkpoint raises :class:`CheckpointE
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -179,8 +180,9 @@ class Detector:
             points = points[None]
         if points.ndim != 3 or points.shape[-1] != 3:
             raise ValueError(f"points must be (B, N, 3) or (N, 3), got {points.shape}")
-        with torch.autocast(self.device.type, dtype=torch.bfloat16,
-                            enabled=self.precision == "bf16"):
+        # fp32: no autocast context at all, so a caller's own autocast still applies
+        low = self.precision == "bf16"
+        with torch.autocast(self.device.type, dtype=torch.bfloat16) if low else nullcontext():
             out = predict_distinctiveness(self.net, points, reduce=reduce,
                                           batch_size=batch_size, device=self.device,
                                           centroids=self.centroids, keep_refined=keep_refined)

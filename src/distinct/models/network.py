@@ -14,17 +14,17 @@ class DistinctNet(nn.Module):
         backbone: any module mapping (B, N, 3) points to (B, N, M) features with an
             ``out_channels`` attribute.
         attention: a module mapping F to ``(F_r, weights_dict)``.
-        eval_chunk_points: in eval mode without autograd, a batch is run in chunks of
-            ``max(1, eval_chunk_points // N)`` clouds (the clouds are independent there:
-            BatchNorm uses its running statistics). Keeping the ``(S, K, C)`` grouped
-            activations of a chunk small instead of streaming a whole batch's through
-            memory made PointNet++ inference at batch 32 of 2,048-point clouds 1.6x faster
-            per cloud on the CPU (1 thread: 178 -> 106 ms; 4 clouds per chunk was best,
-            PointCNN unchanged; benchmarks/README.md). ``0`` runs every batch whole.
+        eval_chunk_points: if > 0, in eval mode without autograd a batch is run in chunks
+            of ``max(1, eval_chunk_points // N)`` clouds (the clouds are independent there:
+            BatchNorm uses its running statistics), which bounds the memory of the
+            ``(S, K, C)`` grouped activations. Off by default: on the quiet 2-core CPU,
+            chunks of 8,192 points changed PointNet++ inference at batch 32 by 1.04x and made
+            PointCNN's 1.28x slower; only with one thread beside other jobs did they pay
+            (PointNet++ 178 -> 106 ms/cloud) (benchmarks/README.md).
     """
 
     def __init__(self, backbone: nn.Module, attention: nn.Module,
-                 eval_chunk_points: int = 8192) -> None:
+                 eval_chunk_points: int = 0) -> None:
         super().__init__()
         if eval_chunk_points < 0:
             raise ValueError(f"eval_chunk_points must be >= 0, got {eval_chunk_points}")
