@@ -437,23 +437,30 @@ class SharedMLP(nn.Module):
         return y
 
     def _post_folded(self, y: Tensor, pool_dim: int | None) -> Tensor:
-        """:meth:`post` for eval mode, ``y`` already projected by the folded first weight."""
+        """:meth:`post` for eval mode, ``y`` already projected by the folded first weight.
+
+        Each layer's bias is moved past its ReLU, ``relu(z + b) = max(z, -b) + b``, and the
+        shift ``b`` is folded into the next layer's bias (``W (h + b) = W h + W b``): one
+        clamp pass per layer instead of a bias pass plus a ReLU pass, and bias-free GEMMs
+        (an ``addmm`` first writes the broadcast bias into its output).  The last layer adds
+        the remaining shift (pooled: after the max, on the small pooled tensor).
+        """
         last = len(self.layers) - 1
+        shift: Tensor | None = None  # the true activation is y + shift
         for i, layer in enumerate(self.layers):
             weight, bias = _folded(layer.linear.weight, layer.bn)
-            if i == 0:
-                weight = None  # already applied by the caller (input_weights)
+            if i > 0:
+                y = F.linear(y, weight)
+                bias = bias + F.linear(shift, weight)
+            # (i == 0: W y already applied by the caller, via input_weights)
             if i == last and pool_dim is not None:
-                if weight is not None:
-                    y = F.linear(y, weight)
                 return _relu(y.amax(pool_dim) + bias)
-            if weight is None:  # in place only on a fresh, dense projection
-                y = y.add_(bias) if not torch.is_grad_enabled() and y.is_contiguous() \
-                    else y + bias
+            if torch.is_grad_enabled() or not y.is_contiguous():  # not a fresh dense tensor
+                y = torch.maximum(y, -bias)
             else:
-                y = F.linear(y, weight, bias)
-            y = _relu(y)
-        return y
+                y = y.clamp_min_(-bias)
+            shift = bias
+        return y + shift
 
     def forward(self, *inputs: Tensor | None, pool_dim: int | None = None) -> Tensor:
         return self.post(self.project(*inputs), pool_dim)
