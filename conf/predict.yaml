@@ -6,8 +6,8 @@ out: null                  # null: the Hydra run dir, outputs/predict/<date_time
 task_name: predict
 device: null               # null: cuda when available, else cpu
 reduce: null               # max | top3 | l2 | mean | contrast; null: the checkpoint's (max)
-precision: fp32            # fp32 | bf16 (bfloat16 autocast: ~1.2-1.5x faster on AMX CPUs,
-                           # d correlation 0.9999 with fp32: benchmarks/bench_precision.py)
+precision: fp32            # fp32 | bf16 (bfloat16 autocast: 1.2-1.5x faster on AMX CPUs,
+                           # d correlation >= 0.9996 with fp32: benchmarks/bench_precision.py)
 progress: true             # progress bar over the input files
 
 predict:

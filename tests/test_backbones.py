@@ -762,3 +762,28 @@ def test_fused_pooled_layers_under_bf16_autocast_match_unfused(name, monkeypatch
         a, b = p.grad.flatten(), q.grad.flatten()
         if b.abs().max() > floor:
             assert torch.nn.functional.cosine_similarity(a, b, dim=0) > 0.98, key
+
+
+def test_linear_relu_matches_linear_then_relu():
+    """The fused eval GEMM + bias + ReLU equals F.linear + ReLU (float32 and bf16, any
+    leading shape, non-contiguous input) and falls back to autograd-able ops under grad."""
+    import torch.nn.functional as F
+
+    from distinct.models.backbones.pointnet import linear_relu
+
+    g = torch.Generator().manual_seed(0)
+    w, b = torch.randn(5, 4, generator=g), torch.randn(5, generator=g)
+    for shape in ((7, 4), (2, 3, 4), (2, 3, 6, 4)):
+        x = torch.randn(*shape, generator=g)
+        for dtype, tol in ((torch.float32, 1e-6), (torch.bfloat16, 2e-2)):
+            with torch.no_grad():
+                out = linear_relu(x.to(dtype), w.to(dtype), b.to(dtype))
+                ref = F.relu(F.linear(x.to(dtype), w.to(dtype), b.to(dtype)))
+            assert out.shape == (*shape[:-1], 5) and out.dtype == dtype
+            torch.testing.assert_close(out.float(), ref.float(), atol=tol, rtol=tol)
+    x = torch.randn(3, 8, generator=g)[:, ::2]  # non-contiguous
+    with torch.no_grad():
+        torch.testing.assert_close(linear_relu(x, w, b), F.relu(F.linear(x, w, b)))
+    wg = w.clone().requires_grad_(True)
+    linear_relu(x, wg, b).sum().backward()
+    assert wg.grad is not None and torch.isfinite(wg.grad).all()

@@ -133,7 +133,7 @@ class Detector:
         device: where the network runs.
         precision: ``"fp32"``, or ``"bf16"``: the forward under bfloat16 autocast (faster on
             CPUs with AVX512-BF16 / AMX and on GPUs; on ModelNet10 d agrees with float32 to a
-            correlation of 0.9999: ``benchmarks/bench_precision.py``).
+            correlation of >= 0.9996: ``benchmarks/bench_precision.py``).
     """
 
     def __init__(self, net: torch.nn.Module, num_points: int = 1024,
