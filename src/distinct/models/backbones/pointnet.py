@@ -32,6 +32,11 @@ __all__ = [
 HEADS = ("bn_relu", "elu_bn", "linear")
 
 
+def _relu(y: Tensor) -> Tensor:
+    """ReLU, in place on a fresh tensor when autograd does not record."""
+    return F.relu(y) if torch.is_grad_enabled() else F.relu_(y)
+
+
 def bn_act(x: Tensor, bn: nn.BatchNorm1d, relu: bool = True) -> Tensor:
     """BatchNorm over the last (channel) dim of a ``(..., C)`` tensor, then ReLU.
 
@@ -39,9 +44,7 @@ def bn_act(x: Tensor, bn: nn.BatchNorm1d, relu: bool = True) -> Tensor:
     doubles backward time) and in place on the fresh BN output otherwise (inference).
     """
     y = bn(x.reshape(-1, x.shape[-1])).view(x.shape)
-    if not relu:
-        return y
-    return F.relu(y) if torch.is_grad_enabled() else F.relu_(y)
+    return _relu(y) if relu else y
 
 
 def uses_running_stats(bn: nn.BatchNorm1d) -> bool:
@@ -78,21 +81,18 @@ def _folds(bn: nn.BatchNorm1d) -> bool:
     return FOLD_BATCHNORM_IN_EVAL and uses_running_stats(bn)
 
 
+def _autocast_dtype(device: str) -> torch.dtype | None:
+    """The dtype autocast computes in on ``device`` (``"cpu"``, ``"cuda"``), None when off."""
+    return torch.get_autocast_dtype(device) if torch.is_autocast_enabled(device) else None
+
+
 def _folded(weight: Tensor, bn: nn.BatchNorm1d) -> tuple[Tensor, Tensor]:
     """:func:`fold_batchnorm` in the compute dtype: under CPU/GPU autocast the folded weight
     and bias are cast once here, so the activations never meet a float32 operand (a mixed
     bf16 + fp32 add or a cast of a ``(B, S, K, C)`` tensor costs more than the GEMM)."""
     w, b = fold_batchnorm(weight, bn)
-    device = weight.device.type
-    if torch.is_autocast_enabled(device):
-        dtype = torch.get_autocast_dtype(device)
-        w, b = w.to(dtype), b.to(dtype)
-    return w, b
-
-
-def _relu(y: Tensor) -> Tensor:
-    """ReLU, in place on a fresh tensor when autograd does not record."""
-    return F.relu(y) if torch.is_grad_enabled() else F.relu_(y)
+    dtype = _autocast_dtype(weight.device.type)
+    return (w, b) if dtype is None else (w.to(dtype), b.to(dtype))
 
 
 _ONEDNN_LINEAR_RELU = [hasattr(torch.ops.mkldnn, "_linear_pointwise")
@@ -182,7 +182,7 @@ def bn_relu_max(y: Tensor, bn: nn.BatchNorm1d, dim: int) -> Tensor:
     dim = dim % y.dim()
     if dim == y.dim() - 1:
         raise ValueError("cannot pool over the channel dim")
-    use_batch_stats = bn.training or not bn.track_running_stats
+    use_batch_stats = not uses_running_stats(bn)
     with torch.no_grad():
         mean, invstd = _bn_statistics(y.detach().reshape(-1, c), bn, use_batch_stats,
                                       tuple(y.shape))
@@ -340,13 +340,13 @@ def linear_bn_relu_max(x: Tensor, weight: Tensor, bn: nn.BatchNorm1d) -> Tensor:
     Not twice differentiable.  Returns ``(..., Cout)``.
     """
     *lead, k, c_in = x.shape
-    use_batch_stats = bn.training or not bn.track_running_stats
+    use_batch_stats = not uses_running_stats(bn)
     gamma = bn.weight if bn.affine else weight.new_ones(weight.shape[0])
     beta = bn.bias if bn.affine else weight.new_zeros(weight.shape[0])
     x3 = x.reshape(-1, k, c_in)
     device = x.device.type
-    if torch.is_autocast_enabled(device):
-        dtype = torch.get_autocast_dtype(device)
+    dtype = _autocast_dtype(device)
+    if dtype is not None:
         x3, weight = x3.to(dtype), weight.to(dtype)
     with torch.autocast(device, enabled=False):
         if torch.is_grad_enabled() and (x3.requires_grad or weight.requires_grad
