@@ -5,6 +5,8 @@ input: ???                 # a mesh / point-cloud / .h5 file, or a folder of the
 out: null                  # null: the Hydra run dir, outputs/predict/<date_time>
 task_name: predict
 device: null               # null: cuda when available, else cpu
+rule: null                 # geometric_contrast | network; null: the checkpoint's (train.py's
+                           # evaluate.rule when it stored its clustered clouds, else network)
 reduce: null               # max | top3 | l2 | mean | contrast; null: the checkpoint's (max)
 precision: fp32            # fp32 | bf16 (bfloat16 autocast: 1.2-1.5x faster on AMX CPUs,
                            # d correlation >= 0.9996 with fp32: benchmarks/bench_precision.py)

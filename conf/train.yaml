@@ -32,7 +32,12 @@ scheduler:                 # x0.7 every 200k samples (staircase), floored at 1e-
   min_lr: 1.0e-5
 
 evaluate:
-  reduce: max              # channel reduction for d: max | top3 | l2 | mean
+  rule: geometric_contrast # d of the report (metrics.json gt_auroc, distinctiveness.npz):
+                           # geometric_contrast: distance to the other clusters' shapes minus
+                           # to the own cluster's (aligned data; docs/core-findings.md) |
+                           # network: the paper's read-out of F_r (reported either way)
+  contrast_reference_shapes: 64  # training pools the contrast compares with, balanced over clusters
+  reduce: max              # network read-out, channel reduction: max | top3 | l2 | mean
   passes: 8                # gt_auroc's d: mean over 8 views (rotated about z, fresh subsets)
   smooth_k: 16             # ... then over each point's 16 nearest neighbours; 1 and 1: the
                            # paper's single pass (always reported too, as gt_auroc_single)

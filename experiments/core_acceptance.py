@@ -3,10 +3,11 @@
     python experiments/core_acceptance.py [--seeds 0 1] [--extra key=value ...]
 
 Runs ``python train.py data=<pair> seed=<s>`` for airplanes, airplanes_two and tails, then
-prints one table row per run with wall time, cluster NMI, gt_auroc of d (held-out shapes),
-every other reduce rule, the spatial attention weights and the curvature / random baselines
-on the same points. Results: outputs/acceptance/<pair>_s<seed>/metrics.json and a summary
-at outputs/acceptance/summary.csv.
+prints one table row per run with wall time, cluster NMI, gt_auroc of d (held-out shapes)
+and of both d rules (geometric contrast, network), every other reduce rule, the spatial
+attention weights and the curvature / random / population-rarity baselines on the same
+points. Results: outputs/acceptance/<pair>_s<seed>/metrics.json and a summary at
+outputs/acceptance/summary.csv.
 """
 
 from __future__ import annotations
@@ -20,9 +21,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-COLUMNS = ["gt_auroc", "gt_auroc_single", "gt_auroc_max", "gt_auroc_contrast", "gt_auroc_l2",
+COLUMNS = ["d_rule", "gt_auroc", "gt_auroc_geometric_contrast", "gt_auroc_network",
+           "gt_auroc_single", "gt_auroc_max", "gt_auroc_contrast", "gt_auroc_l2",
            "gt_auroc_mean",
-           "gt_auroc_spatial_attention", "curvature_auroc", "random_auroc", "nmi",
+           "gt_auroc_spatial_attention", "curvature_auroc", "random_auroc", "rarity_auroc", "nmi",
            "cluster_acc", "wall_time_s"]
 
 

@@ -220,3 +220,10 @@ def test_resume_rejects_checkpoints_that_are_not_ours(tmp_path, kind):
     assert not (tmp_path / "pwned_ckpt").exists() and not Path(__file__).with_name(
         "pwned_ckpt").exists()
     assert not (tmp_path / "run" / "checkpoints").exists()  # nothing trained
+
+
+def test_unknown_d_rule_fails_before_training(tmp_path):
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "evaluate.rule=no_such_rule"], tmp_path)
+    with pytest.raises(ValueError, match="evaluate.rule='no_such_rule'"):
+        train(cfg)
+    assert not (tmp_path / "checkpoints").exists()  # nothing trained

@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 from conftest import ROOT
 
 FAST = ["data.num_shapes=24", "data.num_eval_shapes=6", "data.num_points=256",
@@ -29,6 +30,14 @@ def test_train_cli_writes_everything(tmp_path):
     assert (run_dir / "distinctiveness.npz").is_file()
     metrics = json.loads((run_dir / "metrics.json").read_text())
     assert metrics["epochs"] == 2 and 0 <= metrics["gt_auroc"] <= 1 and "nmi" in metrics
+    # d is the configured rule's; both rules are reported and kept
+    rule = metrics["d_rule"]
+    assert rule in ("geometric_contrast", "network")
+    assert metrics["gt_auroc"] == metrics[f"gt_auroc_{rule}"]
+    assert 0 <= metrics["gt_auroc_network"] <= 1
+    with np.load(run_dir / "distinctiveness.npz") as arrays:
+        np.testing.assert_array_equal(arrays["d"], arrays[f"d_{rule}"])
+        assert arrays["d_network"].shape == arrays["d"].shape
     out = proc.stdout + proc.stderr
     assert f"tensorboard --logdir {run_dir}" in out
     assert "epoch 2/2" in out  # one summary line per epoch
@@ -50,10 +59,13 @@ def check_tensorboard(tb):
 
 def test_multirun_two_jobs(tmp_path):
     proc = run(["-m", *FAST, "trainer.max_epochs=1", "loss.alpha=0.1,3",
-                "hydra.sweep.dir=outputs/sweep"], tmp_path)
+                "evaluate.rule=network", "hydra.sweep.dir=outputs/sweep"], tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     for job in ("0", "1"):
-        assert (tmp_path / "outputs" / "sweep" / job / "metrics.json").is_file()
+        metrics = json.loads((tmp_path / "outputs" / "sweep" / job / "metrics.json").read_text())
+        # the paper's read-out as d: gt_auroc is the network's
+        assert metrics["d_rule"] == "network"
+        assert metrics["gt_auroc"] == metrics["gt_auroc_network"]
     overrides = [(tmp_path / "outputs" / "sweep" / j / ".hydra" / "overrides.yaml").read_text()
                  for j in ("0", "1")]
     assert "loss.alpha=0.1" in overrides[0] and "loss.alpha=3" in overrides[1]

@@ -98,3 +98,38 @@ def test_inference_export_is_small_and_predicts_the_same(tmp_path, trained):
     np.testing.assert_array_equal(Detector.from_checkpoint(slim, device="cpu").centroids,
                                   Detector.from_checkpoint(trained_checkpoint,
                                                            device="cpu").centroids)
+
+
+def test_geometric_contrast_rule_uses_the_stored_reference(tmp_path, trained):
+    from distinct.checkpointing import export_inference_checkpoint
+    from distinct.distinctiveness import geometric_contrast
+
+    det = Detector.from_checkpoint(trained, device="cpu")
+    # train.py stored the clustered training pools it compared with, and its rule
+    ref_points, ref_clusters = det.reference
+    assert ref_points.ndim == 3 and ref_points.shape[-1] == 3
+    assert len(ref_clusters) == len(ref_points) and len(np.unique(ref_clusters)) >= 2
+    assert det.default_rule == "geometric_contrast"
+    clouds = ref_points[:3, :128]
+    out = det.predict_batch(clouds, rule="geometric_contrast")
+    net = det.predict_batch(clouds)
+    clusters = np.argmax(net["g"] @ det.centroids.T, axis=1)
+    np.testing.assert_array_equal(out["clusters"], clusters)
+    np.testing.assert_allclose(out["raw"], geometric_contrast(clouds, clusters, ref_points,
+                                                              ref_clusters), rtol=1e-6)
+    np.testing.assert_allclose(out["d"].min(1), 0) and np.testing.assert_allclose(out["d"].max(1), 1)
+    np.testing.assert_allclose(out["d_network"], net["d"], rtol=1e-6)
+    # predict() on an array takes the checkpoint's rule; rule="network" gives the network's d
+    pred = det.predict(clouds[0])
+    assert pred.rule == "geometric_contrast"
+    assert det.predict(clouds[0], rule="network").rule == "network"
+    # the small inference export keeps the reference
+    slim = export_inference_checkpoint(trained, tmp_path / "slim.ckpt")
+    assert Detector.from_checkpoint(slim, device="cpu").default_rule == "geometric_contrast"
+    # without a reference the rule is refused with a message saying what to do
+    bare = Detector(det.net, num_points=128, centroids=det.centroids)
+    assert bare.default_rule == "network"
+    with pytest.raises(ValueError, match="rule=network"):
+        bare.predict_batch(clouds, rule="geometric_contrast")
+    with pytest.raises(ValueError, match="choose one of"):
+        det.predict_batch(clouds, rule="no_such_rule")

@@ -134,3 +134,15 @@ def test_airplane_figures_compare_checkpoints(tmp_path):
     proc = script("airplane_figures.py", "--checkpoint", *ckpts, "--labels", "C=2",
                   "--out", str(out))
     assert proc.returncode != 0 and "1 given for 2 checkpoints" in proc.stderr
+
+
+def test_network_free_baseline_clusters_and_scores(tmp_path):
+    """Chamfer clustering + geometric contrast on a tiny tails set: the T-tail / low-tail
+    split is large, so the clusters match the types and the contrast finds the stabiliser."""
+    nfb = load_script("network_free_baseline")
+    row = nfb.run("tails", 0, num_shapes=16, num_eval=6, num_points=256, pool_size=512)
+    assert set(row) == {"pair", "seed", "nmi", "gt_auroc_geometric_contrast", "rarity_auroc",
+                        "seconds"}
+    assert row["nmi"] > 0.9
+    assert row["gt_auroc_geometric_contrast"] > 0.9
+    assert 0 <= row["rarity_auroc"] <= 1

@@ -252,10 +252,13 @@ def test_predict_is_invariant_to_the_input_frame(detector):
 def test_reduce_and_bad_arguments(detector, tmp_path):
     cloud = synthetic_cloud(128)
     for reduce in ("max", "top3", "l2", "mean"):
-        d = detector.predict(cloud, reduce=reduce).d
+        d = detector.predict(cloud, reduce=reduce, rule="network").d
         assert d.min() == 0 and d.max() == 1
-    assert not np.allclose(detector.predict(cloud, reduce="mean").d,
-                           detector.predict(cloud, reduce="max").d)
+    assert not np.allclose(detector.predict(cloud, reduce="mean", rule="network").d,
+                           detector.predict(cloud, reduce="max", rule="network").d)
+    # the reduction belongs to the network's read-out; the geometric contrast ignores it
+    np.testing.assert_array_equal(detector.predict(cloud, reduce="mean").d,
+                                  detector.predict(cloud, reduce="max").d)
     with pytest.raises(ValueError, match="reduce must be one of"):
         detector.predict(cloud, reduce="median")
     with h5py.File(tmp_path / "two.h5", "w") as f:
@@ -331,6 +334,7 @@ def test_cli_on_a_folder_writes_everything_and_a_gallery(ckpt, tmp_path):
             assert (out / f"{name}{suffix}").is_file(), name + suffix
     summary = json.loads((out / "summary.json").read_text())
     assert summary["settings"]["reduce"] == "l2" and summary["settings"]["samplings"] == 2
+    assert summary["settings"]["rule"] == "geometric_contrast"  # the training run's rule
     assert sorted(s["name"] for s in summary["shapes"]) == sorted(names)
     assert [s["source"] for s in summary["skipped"]] == [str(folder / "broken.ply")]
     page = (out / "index.html").read_text()
@@ -356,6 +360,8 @@ def test_cli_default_checkpoint_is_the_shipped_modelnet10_model(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert summary["checkpoint"] == "pretrained/modelnet10_pointcnn_c10.ckpt"
+    # the shipped model stores no training clouds: the network's read-out is its d
+    assert summary["settings"]["rule"] == "network"
     out = np.load(tmp_path / "o" / f"{CHAIR.stem}.npz")
     assert out["vertex_d"].shape == (summary["shapes"][0]["num_vertices"],)
     assert out["vertex_d"].min() == 0 and out["vertex_d"].max() == 1
@@ -389,11 +395,14 @@ def bad_case(case, ckpt, tmp_path):
         return [f"ckpt={tmp_path / 'junk.ckpt'}", f"input={CHAIR}"], "junk.ckpt"
     if case == "bad_precision":
         return [f"ckpt={ckpt}", f"input={CHAIR}", "precision=fp8"], "precision='fp8'"
+    if case == "bad_rule":
+        return [f"ckpt={ckpt}", f"input={CHAIR}", "rule=curvature"], "rule='curvature'"
     return [f"ckpt={ckpt}", f"input={CHAIR}", "reduce=median"], "reduce='median'"
 
 
 @pytest.mark.parametrize("case", ["missing", "unsupported", "empty_mesh", "empty_folder",
-                                  "foreign_ckpt", "junk_ckpt", "bad_reduce", "bad_precision"])
+                                  "foreign_ckpt", "junk_ckpt", "bad_reduce", "bad_precision",
+                                  "bad_rule"])
 def test_bad_inputs_give_one_clear_error_naming_them(ckpt, tmp_path, case):
     overrides, named = bad_case(case, ckpt, tmp_path)
     GlobalHydra.instance().clear()

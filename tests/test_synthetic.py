@@ -19,6 +19,7 @@ from distinct.data.synthetic import (
     make_table,
     normalize_unit_sphere,
     sample_part_points,
+    shared_part_frame,
     write_mesh_folder,
 )
 
@@ -101,10 +102,52 @@ def test_shapes_dtypes_and_classes(sets) -> None:
 
 
 def test_normalised(sets) -> None:
-    for s in sets.values():
-        norms = np.linalg.norm(s.points.astype(np.float64), axis=-1).max(axis=1)
-        np.testing.assert_allclose(norms, 1.0, atol=1e-5)
-        np.testing.assert_allclose(s.points.astype(np.float64).mean(axis=1), 0.0, atol=1e-5)
+    for fam, s in sets.items():
+        pts = s.points.astype(np.float64)
+        if FAMILIES[fam].frame == "unit_sphere":
+            np.testing.assert_allclose(np.linalg.norm(pts, axis=-1).max(axis=1), 1.0, atol=1e-5)
+            np.testing.assert_allclose(pts.mean(axis=1), 0.0, atol=1e-5)
+            continue
+        for i in range(len(s)):
+            shared = pts[i][~s.gt_mask[i]]
+            # the shared parts fill the unit sphere (their farthest vertex is at 1; samples get
+            # within ~5 % at the nose tip) around their own area-weighted centroid
+            assert 0.9 < np.linalg.norm(shared, axis=1).max() <= 1.0 + 1e-6
+            assert np.linalg.norm(shared.mean(axis=0)) < 0.06  # ~3 sampling standard errors
+    unit = make_synthetic_set("airplanes", 4, 256, seed=0, frame="unit_sphere")
+    np.testing.assert_allclose(np.linalg.norm(unit.points, axis=-1).max(axis=1), 1.0, atol=1e-5)
+    with pytest.raises(ValueError, match="no_such_frame"):
+        make_synthetic_set("airplanes", 2, 16, frame="no_such_frame")
+
+
+@pytest.mark.parametrize("family", ["airplanes", "airplanes_two", "tails"])
+def test_shared_frame_is_type_independent(family) -> None:
+    """Identically seeded shapes of the two types get the identical frame, so the shared parts
+    keep one distribution across types; the unit-sphere frame moves and shrinks them."""
+    spec = FAMILIES[family]
+    moved = []
+    for seed in range(4):
+        pa, pb = (spec.build(c, np.random.default_rng(seed)) for c in spec.class_names)
+        (ca, sa), (cb, sb) = shared_part_frame(pa), shared_part_frame(pb)
+        np.testing.assert_array_equal(ca, cb)
+        assert sa == sb
+        ua = np.asarray(pa.mesh.vertices)
+        ub = np.asarray(pb.mesh.vertices)
+        moved.append(np.linalg.norm(ua.mean(axis=0) - ub.mean(axis=0)))
+    if family != "airplanes_two":  # there the outer engines sit near the centroid already
+        assert max(moved) > 1e-3
+
+
+def test_shared_frame_hand_computed() -> None:
+    # two unit right triangles: the shared one (area 0.5, centroid (1/3, 1/3, 0)) sets the frame
+    verts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5], [6, 5, 5], [5, 6, 5]], float)
+    mesh = trimesh.Trimesh(verts, [[0, 1, 2], [3, 4, 5]], process=False)
+    pm = PartMesh(mesh, np.array([0, 1]), ["base", "extra"], ["extra"], "t")
+    centre, scale = shared_part_frame(pm)
+    np.testing.assert_allclose(centre, [1 / 3, 1 / 3, 0])
+    assert np.isclose(scale, np.hypot(2 / 3, 1 / 3))
+    pm_all = PartMesh(mesh, np.array([0, 1]), ["base", "extra"], ["base", "extra"], "t")
+    np.testing.assert_allclose(shared_part_frame(pm_all)[0], [17 / 6, 17 / 6, 2.5])
 
 
 def test_normalize_unit_sphere() -> None:

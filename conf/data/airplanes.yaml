@@ -6,7 +6,10 @@ family: airplanes
 num_shapes: 64             # training shapes (split equally over the family's types)
 num_eval_shapes: 32        # held-out shapes (another generator seed) for gt_auroc
 pool_size: 2048            # points pre-sampled per shape; clouds are subsets
+frame: null                # shared | unit_sphere | null (the family's: shared, mix: unit_sphere)
 num_points: 1024
+max_epochs: 50             # trainer.max_epochs default: the types cluster by epoch 20-45
+                           # (30 left seed 2 unclustered; docs/core-findings.md, session 6)
 batch_size: 16
 num_workers: 0
 num_classes: 2
@@ -18,12 +21,14 @@ train:
   num_shapes: ${..num_shapes}
   pool_size: ${..pool_size}
   seed: ${..seed}
+  frame: ${..frame}
 eval:
   _target_: distinct.data.sources.load_synthetic
   family: ${..family}
   num_shapes: ${..num_eval_shapes}
   pool_size: ${..pool_size}
   seed: 100000             # disjoint from any training seed
+  frame: ${..frame}
 augmentation:
   _target_: distinct.data.augment.Augmentation
   rotation: z              # so3 | z | none

@@ -96,3 +96,20 @@ def export_inference_checkpoint(src: str | Path, dst: str | Path,
     dst.parent.mkdir(parents=True, exist_ok=True)
     AtomicCheckpointIO().save_checkpoint(slim, dst)
     return dst
+
+
+def attach_contrast_reference(path: str | Path, points: Any, clusters: Any,
+                              rule: str = "geometric_contrast") -> None:
+    """Store the clustered training clouds the geometric contrast compares with in a
+    checkpoint (``checkpoint["distinct"]["contrast_reference"]``, rewritten atomically), so
+    :class:`~distinct.detector.Detector` scores new shapes with the run's d rule."""
+    import numpy as np
+    import torch
+
+    checkpoint = read_checkpoint(path)
+    checkpoint[CHECKPOINT_KEY]["contrast_reference"] = {
+        "points": torch.from_numpy(np.ascontiguousarray(points, dtype=np.float32)),
+        "clusters": torch.from_numpy(np.asarray(clusters, dtype=np.int64)),
+        "rule": str(rule),
+    }
+    AtomicCheckpointIO().save_checkpoint(checkpoint, path)

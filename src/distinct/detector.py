@@ -21,7 +21,13 @@ from hydra.utils import instantiate
 
 from distinct.data.readers import InputError, InputShape, check_points, read_shapes
 from distinct.data.sources import sample_mesh_surface, unit_sphere_transform
-from distinct.distinctiveness import RULES, minmax_normalize, predict_distinctiveness
+from distinct.distinctiveness import (
+    D_RULES,
+    RULES,
+    geometric_contrast,
+    minmax_normalize,
+    predict_distinctiveness,
+)
 from distinct.models.network import DistinctNet
 from distinct.module import CHECKPOINT_KEY
 from distinct.projection import project_to_vertices
@@ -73,8 +79,8 @@ class Prediction:
         points: (P, 3) the scored points: the input cloud itself, or for a mesh the
             ``samplings x num_points`` surface samples of all passes.
         d: (P,) distinctiveness: ``raw`` min-max normalised over the shape to [0, 1].
-        raw: (P,) the unnormalised channel reduction (for an input point: the mean over
-            every cloud it was scored in).
+        raw: (P,) the unnormalised score, the network's channel reduction or the geometric
+            contrast (for an input point: the mean over every cloud it was scored in).
         g: (M,) the unit shape feature (mean over clouds, renormalised).
         vertex_d: (V,) per mesh vertex: ``vertex_raw`` min-max normalised (``None`` for a
             point cloud).
@@ -82,7 +88,7 @@ class Prediction:
             the samples near it.
         mesh: the ``trimesh.Trimesh`` scored (``None`` for a point cloud).
         source: the file read ("" for an array or mesh object).
-        reduce, samplings, num_points: the settings used.
+        reduce, samplings, num_points, rule: the settings used.
     """
 
     name: str
@@ -95,6 +101,7 @@ class Prediction:
     mesh: object | None = None
     source: str = ""
     reduce: str = "max"
+    rule: str = "network"
     samplings: int = 1
     num_points: int = 1024
 
@@ -134,11 +141,18 @@ class Detector:
         precision: ``"fp32"``, or ``"bf16"``: the forward under bfloat16 autocast (faster on
             CPUs with AVX512-BF16 / AMX and on GPUs; on ModelNet10 d agrees with float32 to a
             correlation of >= 0.9996: ``benchmarks/bench_precision.py``).
+        reference: ``(points (R, P, 3), clusters (R,))``, the clustered training clouds that
+            ``rule="geometric_contrast"`` compares with (``train.py`` stores them in the
+            checkpoint), in the training frame.
+        rule: the default d rule (:data:`~distinct.distinctiveness.D_RULES`); ``None``: the
+            checkpoint's when it carries a reference, else ``network``.
     """
 
     def __init__(self, net: torch.nn.Module, num_points: int = 1024,
                  centroids: np.ndarray | None = None, config: dict | None = None,
-                 device: str | torch.device = "cpu", precision: str = "fp32") -> None:
+                 device: str | torch.device = "cpu", precision: str = "fp32",
+                 reference: tuple[np.ndarray, np.ndarray] | None = None,
+                 rule: str | None = None) -> None:
         if precision not in PRECISIONS:
             raise ValueError(f"precision={precision!r}: choose one of {', '.join(PRECISIONS)}")
         self.precision = precision
@@ -147,6 +161,10 @@ class Detector:
         self.num_points = int(num_points)
         self.centroids = centroids
         self.config = config or {}
+        self.reference = reference
+        self.default_rule = rule or ("geometric_contrast" if reference is not None
+                                     else "network")
+        self._check_rule(self.default_rule)
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str | torch.device | None = None,
@@ -162,18 +180,38 @@ class Detector:
         if isinstance(centroids, torch.Tensor):
             centroids = centroids.numpy()
         device = device or ("cuda" if torch.cuda.is_available() else "cpu")
+        stored = checkpoint[CHECKPOINT_KEY].get("contrast_reference")
+        reference, rule = None, None
+        if stored is not None and centroids is not None:
+            reference = (np.asarray(stored["points"], dtype=np.float32),
+                         np.asarray(stored["clusters"], dtype=np.int64))
+            rule = str(stored.get("rule", "geometric_contrast"))
         return cls(net, num_points=config.get("num_points") or 1024, centroids=centroids,
-                   config=config, device=device, precision=precision)
+                   config=config, device=device, precision=precision, reference=reference,
+                   rule=rule)
+
+    def _check_rule(self, rule: str) -> None:
+        if rule not in D_RULES:
+            raise ValueError(f"rule={rule!r}: choose one of {', '.join(D_RULES)}")
+        if rule == "geometric_contrast" and (self.reference is None or self.centroids is None):
+            raise ValueError("rule=geometric_contrast needs a checkpoint that carries the "
+                             "clustered training clouds (train.py writes them; exported and "
+                             "older checkpoints may not): use rule=network")
 
     def predict_batch(self, points: np.ndarray, reduce: str = "max", batch_size: int = 32,
-                      keep_refined: bool = False) -> dict[str, np.ndarray]:
-        """Score (B, N, 3) clouds (or one (N, 3) cloud).
+                      keep_refined: bool = False, rule: str = "network",
+                      ) -> dict[str, np.ndarray]:
+        """Score (B, N, 3) clouds (or one (N, 3) cloud), in the training frame.
 
         Returns ``d`` (B, N) min-max normalised per shape, ``raw`` (B, N), ``g`` (B, M),
         ``spatial_weights`` (B, N) when the network has attention, and ``refined``
-        (B, N, M) when ``keep_refined``. A single (N, 3) cloud gives arrays without the
-        batch axis.
+        (B, N, M) when ``keep_refined``. With ``rule="geometric_contrast"`` ``d`` / ``raw``
+        are :func:`~distinct.distinctiveness.geometric_contrast` against the checkpoint's
+        reference, each cloud in the cluster whose centroid is nearest its g (``clusters``);
+        the network's are kept as ``d_network`` / ``raw_network``. A single (N, 3) cloud
+        gives arrays without the batch axis.
         """
+        self._check_rule(rule)
         points = np.asarray(points, dtype=np.float32)
         single = points.ndim == 2
         if single:
@@ -186,6 +224,12 @@ class Detector:
             out = predict_distinctiveness(self.net, points, reduce=reduce,
                                           batch_size=batch_size, device=self.device,
                                           centroids=self.centroids, keep_refined=keep_refined)
+        if rule == "geometric_contrast":
+            ref_points, ref_clusters = self.reference
+            clusters = np.argmax(out["g"] @ np.asarray(self.centroids, np.float32).T, axis=1)
+            raw = geometric_contrast(points, clusters, ref_points, ref_clusters)
+            out.update(d_network=out["d"], raw_network=out["raw"], clusters=clusters, raw=raw,
+                       d=minmax_normalize(raw).astype(np.float32))
         return {k: v[0] for k, v in out.items()} if single else out
 
     @property
@@ -196,7 +240,7 @@ class Detector:
     def predict(self, shape: str | Path | np.ndarray | object, reduce: str | None = None,
                 samplings: int = 1, num_points: int | None = None, seed: int = 0,
                 neighbors: int = 8, radius: float | None = None, batch_size: int = 32,
-                name: str | None = None) -> Prediction:
+                name: str | None = None, rule: str | None = None) -> Prediction:
         """Score one shape: a file path, an (N, 3) array, a ``trimesh.Trimesh`` or an
         :class:`~distinct.data.readers.InputShape`.
 
@@ -209,10 +253,17 @@ class Detector:
         point gets the mean raw score over every cloud it was in. ``d`` and ``vertex_d``
         are those averages min-max normalised over the shape, so they span [0, 1].
 
+        ``rule`` (default: :attr:`default_rule`) picks the network's read-out or the
+        geometric contrast against the checkpoint's clustered training clouds (meaningful
+        for shapes aligned like the training data; the unit-sphere frame matches training on
+        files, HDF5 sets and ModelNet, not the synthetic families' shared-part frame).
+
         Raises :class:`~distinct.data.readers.InputError` for an unusable input (a file
         holding several shapes, e.g. an HDF5 set, needs :meth:`predict_file`).
         """
         item = self._as_input(shape, name)
+        rule = rule or self.default_rule
+        self._check_rule(rule)
         reduce = reduce or self.default_reduce
         num_points = int(num_points or self.num_points)
         if reduce not in RULES:
@@ -220,12 +271,13 @@ class Detector:
         if samplings < 1 or num_points < 1:
             raise ValueError(f"samplings and num_points must be >= 1, got {samplings}, "
                              f"{num_points}")
-        run = dict(reduce=reduce, batch_size=batch_size)
+        run = dict(reduce=reduce, batch_size=batch_size, rule=rule)
         if item.is_mesh:
             pred = self._predict_mesh(item, samplings, num_points, seed, neighbors, radius, run)
         else:
             pred = self._predict_cloud(item, samplings, num_points, seed, run)
         pred.reduce, pred.samplings, pred.num_points = reduce, samplings, num_points
+        pred.rule = rule
         return pred
 
     def predict_file(self, path: str | Path, **kwargs) -> list[Prediction]:

@@ -1,12 +1,15 @@
-"""Per-point distinctiveness from refined features: reduce over channels, min-max per shape."""
+"""Per-point distinctiveness: from the refined features (reduce over channels, min-max per
+shape; the paper's rule) or, on aligned collections, from the learned clusters and the
+geometry of the shapes in them (:func:`geometric_contrast`)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import torch
 import torch.nn.functional as F
+from scipy.spatial import cKDTree
 from torch import Tensor
 
 from distinct.ops import knn, three_nn_interpolate
@@ -218,3 +221,114 @@ def ensemble_distinctiveness(
                                           torch.from_numpy(d[..., None]),
                                           torch.from_numpy(points))[..., 0].numpy()
     return minmax_normalize(smooth_scores(points, total / passes, smooth_k)).astype(np.float32)
+
+
+# --------------------------------------------------------------------------------------------
+# cluster-conditioned geometric contrast
+# --------------------------------------------------------------------------------------------
+
+D_RULES = ("geometric_contrast", "network")
+"""What a run reports as d: ``geometric_contrast`` (:func:`geometric_contrast`, aligned data)
+or ``network`` (the paper's read-out of the refined features, :func:`ensemble_distinctiveness`)."""
+
+
+def _check_clouds(name: str, x: np.ndarray) -> np.ndarray:
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 3 or x.shape[-1] != 3 or x.shape[1] < 1:
+        raise ValueError(f"{name} must be (S, N, 3) clouds, got shape {x.shape}")
+    return x
+
+
+def reference_distances(points: np.ndarray, reference: np.ndarray,
+                        workers: int = 1) -> Iterator[tuple[int, np.ndarray]]:
+    """Yield ``(r, dist)`` for every reference shape: ``dist`` (S, N) is each scored point's
+    distance to the nearest point of ``reference[r]`` (one KD-tree per reference shape, so the
+    memory stays O(S N) however many references there are)."""
+    points = _check_clouds("points", points)
+    reference = _check_clouds("reference", reference)
+    s, n, _ = points.shape
+    flat = points.reshape(-1, 3)
+    for r, ref in enumerate(reference):
+        yield r, cKDTree(ref).query(flat, workers=workers)[0].reshape(s, n)
+
+
+def geometric_contrast(points: np.ndarray, clusters: np.ndarray, reference: np.ndarray,
+                       reference_clusters: np.ndarray, exclude: np.ndarray | None = None,
+                       workers: int = 1) -> np.ndarray:
+    """How far each point is from the shapes of *other* clusters, beyond its own cluster's.
+
+    ``raw(p) = mean_{r in other clusters} dist(p, r) - mean_{r in own cluster} dist(p, r)``,
+    ``dist(p, r)`` the distance from p to the nearest point of reference shape r. A point
+    scores high where its shape's type has surface and the other types have none (the
+    engines of a four-engine plane against tail-engine planes); a part every type has scores
+    ~0 whatever its curvature, and a part only this one shape has (an outlier, far from its
+    own cluster too) is discounted. The clusters are the network's (no labels); the
+    geometry is compared in the collection's common frame, so the data must be aligned (same
+    up axis and heading, as ModelNet / ShapeNet and the synthetic families are).
+
+    Args:
+        points: (S, N, 3) clouds to score.
+        clusters: (S,) cluster of each scored shape.
+        reference: (R, P, 3) clouds of the clustered collection.
+        reference_clusters: (R,) their clusters.
+        exclude: (S,) index into ``reference`` of each scored shape's own copy (left out),
+            or -1 / None.
+        workers: threads of each KD-tree query.
+    Returns:
+        (S, N) float32 raw scores (min-max normalise per shape for d).
+    Raises:
+        ValueError: mismatched shapes, or a scored shape without any reference shape of
+            another cluster (the contrast needs at least two populated clusters).
+    """
+    points = _check_clouds("points", points)
+    s, n, _ = points.shape
+    clusters = np.asarray(clusters, dtype=np.int64).reshape(-1)
+    ref_clusters = np.asarray(reference_clusters, dtype=np.int64).reshape(-1)
+    if clusters.shape != (s,):
+        raise ValueError(f"clusters must have one entry per scored shape ({s}), got "
+                         f"{clusters.shape}")
+    if len(ref_clusters) != len(reference):
+        raise ValueError(f"reference_clusters must have one entry per reference shape "
+                         f"({len(reference)}), got {len(ref_clusters)}")
+    own_copy = np.full(s, -1) if exclude is None else np.asarray(exclude, dtype=np.int64)
+    if own_copy.shape != (s,):
+        raise ValueError(f"exclude must have one entry per scored shape ({s}), got "
+                         f"{own_copy.shape}")
+    sums = np.zeros((2, s, n))  # [own, other]
+    counts = np.zeros((2, s))
+    for r, dist in reference_distances(points, reference, workers):
+        use = own_copy != r
+        other = (ref_clusters[r] != clusters).astype(np.int64)
+        for side in (0, 1):
+            sel = use & (other == side)
+            sums[side, sel] += dist[sel]
+            counts[side, sel] += 1
+    if (counts[1] == 0).any():
+        bad = int(np.flatnonzero(counts[1] == 0)[0])
+        raise ValueError(f"geometric_contrast: scored shape {bad} (cluster {clusters[bad]}) has "
+                         "no reference shape in another cluster; it needs >= 2 populated "
+                         "clusters")
+    means = sums / np.maximum(counts, 1)[..., None]
+    return (means[1] - means[0]).astype(np.float32)
+
+
+def select_reference(clusters: np.ndarray, max_shapes: int, seed: int = 0) -> np.ndarray:
+    """Indices of at most ``max_shapes`` shapes, split as evenly as the clusters allow.
+
+    Every cluster gets ``max_shapes // C`` (its size if smaller), leftovers go to the
+    largest clusters; within a cluster the choice is a seeded random subset. ``max_shapes``
+    <= 0 keeps every shape.
+    """
+    clusters = np.asarray(clusters, dtype=np.int64).reshape(-1)
+    if max_shapes <= 0 or max_shapes >= len(clusters):
+        return np.arange(len(clusters))
+    rng = np.random.default_rng(seed)
+    members = {c: rng.permutation(np.flatnonzero(clusters == c)) for c in np.unique(clusters)}
+    quota = {c: 0 for c in members}
+    left = int(max_shapes)
+    while left > 0:  # round-robin over clusters that still have members
+        open_ = [c for c in members if quota[c] < len(members[c])]
+        for c in sorted(open_, key=lambda c: -len(members[c]))[:left]:
+            quota[c] += 1
+            left -= 1
+    return np.sort(np.concatenate([members[c][:quota[c]] for c in members]))

@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from distinct.data.readers import InputError, find_inputs, read_shapes
 from distinct.detector import PRECISIONS, Detector
-from distinct.distinctiveness import RULES
+from distinct.distinctiveness import D_RULES, RULES
 from distinct.export import OUTPUT_KINDS, write_gallery, write_prediction
 from distinct.train import CONFIG_DIR
 
@@ -52,6 +52,8 @@ def _unique(name: str, taken: set[str]) -> str:
 def _check_settings(cfg: DictConfig) -> None:
     if cfg.reduce is not None and cfg.reduce not in RULES:
         raise ValueError(f"reduce={cfg.reduce!r}: choose one of {', '.join(RULES)}")
+    if cfg.get("rule") not in (None, *D_RULES):
+        raise ValueError(f"rule={cfg.rule!r}: choose one of {', '.join(D_RULES)}")
     if cfg.get("precision") not in (None, *PRECISIONS):
         raise ValueError(f"precision={cfg.precision!r}: choose one of {', '.join(PRECISIONS)}")
     if int(cfg.predict.samplings) < 1:
@@ -86,6 +88,7 @@ def run_prediction(cfg: DictConfig) -> dict:
                                         precision=str(cfg.get("precision") or "fp32"))
     out_dir.mkdir(parents=True, exist_ok=True)
     settings = dict(reduce=cfg.reduce or detector.default_reduce,
+                    rule=cfg.get("rule") or detector.default_rule,
                     samplings=int(cfg.predict.samplings),
                     num_points=int(cfg.predict.num_points or detector.num_points),
                     seed=int(cfg.predict.seed), batch_size=int(cfg.predict.batch_size),

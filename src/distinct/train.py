@@ -11,12 +11,14 @@ from pathlib import Path
 
 import hydra
 import lightning as L
+import numpy as np
 import torch
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from distinct.checkpointing import AtomicCheckpointIO, check_resume_checkpoint
+from distinct.distinctiveness import D_RULES
 from distinct.models.network import DistinctNet
 from distinct.module import DistinctModule, NonFiniteLossError
 
@@ -115,6 +117,18 @@ def fit_or_explain(trainer: L.Trainer, module: DistinctModule, datamodule, ckpt_
         raise FloatingPointError(f"training stopped: {err}; {where}") from None
 
 
+def attach_final_reference(ckpt: Path, train_set, assignments, rule: str,
+                           max_shapes: int) -> None:
+    """Put the clustered training pools the geometric contrast used into ``last.ckpt``."""
+    from distinct.checkpointing import attach_contrast_reference
+    from distinct.distinctiveness import select_reference
+
+    assignments = np.asarray(assignments, dtype=np.int64)
+    if ckpt.is_file() and len(np.unique(assignments)) >= 2:
+        keep = select_reference(assignments, max_shapes)
+        attach_contrast_reference(ckpt, train_set.points[keep], assignments[keep], rule)
+
+
 def train(cfg: DictConfig) -> dict[str, float]:
     """Train, checkpoint, report. Returns the final metrics (also written to metrics.json)."""
     from distinct.callbacks import (
@@ -133,6 +147,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
     run_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True)
 
+    rule = cfg.get("evaluate", {}).get("rule", "network")
+    if rule not in D_RULES:  # fail before training, not in the report at its end
+        raise ValueError(f"evaluate.rule={rule!r}: choose one of {', '.join(D_RULES)}")
     ckpt_path = check_resume_checkpoint(cfg.ckpt_path) if cfg.get("ckpt_path") else None
     datamodule = instantiate_data(cfg)
     train_set = datamodule.train_collection
@@ -183,7 +200,13 @@ def train(cfg: DictConfig) -> dict[str, float]:
                                         curvature_k=cfg.evaluate.curvature_k,
                                         device=module.device,
                                         passes=cfg.evaluate.get("passes", 1),
-                                        smooth_k=cfg.evaluate.get("smooth_k", 1)))
+                                        smooth_k=cfg.evaluate.get("smooth_k", 1),
+                                        rule=cfg.evaluate.get("rule", "network"),
+                                        contrast_reference_shapes=cfg.evaluate.get(
+                                            "contrast_reference_shapes", 64)))
+            attach_final_reference(run_dir / "checkpoints" / "last.ckpt", train_set,
+                                   recluster.assignments, metrics.get("d_rule", "network"),
+                                   int(cfg.evaluate.get("contrast_reference_shapes", 64)))
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
                         "skipped_inputs": num_skipped,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})
@@ -192,8 +215,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
             logger.log_metrics({f"final/{k}": v for k, v in metrics.items()
                                 if isinstance(v, float) and not math.isnan(v)},
                                step=trainer.global_step)
-        shown = {k: round(v, 4) for k, v in metrics.items()
-                 if k in ("loss", "nmi", "ari", "cluster_acc", "gt_auroc", "curvature_auroc")}
+        shown = {k: round(v, 4) if isinstance(v, float) else v for k, v in metrics.items()
+                 if k in ("loss", "nmi", "ari", "cluster_acc", "d_rule", "gt_auroc",
+                          "gt_auroc_network", "curvature_auroc", "rarity_auroc")}
         log.info("final metrics: %s", shown)
         log.info("results:    %s", run_dir)
         log.info("checkpoint: %s", run_dir / "checkpoints" / "last.ckpt")

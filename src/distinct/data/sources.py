@@ -299,12 +299,16 @@ def load_synthetic(
     pool_size: int = 2048,
     seed: int = 0,
     proportions: list[float] | None = None,
+    frame: str | None = None,
 ) -> ShapeCollection:
-    """Embedded procedural part-labelled shapes (see :mod:`distinct.data.synthetic`)."""
+    """Embedded procedural part-labelled shapes (see :mod:`distinct.data.synthetic`).
+
+    ``frame`` picks the normalisation (``shared`` | ``unit_sphere``; ``None``: the family's).
+    """
     from distinct.data.synthetic import make_synthetic_set
 
     s = make_synthetic_set(family, num_shapes, num_points=pool_size, seed=seed,
-                           proportions=proportions)
+                           proportions=proportions, frame=frame)
     return ShapeCollection(points=s.points.astype(np.float32), names=list(s.names),
                            labels=np.asarray(s.labels, dtype=np.int64),
                            class_names=list(s.class_names), gt_mask=np.asarray(s.gt_mask))

@@ -12,6 +12,9 @@ of its random parameters unconditionally and in a fixed order (including the par
 parts the requested variant does not build), so the shared parts of two types built from
 identically seeded generators are bit-identical, and therefore the shared parts follow the
 same distribution in every type. The variant only decides which parts are assembled.
+:func:`make_synthetic_set` keeps it that way after normalisation: the airplane pairs are put
+in a frame computed from the shared parts alone (:data:`FRAMES`, ``shared``), because the
+per-shape unit sphere would move and shrink the shared parts by type.
 
 Families (see :data:`FAMILIES`)
 -------------------------------
@@ -58,6 +61,7 @@ __all__ = [
     "AIRPLANE_VARIANTS",
     "CHAIR_PARTS",
     "FAMILIES",
+    "FRAMES",
     "LAMP_PARTS",
     "MIX_PART_KIND",
     "MUG_PARTS",
@@ -73,6 +77,7 @@ __all__ = [
     "make_table",
     "normalize_unit_sphere",
     "sample_part_points",
+    "shared_part_frame",
     "write_mesh_folder",
 ]
 
@@ -171,7 +176,8 @@ class SyntheticSet:
     """A sampled synthetic family.
 
     Attributes:
-        points: (S, P, 3) float32, each shape normalised into the unit sphere.
+        points: (S, P, 3) float32, each shape normalised in its family's frame
+            (:data:`FRAMES`).
         gt_mask: (S, P) bool, True on ground-truth distinctive points.
         part_ids: (S, P) int64 per-point part id, an index into ``part_names``.
         part_names: the family-wide part list.
@@ -767,6 +773,39 @@ def sample_part_points(part_mesh: PartMesh, num_points: int,
     return pts.astype(np.float32), face
 
 
+FRAMES: tuple[str, ...] = ("shared", "unit_sphere")
+"""How :func:`make_synthetic_set` normalises a shape.
+
+``shared``: centre on the area-weighted centroid of the shape's *non-distinctive* faces and
+divide by their largest vertex distance from it. The frame is a function of the shared parts
+only, so two types built from identically seeded generators land in the identical frame and
+the shared parts keep the same distribution in every type, as the exact ground truth
+requires. The distinctive parts may reach past radius 1 (a T-tail to ~1.35).
+``unit_sphere``: centre on the mean of the sampled points, farthest point at norm 1 (the
+ModelNet convention). On an intra-class pair this leaks the type into *every* part: the rear
+engines and T-tail of a tail-engine plane move its centroid aft and shrink it by ~8 %, so a
+logistic regression on the normalised fuselage points alone tells four- from tail-engine
+planes apart 95 % of the time (0.54 with ``shared``).
+"""
+
+
+def shared_part_frame(part_mesh: PartMesh) -> tuple[np.ndarray, float]:
+    """``(centre, scale)`` of the ``shared`` frame: the shape's non-distinctive faces only.
+
+    Falls back to every face when the whole shape is distinctive.
+    """
+    mesh = part_mesh.mesh
+    keep = ~part_mesh.distinctive_face_mask
+    if not keep.any():
+        keep = np.ones(len(mesh.faces), dtype=bool)
+    area = np.asarray(mesh.area_faces, dtype=np.float64)[keep]
+    centroids = np.asarray(mesh.triangles_center, dtype=np.float64)[keep]
+    centre = (centroids * area[:, None]).sum(axis=0) / max(float(area.sum()), 1e-300)
+    verts = np.asarray(mesh.vertices, dtype=np.float64)[np.unique(np.asarray(mesh.faces)[keep])]
+    scale = float(np.linalg.norm(verts - centre, axis=1).max())
+    return centre, (scale if scale > 0 else 1.0)
+
+
 def normalize_unit_sphere(points: np.ndarray) -> np.ndarray:
     """Centre on the mean and scale so the largest norm is 1 (PointNet ModelNet h5 convention).
 
@@ -797,6 +836,7 @@ class FamilySpec:
         part_names: the family-wide part list ``SyntheticSet.part_ids`` index into.
         build: ``build(class_name, rng) -> PartMesh`` with the family's ground truth set.
         description: one line on what is distinctive.
+        frame: default normalisation of the sampled points (see :data:`FRAMES`).
     """
 
     name: str
@@ -804,6 +844,7 @@ class FamilySpec:
     part_names: tuple[str, ...]
     build: Callable[[str, np.random.Generator], PartMesh]
     description: str
+    frame: str = "shared"
 
 
 _WING_ENGINES = ["inner_wing_engine", "outer_wing_engine"]
@@ -868,6 +909,9 @@ FAMILIES: dict[str, FamilySpec] = {
         _union(CHAIR_PARTS, TABLE_PARTS, LAMP_PARTS, MUG_PARTS), _build_mix,
         "chair/table/lamp/mug; mask = class-specific parts (backrest+armrest, none, "
         "shade+bulb, handle)",
+        # different classes share no geometry by construction, so there is no common part
+        # to anchor a frame on: each shape fills the unit sphere
+        frame="unit_sphere",
     ),
 }
 """The synthetic families by name (see the module docstring for the ground truth)."""
@@ -924,6 +968,7 @@ def make_synthetic_set(
     seed: int = 0,
     proportions: Sequence[float] | None = None,
     keep_meshes: bool = False,
+    frame: str | None = None,
 ) -> SyntheticSet:
     """Build and sample a synthetic family.
 
@@ -938,12 +983,17 @@ def make_synthetic_set(
         seed: non-negative integer seed.
         proportions: relative share of each type, in ``class_names`` order.
         keep_meshes: also return the :class:`PartMesh` of every shape.
+        frame: normalisation, one of :data:`FRAMES`; ``None`` takes the family's default
+            (``shared`` for the airplane pairs, ``unit_sphere`` for ``synthetic_mix``).
 
     Raises:
-        ValueError: unknown family (the message names it and the valid ones), bad sizes or
-            bad proportions.
+        ValueError: unknown family or frame (the message names it and the valid ones), bad
+            sizes or bad proportions.
     """
     spec = _family(family)
+    frame = spec.frame if frame is None else str(frame)
+    if frame not in FRAMES:
+        raise ValueError(f"unknown synthetic frame {frame!r}; valid frames: {list(FRAMES)}")
     if num_points < 1:
         raise ValueError(f"num_points must be >= 1, got {num_points}")
     fam_parts = list(spec.part_names)
@@ -953,7 +1003,11 @@ def make_synthetic_set(
         local = pm.face_parts[face]
         lut = np.array([fam_parts.index(n) for n in pm.part_names], dtype=np.int64)
         dist_ids = [pm.part_names.index(n) for n in pm.distinctive_parts]
-        pts.append(normalize_unit_sphere(p))
+        if frame == "shared":
+            centre, scale = shared_part_frame(pm)
+            pts.append(((p - centre) / scale).astype(np.float32))
+        else:
+            pts.append(normalize_unit_sphere(p))
         masks.append(np.isin(local, dist_ids))
         pids.append(lut[local])
         labels.append(label)

@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from distinct.distinctiveness import reference_distances
+
 
 def surface_variation(points: np.ndarray, k: int = 16) -> np.ndarray:
     """PCA surface variation ``l0 / (l0 + l1 + l2)`` of each point's k nearest neighbours.
@@ -69,10 +71,8 @@ def population_rarity(points: np.ndarray, reference: np.ndarray,
     if len(reference) == 0 or (counts < 1).any():
         raise ValueError("population_rarity needs at least one reference shape besides each "
                          "scored shape's own copy")
-    flat = points.reshape(-1, 3)
     total = np.zeros((s, n))
-    for r, ref in enumerate(reference):
-        dist = cKDTree(ref).query(flat, workers=workers)[0].reshape(s, n)
+    for r, dist in reference_distances(points, reference, workers):
         dist[own == r] = 0.0
         total += dist
     return (total / counts[:, None]).astype(np.float32)

@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from distinct.distinctiveness import (
+    D_RULES,
     RULES,
     ensemble_distinctiveness,
+    geometric_contrast,
     minmax_normalize,
     predict_distinctiveness,
     raw_distinctiveness,
+    select_reference,
+    smooth_scores,
 )
 from distinct.evaluation.baselines import (
     population_rarity,
@@ -20,6 +25,8 @@ from distinct.evaluation.baselines import (
     surface_variation,
 )
 from distinct.evaluation.metrics import cluster_metrics, gt_auroc
+
+log = logging.getLogger(__name__)
 
 
 @torch.no_grad()
@@ -39,16 +46,33 @@ def distinctiveness_report(
     smooth_k: int = 1,
     reference: np.ndarray | None = None,
     reference_exclude: np.ndarray | None = None,
+    rule: str = "network",
+    clusters: np.ndarray | None = None,
+    contrast_reference: np.ndarray | None = None,
+    contrast_reference_clusters: np.ndarray | None = None,
+    contrast_exclude: np.ndarray | None = None,
 ) -> tuple[dict[str, float], dict[str, np.ndarray]]:
     """Score (S, N, 3) clouds; with ground-truth masks also AUROC of d and of the baselines.
 
-    ``d`` is :func:`ensemble_distinctiveness` (``passes`` rotated views drawn from ``pools``,
-    smoothed over ``smooth_k`` neighbours) where ground-truth ``masks`` are given, else the
-    single pass; ``passes=1, smooth_k=1`` is the paper's single pass. Returns ``(metrics, arrays)``; ``metrics`` has ``{prefix}gt_auroc`` of that d,
-    ``{prefix}gt_auroc_single`` of the single pass, ``{prefix}gt_auroc_<r>`` for every reduce
-    rule (single pass), the spatial attention weights, PCA surface variation (k =
-    ``curvature_k``) and random scores on the same points.
+    The network's d (``d_network``) is :func:`ensemble_distinctiveness` (``passes`` rotated
+    views drawn from ``pools``, smoothed over ``smooth_k`` neighbours) where ground-truth
+    ``masks`` are given, else the single pass; ``passes=1, smooth_k=1`` is the paper's single
+    pass. With ``contrast_reference`` (R, P, 3) clouds and their clusters, also
+    ``d_geometric_contrast`` (:func:`geometric_contrast`; the scored shapes' ``clusters``, or
+    the centroid nearest to each shape's g, smoothed over ``smooth_k`` neighbours). ``rule``
+    (:data:`D_RULES`) picks which one is ``d``.
+
+    Returns ``(metrics, arrays)``; ``metrics`` has ``{prefix}gt_auroc`` of d,
+    ``{prefix}gt_auroc_network`` / ``_geometric_contrast`` of each rule,
+    ``{prefix}gt_auroc_single`` of the network's single pass, ``{prefix}gt_auroc_<r>`` for
+    every reduce rule (single pass), the spatial attention weights, PCA surface variation (k =
+    ``curvature_k``), random scores and population rarity on the same points.
     """
+    if rule not in D_RULES:
+        raise ValueError(f"evaluate.rule must be one of {list(D_RULES)}, got {rule!r}")
+    if rule == "geometric_contrast" and contrast_reference is None:
+        raise ValueError("evaluate.rule=geometric_contrast needs the clustered training shapes "
+                         "as contrast_reference")
     res = predict_distinctiveness(net, points, reduce=reduce, device=device, centroids=centroids,
                                   keep_refined=masks is not None)
     res["d_single"] = res["d"]
@@ -56,9 +80,25 @@ def distinctiveness_report(
         res["d"] = ensemble_distinctiveness(net, points, pools, points.shape[1], passes,
                                             smooth_k, reduce, device=device,
                                             centroids=centroids)
+    res["d_network"] = res["d"]
+    if contrast_reference is not None:
+        if clusters is None:
+            if centroids is None:
+                raise ValueError("geometric_contrast needs the scored shapes' clusters or the "
+                                 "cluster centroids")
+            clusters = np.argmax(res["g"] @ np.asarray(centroids, dtype=np.float32).T, axis=1)
+        res["clusters"] = np.asarray(clusters, dtype=np.int64)
+        raw = geometric_contrast(points, res["clusters"], contrast_reference,
+                                 contrast_reference_clusters, contrast_exclude)
+        res["d_geometric_contrast"] = minmax_normalize(
+            smooth_scores(points, raw, smooth_k)).astype(np.float32)
+    res["d"] = res[f"d_{rule}"]
     metrics: dict[str, float] = {}
     if masks is not None:
         metrics[f"{prefix}gt_auroc"] = gt_auroc(res["d"], masks)
+        for name in D_RULES:
+            if f"d_{name}" in res:
+                metrics[f"{prefix}gt_auroc_{name}"] = gt_auroc(res[f"d_{name}"], masks)
         metrics[f"{prefix}gt_auroc_single"] = gt_auroc(res["d_single"], masks)
         if labels is not None and class_names:
             for c, name in enumerate(class_names):  # per shape type: where d works, where not
@@ -94,11 +134,15 @@ def final_report(
     device: str | torch.device = "cpu",
     passes: int = 1,
     smooth_k: int = 1,
+    rule: str = "network",
+    contrast_reference_shapes: int = 64,
 ) -> dict[str, float]:
     """Metrics of a finished run; writes ``distinctiveness.npz`` (training shapes) to run_dir.
 
     ``passes`` and ``smooth_k``: see :func:`distinctiveness_report`; the views are drawn from
-    each shape's pre-sampled pool.
+    each shape's pre-sampled pool. ``rule`` picks d (:data:`D_RULES`); the geometric contrast
+    compares against at most ``contrast_reference_shapes`` training pools, balanced over the
+    final clusters (<= 0: all), and is computed whenever the run has >= 2 clusters.
     """
     train = datamodule.train_collection
     metrics: dict[str, float] = {}
@@ -106,15 +150,35 @@ def final_report(
         metrics.update(cluster_metrics(train.labels, assignments))
     points = datamodule.bank_set.all_points()
     masks = datamodule.bank_set.all_masks()
-    ensemble = dict(passes=passes, smooth_k=smooth_k)
+    assignments = np.asarray(assignments, dtype=np.int64)
+    contrast: dict[str, np.ndarray] = {}
+    if len(np.unique(assignments)) >= 2:
+        keep = select_reference(assignments, contrast_reference_shapes)
+        contrast = dict(contrast_reference=train.points[keep],
+                        contrast_reference_clusters=assignments[keep])
+    elif rule == "geometric_contrast":  # report what we can rather than lose the run's end
+        log.warning("evaluate.rule=geometric_contrast needs >= 2 populated clusters; the final "
+                    "clustering has one, so d is the network's")
+        rule = "network"
+    metrics["d_rule"] = rule
+    ensemble = dict(passes=passes, smooth_k=smooth_k, rule=rule, **contrast)
+    exclude = None
+    if contrast:  # each training shape leaves its own pool out of the comparison
+        position = np.full(len(points), -1)
+        position[keep] = np.arange(len(keep))
+        exclude = position
     m, res = distinctiveness_report(net, points, masks, reduce,
                                     curvature_k, device, prefix="train_", centroids=centroids,
                                     labels=train.labels, class_names=train.class_names,
                                     pools=train.points, reference=train.points,
-                                    reference_exclude=np.arange(len(points)), **ensemble)
+                                    reference_exclude=np.arange(len(points)),
+                                    clusters=assignments, contrast_exclude=exclude, **ensemble)
     metrics.update(m)
     arrays = {"points": points, "d": res["d"], "raw": res["raw"], "g": res["g"],
+              "d_network": res["d_network"],
               "names": np.array(train.names), "clusters": np.asarray(assignments)}
+    if "d_geometric_contrast" in res:
+        arrays["d_geometric_contrast"] = res["d_geometric_contrast"]
     if train.labels is not None:
         arrays["labels"] = train.labels
     if masks is not None:
