@@ -264,3 +264,22 @@ def test_gt_auroc_of_the_mask_is_one_and_of_its_negation_zero(tmp_path):
     assert "| gt | 1.000 ± 0.000 | 1.000 ± 0.000 |" in table and "AUROC a" in table
     with pytest.raises(ValueError, match="ground-truth"):
         run_gt(ShapeCollection(points=pts, names=coll.names), [_Oracle()], tmp_path)
+
+
+def test_distinct_provider_follows_the_checkpoint_rule(tiny_checkpoints):
+    from distinct.distinctiveness import geometric_contrast, minmax_normalize, smooth_scores
+
+    points = _clouds()
+    default = DistinctImportance(tiny_checkpoints["distinct"], smooth_k=4)
+    assert default.rule == "geometric_contrast"  # train.py stored its clustered clouds
+    det = default.detector
+    ref, ref_clusters = det.reference
+    clusters = np.argmax(det.predict_batch(points)["g"] @ det.centroids.T, axis=1)
+    want = minmax_normalize(smooth_scores(points, geometric_contrast(points, clusters, ref,
+                                                                     ref_clusters), 4))
+    np.testing.assert_allclose(default(points, seed=0), want, rtol=1e-5, atol=1e-6)
+    network = DistinctImportance(tiny_checkpoints["distinct"], rule="network")
+    np.testing.assert_allclose(network(points, seed=0), det.predict_batch(points)["d"],
+                               rtol=1e-6)
+    with pytest.raises(ValueError, match="choose one of"):
+        DistinctImportance(tiny_checkpoints["distinct"], rule="median")

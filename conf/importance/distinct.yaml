@@ -2,7 +2,9 @@
 _target_: distinct.evaluation.importance.DistinctImportance
 name: distinct
 ckpt: ???
-reduce: max
+rule: null                 # geometric_contrast | network; null: the checkpoint's (train.py's
+                           # evaluate.rule when it stored its clustered clouds, else network)
+reduce: max                # the network rule's channel reduction
 batch_size: 16
 device: ${device}
 passes: 1                  # > 1: mean d over rotated views / fresh subsets of the cloud

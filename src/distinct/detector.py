@@ -164,7 +164,7 @@ class Detector:
         self.reference = reference
         self.default_rule = rule or ("geometric_contrast" if reference is not None
                                      else "network")
-        self._check_rule(self.default_rule)
+        self.check_rule(self.default_rule)
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str | torch.device | None = None,
@@ -190,7 +190,8 @@ class Detector:
                    config=config, device=device, precision=precision, reference=reference,
                    rule=rule)
 
-    def _check_rule(self, rule: str) -> None:
+    def check_rule(self, rule: str) -> None:
+        """Raise ValueError unless ``rule`` is known and usable with this checkpoint."""
         if rule not in D_RULES:
             raise ValueError(f"rule={rule!r}: choose one of {', '.join(D_RULES)}")
         if rule == "geometric_contrast" and (self.reference is None or self.centroids is None):
@@ -211,7 +212,7 @@ class Detector:
         the network's are kept as ``d_network`` / ``raw_network``. A single (N, 3) cloud
         gives arrays without the batch axis.
         """
-        self._check_rule(rule)
+        self.check_rule(rule)
         points = np.asarray(points, dtype=np.float32)
         single = points.ndim == 2
         if single:
@@ -263,7 +264,7 @@ class Detector:
         """
         item = self._as_input(shape, name)
         rule = rule or self.default_rule
-        self._check_rule(rule)
+        self.check_rule(rule)
         reduce = reduce or self.default_reduce
         num_points = int(num_points or self.num_points)
         if reduce not in RULES:

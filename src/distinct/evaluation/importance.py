@@ -23,7 +23,7 @@ import torch
 import torch.nn.functional as F
 
 from distinct.data.sources import _resolve as _absolute
-from distinct.distinctiveness import ensemble_distinctiveness
+from distinct.distinctiveness import ensemble_distinctiveness, minmax_normalize, smooth_scores
 from distinct.evaluation.baselines import population_rarity, surface_variation
 from distinct.ops import farthest_point_sample, weighted_farthest_point_sample
 
@@ -64,14 +64,18 @@ class ImportanceProvider:
 class DistinctImportance(ImportanceProvider):
     """Our detector: d of a ``train.py`` checkpoint (min-max normalised per shape).
 
+    ``rule`` (``geometric_contrast`` | ``network``; ``None``: the checkpoint's, see
+    :class:`~distinct.detector.Detector`) picks the d. For the network's read-out
     ``passes`` / ``smooth_k`` > 1 average d over rotated views (and, for clouds larger than
     the checkpoint's ``num_points``, fresh subsets) and over nearest neighbours
     (:func:`~distinct.distinctiveness.ensemble_distinctiveness`); 1 / 1 is the paper's pass.
+    The geometric contrast is smoothed over ``smooth_k`` neighbours (``passes`` does not
+    apply: it does not depend on the sampling of the cloud beyond its points).
     """
 
     def __init__(self, ckpt: str | Path, name: str = "distinct", reduce: str = "max",
                  batch_size: int = 16, device: str = "cpu", passes: int = 1,
-                 smooth_k: int = 1) -> None:
+                 smooth_k: int = 1, rule: str | None = None) -> None:
         from distinct.detector import Detector
 
         self.name = name
@@ -79,9 +83,14 @@ class DistinctImportance(ImportanceProvider):
         self.batch_size = int(batch_size)
         self.passes, self.smooth_k = int(passes), int(smooth_k)
         self.detector = Detector.from_checkpoint(_absolute(ckpt), device=device)
+        self.rule = rule or self.detector.default_rule
+        self.detector.check_rule(self.rule)
 
     def score(self, points, labels, seed):
         det = self.detector
+        if self.rule == "geometric_contrast":
+            raw = det.predict_batch(points, batch_size=self.batch_size, rule=self.rule)["raw"]
+            return minmax_normalize(smooth_scores(points, raw, self.smooth_k)).astype(np.float32)
         if self.passes > 1 or self.smooth_k > 1:
             return ensemble_distinctiveness(det.net, points, None, det.num_points, self.passes,
                                             self.smooth_k, self.reduce, seed=seed,
