@@ -35,9 +35,12 @@ def test_train_cli_writes_everything(tmp_path):
     assert rule in ("geometric_contrast", "network")
     assert metrics["gt_auroc"] == metrics[f"gt_auroc_{rule}"]
     assert 0 <= metrics["gt_auroc_network"] <= 1
-    with np.load(run_dir / "distinctiveness.npz") as arrays:
-        np.testing.assert_array_equal(arrays["d"], arrays[f"d_{rule}"])
-        assert arrays["d_network"].shape == arrays["d"].shape
+    for npz in ("distinctiveness.npz", "distinctiveness_eval.npz"):  # training / held-out
+        with np.load(run_dir / npz) as arrays:
+            np.testing.assert_array_equal(arrays["d"], arrays[f"d_{rule}"])
+            assert arrays["d_network"].shape == arrays["d"].shape == arrays["points"].shape[:2]
+    with np.load(run_dir / "distinctiveness_eval.npz") as held:
+        assert held["gt_mask"].shape == held["d"].shape and len(held["names"]) == 6
     out = proc.stdout + proc.stderr
     assert f"tensorboard --logdir {run_dir}" in out
     assert "epoch 2/2" in out  # one summary line per epoch
@@ -53,6 +56,7 @@ def check_tensorboard(tb):
     assert {"train/loss", "train/cluster", "train/contrastive", "cluster/nmi", "cluster/ari",
             "lr-Adam", "final/gt_auroc"} <= set(tags["scalars"])
     assert any(t.startswith("distinctiveness/") for t in tags["images"])
+    assert any(t.startswith("final_d/") for t in tags["images"])  # the report's d
     assert "bank/pca" in tags["images"]
     assert (tb / "projector_config.pbtxt").is_file()  # the memory-bank embedding
 

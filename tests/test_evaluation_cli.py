@@ -134,7 +134,8 @@ def test_distinct_fps_provider_is_fps_at_strength_zero(checkpoints):
     plain = FPSImportance(max_points=100)(points, seed=4)
     zero = DistinctFPSImportance(checkpoints["a"], strength=0.0, max_points=100)
     np.testing.assert_array_equal(zero(points, seed=4), plain)
-    strong = DistinctFPSImportance(checkpoints["a"], strength=3.0, max_points=100)
+    strong = DistinctFPSImportance(checkpoints["a"], strength=3.0, max_points=100,
+                                   d_rule="network")
     imp = strong(points, seed=4)
     assert ((imp > 0).sum(1) == 100).all() and strong.rule == "top" and strong.seeded
     d = strong.detector.predict_batch(points)["d"]

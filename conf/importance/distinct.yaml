@@ -2,7 +2,7 @@
 _target_: distinct.evaluation.importance.DistinctImportance
 name: distinct
 ckpt: ???
-rule: null                 # geometric_contrast | network; null: the checkpoint's (train.py's
+d_rule: null               # geometric_contrast | network; null: the checkpoint's (train.py's
                            # evaluate.rule when it stored its clustered clouds, else network)
 reduce: max                # the network rule's channel reduction
 batch_size: 16

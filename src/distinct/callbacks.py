@@ -295,7 +295,8 @@ class EpochSummaryCallback(Callback):
 
 
 class DistinctivenessRenderCallback(Callback):
-    """Every few epochs, render a few fixed shapes coloured by d into TensorBoard."""
+    """Every few epochs, render a few fixed shapes coloured by the network's d into
+    TensorBoard; :meth:`render_final` draws the final report's d (of its rule) at the end."""
 
     def __init__(self, every_n_epochs: int = 5, num_shapes: int = 4, reduce: str = "max"):
         self.every_n_epochs = int(every_n_epochs)
@@ -320,6 +321,21 @@ class DistinctivenessRenderCallback(Callback):
             fig = render_point_views(points[k], res["d"][k], title=ds.collection.names[i])
             tb.add_figure(f"distinctiveness/{ds.collection.names[i]}", fig,
                           trainer.current_epoch)
+
+    def render_final(self, trainer: L.Trainer, arrays: dict, rule: str) -> None:
+        """Render the final report's d (``arrays``: ``points``, ``d``, ``names``) of a few
+        shapes, spread over the collection, as ``final_d/<name>``."""
+        tb = _tensorboard(trainer)
+        if tb is None or self.num_shapes <= 0:
+            return
+        from distinct.rendering import render_point_views
+
+        n = min(self.num_shapes, len(arrays["points"]))
+        for i in np.linspace(0, len(arrays["points"]) - 1, n).round().astype(int):
+            name = str(arrays["names"][i])
+            fig = render_point_views(arrays["points"][i], arrays["d"][i],
+                                     title=f"{name}: d ({rule})")
+            tb.add_figure(f"final_d/{name}", fig, trainer.current_epoch)
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         last = trainer.current_epoch + 1 == trainer.max_epochs

@@ -173,9 +173,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
                                  auto_insert_metric_name=False, enable_version_counter=False,
                                  save_top_k=-1 if keep_all else 1, save_last=True,
                                  every_n_epochs=cfg.get("checkpoint_every_n_epochs", 1))
+    render = DistinctivenessRenderCallback(**cfg.get("render", {}))
     callbacks = [c for c in (recluster, checkpoint, RNGStateCallback(), EpochSummaryCallback(),
-                             DistinctivenessRenderCallback(**cfg.get("render", {})))
-                 if c is not None]
+                             render) if c is not None]
     logger = instantiate(cfg.logger) if cfg.get("logger") else False
     if logger:
         callbacks.append(LearningRateMonitor(logging_interval="epoch"))
@@ -207,6 +207,10 @@ def train(cfg: DictConfig) -> dict[str, float]:
             attach_final_reference(run_dir / "checkpoints" / "last.ckpt", train_set,
                                    recluster.assignments, metrics.get("d_rule", "network"),
                                    int(cfg.evaluate.get("contrast_reference_shapes", 64)))
+            final = run_dir / ("distinctiveness_eval.npz" if datamodule.eval_set is not None
+                               else "distinctiveness.npz")
+            with np.load(final) as arrays:
+                render.render_final(trainer, dict(arrays), metrics.get("d_rule", "network"))
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
                         "skipped_inputs": num_skipped,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})

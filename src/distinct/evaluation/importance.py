@@ -64,7 +64,7 @@ class ImportanceProvider:
 class DistinctImportance(ImportanceProvider):
     """Our detector: d of a ``train.py`` checkpoint (min-max normalised per shape).
 
-    ``rule`` (``geometric_contrast`` | ``network``; ``None``: the checkpoint's, see
+    ``d_rule`` (``geometric_contrast`` | ``network``; ``None``: the checkpoint's, see
     :class:`~distinct.detector.Detector`) picks the d. For the network's read-out
     ``passes`` / ``smooth_k`` > 1 average d over rotated views (and, for clouds larger than
     the checkpoint's ``num_points``, fresh subsets) and over nearest neighbours
@@ -75,7 +75,7 @@ class DistinctImportance(ImportanceProvider):
 
     def __init__(self, ckpt: str | Path, name: str = "distinct", reduce: str = "max",
                  batch_size: int = 16, device: str = "cpu", passes: int = 1,
-                 smooth_k: int = 1, rule: str | None = None) -> None:
+                 smooth_k: int = 1, d_rule: str | None = None) -> None:
         from distinct.detector import Detector
 
         self.name = name
@@ -83,13 +83,13 @@ class DistinctImportance(ImportanceProvider):
         self.batch_size = int(batch_size)
         self.passes, self.smooth_k = int(passes), int(smooth_k)
         self.detector = Detector.from_checkpoint(_absolute(ckpt), device=device)
-        self.rule = rule or self.detector.default_rule
-        self.detector.check_rule(self.rule)
+        self.d_rule = d_rule or self.detector.default_rule  # (``rule`` is the downsampling's)
+        self.detector.check_rule(self.d_rule)
 
     def score(self, points, labels, seed):
         det = self.detector
-        if self.rule == "geometric_contrast":
-            raw = det.predict_batch(points, batch_size=self.batch_size, rule=self.rule)["raw"]
+        if self.d_rule == "geometric_contrast":
+            raw = det.predict_batch(points, batch_size=self.batch_size, rule=self.d_rule)["raw"]
             return minmax_normalize(smooth_scores(points, raw, self.smooth_k)).astype(np.float32)
         if self.passes > 1 or self.smooth_k > 1:
             return ensemble_distinctiveness(det.net, points, None, det.num_points, self.passes,

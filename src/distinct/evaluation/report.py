@@ -137,7 +137,8 @@ def final_report(
     rule: str = "network",
     contrast_reference_shapes: int = 64,
 ) -> dict[str, float]:
-    """Metrics of a finished run; writes ``distinctiveness.npz`` (training shapes) to run_dir.
+    """Metrics of a finished run; writes ``distinctiveness.npz`` (training shapes) and, with a
+    held-out set, ``distinctiveness_eval.npz`` (its points, d of each rule, masks) to run_dir.
 
     ``passes`` and ``smooth_k``: see :func:`distinctiveness_report`; the views are drawn from
     each shape's pre-sampled pool. ``rule`` picks d (:data:`D_RULES`); the geometric contrast
@@ -186,11 +187,19 @@ def final_report(
     np.savez_compressed(Path(run_dir) / "distinctiveness.npz", **arrays)
     if datamodule.eval_set is not None:
         ev = datamodule.eval_set
-        m, _ = distinctiveness_report(net, ev.all_points(), ev.all_masks(), reduce, curvature_k,
-                                      device, centroids=centroids,
-                                      labels=ev.collection.labels,
-                                      class_names=ev.collection.class_names,
-                                      pools=ev.collection.points, reference=train.points,
-                                      **ensemble)
+        m, res = distinctiveness_report(net, ev.all_points(), ev.all_masks(), reduce,
+                                        curvature_k, device, centroids=centroids,
+                                        labels=ev.collection.labels,
+                                        class_names=ev.collection.class_names,
+                                        pools=ev.collection.points, reference=train.points,
+                                        **ensemble)
         metrics.update(m)
+        held = {"points": ev.all_points(), "names": np.array(ev.collection.names),
+                **{k: res[k] for k in ("d", "d_network", "d_geometric_contrast", "g",
+                                       "clusters") if k in res}}
+        if ev.collection.labels is not None:
+            held["labels"] = ev.collection.labels
+        if ev.all_masks() is not None:
+            held["gt_mask"] = ev.all_masks()
+        np.savez_compressed(Path(run_dir) / "distinctiveness_eval.npz", **held)
     return metrics
