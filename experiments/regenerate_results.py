@@ -26,8 +26,14 @@ ROOT = Path(__file__).resolve().parents[1]
 PY = "python"  # the environment the project is installed in
 
 # ModelNet10 budget shared by the full pipeline and every ablation / backbone row.
+# evaluate.rule=network: the published ModelNet10 tables score the network's read-out (the
+# session-6 default, the geometric contrast, would be stored in the checkpoints otherwise)
 MN10 = ("data=modelnet10 data.max_shapes=1000 cluster.num_clusters=10 trainer.max_epochs=7 "
-        "trainer.enable_progress_bar=false render.every_n_epochs=0")
+        "trainer.enable_progress_bar=false render.every_n_epochs=0 evaluate.rule=network")
+# the setting the synthetic-airplane tables of docs/RESULTS.md (experiments 3, 4, 6) were
+# measured in, before session 6 (unit-sphere frame, 30 epochs, the network's d); the current
+# default's figures: `python experiments/core_acceptance.py` without it
+SESSION5_SYNTHETIC = "data.frame=unit_sphere trainer.max_epochs=30 evaluate.rule=network"
 MN10_RUNS = {  # run name -> overrides; outputs/mn10/<name>
     "full": "",
     "wo_atten": "experiment=wo_atten",
@@ -99,7 +105,7 @@ def steps() -> list[Step]:
               "--max-shapes 1000 --out docs/results/clustering_modelnet10.json"],
              "docs/results/clustering_modelnet10.json", ["ablations"]),
         Step("airplanes", "intra-class airplanes (item 3): the three synthetic pairs, seed 0",
-             [f"{PY} experiments/core_acceptance.py --seeds 0",
+             [f"{PY} experiments/core_acceptance.py --seeds 0 --extra {SESSION5_SYNTHETIC}",
               "cp outputs/acceptance/summary.csv docs/results/core_acceptance_summary.csv",
               f"{PY} experiments/airplane_figures.py "
               "--checkpoint outputs/acceptance/airplanes_s0/checkpoints/last.ckpt "
@@ -110,7 +116,8 @@ def steps() -> list[Step]:
              "docs/figures/airplanes_two.png"),
         Step("effect_of_c", "effect of C (item 4) on the default airplanes",
              [(f"{train} cluster.num_clusters={c} trainer.enable_progress_bar=false "
-               f"render.every_n_epochs=0 hydra.run.dir=outputs/effect_of_c/c{c}",
+               f"render.every_n_epochs=0 {SESSION5_SYNTHETIC} "
+               f"hydra.run.dir=outputs/effect_of_c/c{c}",
                f"outputs/effect_of_c/c{c}/metrics.json") for c in EFFECT_OF_C]
              + [f"{PY} experiments/airplane_figures.py --checkpoint "
                 + " ".join(f"outputs/effect_of_c/c{c}/checkpoints/last.ckpt" for c in EFFECT_OF_C)
@@ -121,7 +128,7 @@ def steps() -> list[Step]:
              "docs/results/effect_of_c.csv"),
         Step("backbones", "backbones on the default airplanes (item 6)",
              [(f"{train} backbone={b} trainer.enable_progress_bar=false render.every_n_epochs=0 "
-               f"hydra.run.dir=outputs/backbones_airplanes/{b}",
+               f"{SESSION5_SYNTHETIC} hydra.run.dir=outputs/backbones_airplanes/{b}",
                f"outputs/backbones_airplanes/{b}/metrics.json") for b in AIRPLANE_BACKBONES]
              + [f"{PY} experiments/collect_metrics.py "
                 + " ".join(f"outputs/backbones_airplanes/{b}" for b in AIRPLANE_BACKBONES)
@@ -129,7 +136,7 @@ def steps() -> list[Step]:
                 f"{evaluate} task=gt 'task.checkpoints={{"
                 + ",".join(f"{b}:{{ckpt:outputs/backbones_airplanes/{b}/checkpoints/last.ckpt,"
                            "passes:8,smooth_k:16}" for b in AIRPLANE_BACKBONES)
-                + "}' hydra.run.dir=outputs/evaluate/gt_backbones",
+                + "}' task.collection.frame=unit_sphere hydra.run.dir=outputs/evaluate/gt_backbones",
                 "cp outputs/evaluate/gt_backbones/gt.md docs/results/gt_backbones_airplanes.md"],
              "docs/results/gt_backbones_airplanes.md"),
         Step("gallery", "gallery of the 150 real meshes (item 7) with the shipped model",

@@ -7,6 +7,7 @@ collection:                 # held-out synthetic airplanes, as train.py's report
   num_shapes: 32
   pool_size: 2048
   seed: 100000
+  frame: null               # shared | unit_sphere | null: the family's (as train.py)
 providers: [curvature, rarity, random]
 reference_collection:       # the training shapes, for providers that compare with a collection (rarity)
   _target_: distinct.data.sources.load_synthetic
@@ -14,6 +15,7 @@ reference_collection:       # the training shapes, for providers that compare wi
   num_shapes: 64
   pool_size: 2048
   seed: 0
+  frame: ${..collection.frame}
 checkpoints: null           # {label: path} of distinct checkpoints
 num_points: 1024          # random subset per shape (null: the whole pool)
 num_shapes: null
