@@ -7,7 +7,8 @@
 
 The paper's intra-class figure: for ``--per-type`` held-out shapes of each type (generator
 seed 100000, as gt_auroc uses), one row with the ground-truth distinctive parts, d (the
-multi-view rule of the training report, and the paper's single pass) and PCA surface
+geometric contrast when the checkpoint stores its clustered clouds, the network's multi-view
+rule of the training report, and the paper's single pass) and PCA surface
 variation (k = 16), each from the same oblique view; the row title gives each map's AUROC.
 With several checkpoints (same family and points per cloud), one multi-view d column per
 checkpoint replaces the single-pass column.
@@ -27,7 +28,11 @@ import numpy as np  # noqa: E402
 from distinct.data.sources import load_synthetic  # noqa: E402
 from distinct.data.triplets import FixedSampleDataset  # noqa: E402
 from distinct.detector import Detector  # noqa: E402
-from distinct.distinctiveness import ensemble_distinctiveness  # noqa: E402
+from distinct.distinctiveness import (  # noqa: E402
+    ensemble_distinctiveness,
+    minmax_normalize,
+    smooth_scores,
+)
 from distinct.evaluation.baselines import surface_variation  # noqa: E402
 from distinct.evaluation.metrics import per_shape_auroc  # noqa: E402
 from distinct.rendering import crop_white, figure_to_array, render_point_views  # noqa: E402
@@ -39,6 +44,8 @@ def main() -> None:
     ap.add_argument("--labels", nargs="+", help="column titles, one per checkpoint")
     ap.add_argument("--family", default="airplanes")
     ap.add_argument("--per-type", type=int, default=2)
+    ap.add_argument("--frame", default=None, help="shared | unit_sphere (default: the "
+                    "family's; unit_sphere for checkpoints trained before session 6)")
     ap.add_argument("--out", default="docs/figures/airplanes.png")
     args = ap.parse_args()
 
@@ -49,7 +56,7 @@ def main() -> None:
     det = detectors[0]
     if any(d.num_points != det.num_points for d in detectors):
         raise SystemExit("--checkpoint: all checkpoints must use the same points per cloud")
-    col = load_synthetic(args.family, 32, 2048, seed=100000)
+    col = load_synthetic(args.family, 32, 2048, seed=100000, frame=args.frame)
     fixed = FixedSampleDataset(col, det.num_points, 0)
     pick = np.concatenate([np.flatnonzero(col.labels == c)[: args.per_type]
                            for c in range(len(col.class_names))])
@@ -57,6 +64,9 @@ def main() -> None:
     masks = np.stack([col.gt_mask[i][fixed.indices(i)] for i in pick]).astype(float)
     maps = {"ground truth": masks}
     if len(detectors) == 1:
+        if det.reference is not None:  # the run's default d: the geometric contrast
+            raw = det.predict_batch(pts, rule="geometric_contrast")["raw"]
+            maps["d (geometric contrast)"] = minmax_normalize(smooth_scores(pts, raw, 16))
         maps["d (8 views, 16-NN)"] = ensemble_distinctiveness(det.net, pts, col.points[pick],
                                                               det.num_points, 8, 16)
         maps["d (single pass)"] = det.predict_batch(pts)["d"]

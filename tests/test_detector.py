@@ -106,14 +106,15 @@ def test_geometric_contrast_rule_uses_the_stored_reference(tmp_path, trained):
 
     det = Detector.from_checkpoint(trained, device="cpu")
     # train.py stored the clustered training pools it compared with, and its rule
-    ref_points, ref_clusters = det.reference
+    ref_points, ref_clusters, ref_centroids = det.reference
     assert ref_points.ndim == 3 and ref_points.shape[-1] == 3
     assert len(ref_clusters) == len(ref_points) and len(np.unique(ref_clusters)) >= 2
+    assert ref_centroids.shape == det.centroids.shape
     assert det.default_rule == "geometric_contrast"
     clouds = ref_points[:3, :128]
     out = det.predict_batch(clouds, rule="geometric_contrast")
     net = det.predict_batch(clouds)
-    clusters = np.argmax(net["g"] @ det.centroids.T, axis=1)
+    clusters = np.argmax(net["g"] @ ref_centroids.T, axis=1)
     np.testing.assert_array_equal(out["clusters"], clusters)
     np.testing.assert_allclose(out["raw"], geometric_contrast(clouds, clusters, ref_points,
                                                               ref_clusters), rtol=1e-6)
@@ -126,6 +127,18 @@ def test_geometric_contrast_rule_uses_the_stored_reference(tmp_path, trained):
     # the small inference export keeps the reference
     slim = export_inference_checkpoint(trained, tmp_path / "slim.ckpt")
     assert Detector.from_checkpoint(slim, device="cpu").default_rule == "geometric_contrast"
+    # the stored clustering may number its clusters unlike the last epoch's centroids: the
+    # contrast must not depend on the numbering (a swap of the reference's labels and
+    # centroids gives the same d)
+    from distinct.checkpointing import attach_contrast_reference
+
+    swapped = tmp_path / "swapped.ckpt"
+    swapped.write_bytes(trained.read_bytes())
+    attach_contrast_reference(swapped, ref_points, 1 - ref_clusters, ref_centroids[::-1])
+    other = Detector.from_checkpoint(swapped, device="cpu")
+    np.testing.assert_allclose(other.predict_batch(clouds, rule="geometric_contrast")["d"],
+                               out["d"], rtol=1e-6)
+    np.testing.assert_array_equal(other.centroids, det.centroids)  # the epoch's, unchanged
     # without a reference the rule is refused with a message saying what to do
     bare = Detector(det.net, num_points=128, centroids=det.centroids)
     assert bare.default_rule == "network"

@@ -274,8 +274,8 @@ def test_distinct_provider_follows_the_checkpoint_rule(tiny_checkpoints):
     assert default.d_rule == "geometric_contrast"  # train.py stored its clustered clouds
     assert default.rule == "proportional"  # the downsampling selection is a separate setting
     det = default.detector
-    ref, ref_clusters = det.reference
-    clusters = np.argmax(det.predict_batch(points)["g"] @ det.centroids.T, axis=1)
+    ref, ref_clusters, ref_centroids = det.reference
+    clusters = np.argmax(det.predict_batch(points)["g"] @ ref_centroids.T, axis=1)
     want = minmax_normalize(smooth_scores(points, geometric_contrast(points, clusters, ref,
                                                                      ref_clusters), 4))
     np.testing.assert_allclose(default(points, seed=0), want, rtol=1e-5, atol=1e-6)

@@ -98,18 +98,24 @@ def export_inference_checkpoint(src: str | Path, dst: str | Path,
     return dst
 
 
-def attach_contrast_reference(path: str | Path, points: Any, clusters: Any,
+def attach_contrast_reference(path: str | Path, points: Any, clusters: Any, centroids: Any,
                               rule: str = "geometric_contrast") -> None:
     """Store the clustered training clouds the geometric contrast compares with in a
     checkpoint (``checkpoint["distinct"]["contrast_reference"]``, rewritten atomically), so
-    :class:`~distinct.detector.Detector` scores new shapes with the run's d rule."""
+    :class:`~distinct.detector.Detector` scores new shapes with the run's d rule.
+
+    ``centroids`` are those of the same clustering: the final re-clustering may number the
+    clusters differently from the centroids saved with the last epoch, and a new shape must
+    be assigned with the numbering of ``clusters``.
+    """
     import numpy as np
     import torch
 
     checkpoint = read_checkpoint(path)
     checkpoint[CHECKPOINT_KEY]["contrast_reference"] = {
         "points": torch.from_numpy(np.ascontiguousarray(points, dtype=np.float32)),
-        "clusters": torch.from_numpy(np.asarray(clusters, dtype=np.int64)),
+        "clusters": torch.from_numpy(np.ascontiguousarray(clusters, dtype=np.int64)),
+        "centroids": torch.from_numpy(np.ascontiguousarray(centroids, dtype=np.float32)),
         "rule": str(rule),
     }
     AtomicCheckpointIO().save_checkpoint(checkpoint, path)

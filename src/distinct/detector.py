@@ -141,8 +141,9 @@ class Detector:
         precision: ``"fp32"``, or ``"bf16"``: the forward under bfloat16 autocast (faster on
             CPUs with AVX512-BF16 / AMX and on GPUs; on ModelNet10 d agrees with float32 to a
             correlation of >= 0.9996: ``benchmarks/bench_precision.py``).
-        reference: ``(points (R, P, 3), clusters (R,))``, the clustered training clouds that
-            ``rule="geometric_contrast"`` compares with (``train.py`` stores them in the
+        reference: ``(points (R, P, 3), clusters (R,), centroids (C, M))``, the clustered
+            training clouds that ``rule="geometric_contrast"`` compares with and the centroids
+            of that clustering, which assign a new shape (``train.py`` stores them in the
             checkpoint), in the training frame.
         rule: the default d rule (:data:`~distinct.distinctiveness.D_RULES`); ``None``: the
             checkpoint's when it carries a reference, else ``network``.
@@ -182,9 +183,10 @@ class Detector:
         device = device or ("cuda" if torch.cuda.is_available() else "cpu")
         stored = checkpoint[CHECKPOINT_KEY].get("contrast_reference")
         reference, rule = None, None
-        if stored is not None and centroids is not None:
+        if stored is not None and "centroids" in stored:
             reference = (np.asarray(stored["points"], dtype=np.float32),
-                         np.asarray(stored["clusters"], dtype=np.int64))
+                         np.asarray(stored["clusters"], dtype=np.int64),
+                         np.asarray(stored["centroids"], dtype=np.float32))
             rule = str(stored.get("rule", "geometric_contrast"))
         return cls(net, num_points=config.get("num_points") or 1024, centroids=centroids,
                    config=config, device=device, precision=precision, reference=reference,
@@ -194,7 +196,7 @@ class Detector:
         """Raise ValueError unless ``rule`` is known and usable with this checkpoint."""
         if rule not in D_RULES:
             raise ValueError(f"rule={rule!r}: choose one of {', '.join(D_RULES)}")
-        if rule == "geometric_contrast" and (self.reference is None or self.centroids is None):
+        if rule == "geometric_contrast" and self.reference is None:
             raise ValueError("rule=geometric_contrast needs a checkpoint that carries the "
                              "clustered training clouds (train.py writes them; exported and "
                              "older checkpoints may not): use rule=network")
@@ -226,8 +228,8 @@ class Detector:
                                           batch_size=batch_size, device=self.device,
                                           centroids=self.centroids, keep_refined=keep_refined)
         if rule == "geometric_contrast":
-            ref_points, ref_clusters = self.reference
-            clusters = np.argmax(out["g"] @ np.asarray(self.centroids, np.float32).T, axis=1)
+            ref_points, ref_clusters, ref_centroids = self.reference
+            clusters = np.argmax(out["g"] @ ref_centroids.T, axis=1)
             raw = geometric_contrast(points, clusters, ref_points, ref_clusters)
             out.update(d_network=out["d"], raw_network=out["raw"], clusters=clusters, raw=raw,
                        d=minmax_normalize(raw).astype(np.float32))

@@ -117,16 +117,18 @@ def fit_or_explain(trainer: L.Trainer, module: DistinctModule, datamodule, ckpt_
         raise FloatingPointError(f"training stopped: {err}; {where}") from None
 
 
-def attach_final_reference(ckpt: Path, train_set, assignments, rule: str,
+def attach_final_reference(ckpt: Path, train_set, assignments, centroids, rule: str,
                            max_shapes: int) -> None:
-    """Put the clustered training pools the geometric contrast used into ``last.ckpt``."""
+    """Put the clustered training pools the geometric contrast used, with the centroids of
+    that clustering, into ``last.ckpt``."""
     from distinct.checkpointing import attach_contrast_reference
     from distinct.distinctiveness import select_reference
 
     assignments = np.asarray(assignments, dtype=np.int64)
     if ckpt.is_file() and len(np.unique(assignments)) >= 2:
         keep = select_reference(assignments, max_shapes)
-        attach_contrast_reference(ckpt, train_set.points[keep], assignments[keep], rule)
+        attach_contrast_reference(ckpt, train_set.points[keep], assignments[keep], centroids,
+                                  rule)
 
 
 def train(cfg: DictConfig) -> dict[str, float]:
@@ -205,7 +207,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
                                         contrast_reference_shapes=cfg.evaluate.get(
                                             "contrast_reference_shapes", 64)))
             attach_final_reference(run_dir / "checkpoints" / "last.ckpt", train_set,
-                                   recluster.assignments, metrics.get("d_rule", "network"),
+                                   recluster.assignments, recluster.centroids,
+                                   metrics.get("d_rule", "network"),
                                    int(cfg.evaluate.get("contrast_reference_shapes", 64)))
             final = run_dir / ("distinctiveness_eval.npz" if datamodule.eval_set is not None
                                else "distinctiveness.npz")
