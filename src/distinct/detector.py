@@ -26,6 +26,7 @@ from distinct.distinctiveness import (
     RULES,
     geometric_contrast,
     minmax_normalize,
+    nearest_centroid,
     predict_distinctiveness,
 )
 from distinct.models.network import DistinctNet
@@ -152,7 +153,7 @@ class Detector:
     def __init__(self, net: torch.nn.Module, num_points: int = 1024,
                  centroids: np.ndarray | None = None, config: dict | None = None,
                  device: str | torch.device = "cpu", precision: str = "fp32",
-                 reference: tuple[np.ndarray, np.ndarray] | None = None,
+                 reference: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
                  rule: str | None = None) -> None:
         if precision not in PRECISIONS:
             raise ValueError(f"precision={precision!r}: choose one of {', '.join(PRECISIONS)}")
@@ -229,7 +230,7 @@ class Detector:
                                           centroids=self.centroids, keep_refined=keep_refined)
         if rule == "geometric_contrast":
             ref_points, ref_clusters, ref_centroids = self.reference
-            clusters = np.argmax(out["g"] @ ref_centroids.T, axis=1)
+            clusters = nearest_centroid(out["g"], ref_centroids)
             raw = geometric_contrast(points, clusters, ref_points, ref_clusters)
             out.update(d_network=out["d"], raw_network=out["raw"], clusters=clusters, raw=raw,
                        d=minmax_normalize(raw).astype(np.float32))

@@ -297,12 +297,10 @@ def geometric_contrast(points: np.ndarray, clusters: np.ndarray, reference: np.n
     sums = np.zeros((2, s, n))  # [own, other]
     counts = np.zeros((2, s))
     for r, dist in reference_distances(points, reference, workers):
-        use = own_copy != r
-        other = (ref_clusters[r] != clusters).astype(np.int64)
-        for side in (0, 1):
-            sel = use & (other == side)
-            sums[side, sel] += dist[sel]
-            counts[side, sel] += 1
+        shapes = np.flatnonzero(own_copy != r)
+        side = (ref_clusters[r] != clusters[shapes]).astype(np.int64)  # 0 own, 1 other
+        sums[side, shapes] += dist[shapes]
+        counts[side, shapes] += 1
     if (counts[1] == 0).any():
         bad = int(np.flatnonzero(counts[1] == 0)[0])
         raise ValueError(f"geometric_contrast: scored shape {bad} (cluster {clusters[bad]}) has "
@@ -310,6 +308,12 @@ def geometric_contrast(points: np.ndarray, clusters: np.ndarray, reference: np.n
                          "clusters")
     means = sums / np.maximum(counts, 1)[..., None]
     return (means[1] - means[0]).astype(np.float32)
+
+
+def nearest_centroid(g: np.ndarray, centroids: np.ndarray) -> np.ndarray:
+    """(S,) cluster of each unit shape feature ``g`` (S, M): the centroid (C, M) it is most
+    aligned with, as the cluster softmax scores it."""
+    return np.argmax(np.asarray(g, np.float32) @ np.asarray(centroids, np.float32).T, axis=1)
 
 
 def select_reference(clusters: np.ndarray, max_shapes: int, seed: int = 0) -> np.ndarray:

@@ -17,8 +17,12 @@ from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
-from distinct.checkpointing import AtomicCheckpointIO, check_resume_checkpoint
-from distinct.distinctiveness import D_RULES
+from distinct.checkpointing import (
+    AtomicCheckpointIO,
+    attach_contrast_reference,
+    check_resume_checkpoint,
+)
+from distinct.distinctiveness import D_RULES, select_reference
 from distinct.models.network import DistinctNet
 from distinct.module import DistinctModule, NonFiniteLossError
 
@@ -117,20 +121,6 @@ def fit_or_explain(trainer: L.Trainer, module: DistinctModule, datamodule, ckpt_
         raise FloatingPointError(f"training stopped: {err}; {where}") from None
 
 
-def attach_final_reference(ckpt: Path, train_set, assignments, centroids, rule: str,
-                           max_shapes: int) -> None:
-    """Put the clustered training pools the geometric contrast used, with the centroids of
-    that clustering, into ``last.ckpt``."""
-    from distinct.checkpointing import attach_contrast_reference
-    from distinct.distinctiveness import select_reference
-
-    assignments = np.asarray(assignments, dtype=np.int64)
-    if ckpt.is_file() and len(np.unique(assignments)) >= 2:
-        keep = select_reference(assignments, max_shapes)
-        attach_contrast_reference(ckpt, train_set.points[keep], assignments[keep], centroids,
-                                  rule)
-
-
 def train(cfg: DictConfig) -> dict[str, float]:
     """Train, checkpoint, report. Returns the final metrics (also written to metrics.json)."""
     from distinct.callbacks import (
@@ -196,20 +186,25 @@ def train(cfg: DictConfig) -> dict[str, float]:
         metrics = {k.replace("train/", ""): float(v) for k, v in trainer.callback_metrics.items()
                    if k.startswith(("train/", "val/"))}
         if recluster is not None:
-            metrics.update(final_report(module.net, datamodule, recluster.assignments, run_dir,
+            # the training pools the geometric contrast compares with, balanced over the final
+            # clusters; needs >= 2 populated clusters
+            assignments = np.asarray(recluster.assignments, dtype=np.int64)
+            keep = None
+            if len(np.unique(assignments)) >= 2:
+                keep = select_reference(assignments,
+                                        int(cfg.evaluate.get("contrast_reference_shapes", 64)))
+            metrics.update(final_report(module.net, datamodule, assignments, run_dir,
                                         centroids=recluster.centroids,
                                         reduce=cfg.evaluate.reduce,
                                         curvature_k=cfg.evaluate.curvature_k,
                                         device=module.device,
                                         passes=cfg.evaluate.get("passes", 1),
                                         smooth_k=cfg.evaluate.get("smooth_k", 1),
-                                        rule=cfg.evaluate.get("rule", "network"),
-                                        contrast_reference_shapes=cfg.evaluate.get(
-                                            "contrast_reference_shapes", 64)))
-            attach_final_reference(run_dir / "checkpoints" / "last.ckpt", train_set,
-                                   recluster.assignments, recluster.centroids,
-                                   metrics.get("d_rule", "network"),
-                                   int(cfg.evaluate.get("contrast_reference_shapes", 64)))
+                                        rule=rule, contrast_reference=keep))
+            last = run_dir / "checkpoints" / "last.ckpt"
+            if keep is not None and last.is_file():  # predict.py scores with the same rule
+                attach_contrast_reference(last, train_set.points[keep], assignments[keep],
+                                          recluster.centroids, metrics["d_rule"])
             final = run_dir / ("distinctiveness_eval.npz" if datamodule.eval_set is not None
                                else "distinctiveness.npz")
             with np.load(final) as arrays:

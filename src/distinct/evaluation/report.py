@@ -14,9 +14,9 @@ from distinct.distinctiveness import (
     ensemble_distinctiveness,
     geometric_contrast,
     minmax_normalize,
+    nearest_centroid,
     predict_distinctiveness,
     raw_distinctiveness,
-    select_reference,
     smooth_scores,
 )
 from distinct.evaluation.baselines import (
@@ -86,7 +86,7 @@ def distinctiveness_report(
             if centroids is None:
                 raise ValueError("geometric_contrast needs the scored shapes' clusters or the "
                                  "cluster centroids")
-            clusters = np.argmax(res["g"] @ np.asarray(centroids, dtype=np.float32).T, axis=1)
+            clusters = nearest_centroid(res["g"], centroids)
         res["clusters"] = np.asarray(clusters, dtype=np.int64)
         raw = geometric_contrast(points, res["clusters"], contrast_reference,
                                  contrast_reference_clusters, contrast_exclude)
@@ -135,15 +135,16 @@ def final_report(
     passes: int = 1,
     smooth_k: int = 1,
     rule: str = "network",
-    contrast_reference_shapes: int = 64,
+    contrast_reference: np.ndarray | None = None,
 ) -> dict[str, float]:
     """Metrics of a finished run; writes ``distinctiveness.npz`` (training shapes) and, with a
     held-out set, ``distinctiveness_eval.npz`` (its points, d of each rule, masks) to run_dir.
 
     ``passes`` and ``smooth_k``: see :func:`distinctiveness_report`; the views are drawn from
     each shape's pre-sampled pool. ``rule`` picks d (:data:`D_RULES`); the geometric contrast
-    compares against at most ``contrast_reference_shapes`` training pools, balanced over the
-    final clusters (<= 0: all), and is computed whenever the run has >= 2 clusters.
+    compares against the training pools indexed by ``contrast_reference`` (e.g.
+    :func:`~distinct.distinctiveness.select_reference` of the final clusters) and is computed
+    whenever one is given; without it d is the network's.
     """
     train = datamodule.train_collection
     metrics: dict[str, float] = {}
@@ -153,21 +154,19 @@ def final_report(
     masks = datamodule.bank_set.all_masks()
     assignments = np.asarray(assignments, dtype=np.int64)
     contrast: dict[str, np.ndarray] = {}
-    if len(np.unique(assignments)) >= 2:
-        keep = select_reference(assignments, contrast_reference_shapes)
+    exclude = None
+    if contrast_reference is not None:
+        keep = np.asarray(contrast_reference, dtype=np.int64)
         contrast = dict(contrast_reference=train.points[keep],
                         contrast_reference_clusters=assignments[keep])
+        exclude = np.full(len(points), -1)  # each training shape leaves its own pool out
+        exclude[keep] = np.arange(len(keep))
     elif rule == "geometric_contrast":  # report what we can rather than lose the run's end
         log.warning("evaluate.rule=geometric_contrast needs >= 2 populated clusters; the final "
                     "clustering has one, so d is the network's")
         rule = "network"
     metrics["d_rule"] = rule
     ensemble = dict(passes=passes, smooth_k=smooth_k, rule=rule, **contrast)
-    exclude = None
-    if contrast:  # each training shape leaves its own pool out of the comparison
-        position = np.full(len(points), -1)
-        position[keep] = np.arange(len(keep))
-        exclude = position
     m, res = distinctiveness_report(net, points, masks, reduce,
                                     curvature_k, device, prefix="train_", centroids=centroids,
                                     labels=train.labels, class_names=train.class_names,
