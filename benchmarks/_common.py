@@ -39,11 +39,14 @@ def machine(bench: str) -> None:
                 break
     except OSError:
         pass
+    from distinct.runtime import native_cpu_bf16
+
     preload = os.environ.get("LD_PRELOAD", "")
     emit(bench=bench, kind="machine", date=time.strftime("%Y-%m-%d"), cpu=cpu,
          cores=os.cpu_count(), torch=torch.__version__, threads=torch.get_num_threads(),
          cuda=torch.cuda.get_device_name(0) if torch.cuda.is_available() else None,
-         tcmalloc="tcmalloc" in preload)
+         tcmalloc="tcmalloc" in preload, isa=torch.backends.cpu.get_cpu_capability(),
+         native_bf16=native_cpu_bf16())
 
 
 def median_time(fn: Callable[[], object], repeats: int, warmup: int = 1,

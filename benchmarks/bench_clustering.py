@@ -10,12 +10,16 @@ call (``/proc/self/clear_refs`` resets the high-water mark), the adjusted Rand i
 against the generating clusters, and for distinct's methods the ratio to the dense RBF
 spectral clustering (``naive_reference.dense_rbf_spectral``) where that one is run (its
 dense N x N affinity is skipped above ``--naive-max``; ``naive_estimate_mb`` then gives
-the memory of one dense float64 copy).
+the memory of one dense float64 copy). ``spectral_knn`` is the default (its graph from the
+inverted-file search from ``IVF_MIN_SHAPES`` shapes, with ``knn_recall``: the fraction of
+the true 10 nearest neighbours it finds, over 1,000 sampled rows, measured untimed);
+``spectral_knn_exact`` builds the same graph by exact brute force, for comparison.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import subprocess
 import sys
@@ -25,7 +29,7 @@ from pathlib import Path
 import _common  # noqa: F401  (puts src/ on sys.path)
 from _common import emit, machine
 
-METHODS = ("spectral_knn", "kmeans", "dense_rbf")
+METHODS = ("spectral_knn", "spectral_knn_exact", "kmeans", "dense_rbf")
 
 
 def make_bank(num_shapes: int, dim: int, num_clusters: int, seed: int = 0):
@@ -47,6 +51,18 @@ def _status_kb(field: str) -> int:
     raise RuntimeError(f"{field} not in /proc/self/status")
 
 
+def knn_recall(bank, approx, queries: int = 1000, seed: int = 1) -> float:
+    """Mean fraction of the true k nearest neighbours (brute force) that ``approx`` holds,
+    over ``queries`` random rows."""
+    import numpy as np
+
+    k = approx.shape[1]
+    q = np.random.default_rng(seed).choice(len(bank), min(queries, len(bank)), replace=False)
+    d2 = (bank ** 2).sum(1)[None, :] - 2 * bank[q] @ bank.T
+    true = np.argpartition(d2, k - 1, axis=1)[:, :k]
+    return float(np.mean([len(set(a) & set(b)) / k for a, b in zip(approx[q], true, strict=True)]))
+
+
 def worker(method: str, num_shapes: int, dim: int, num_clusters: int) -> None:
     from sklearn.metrics import adjusted_rand_score
 
@@ -55,11 +71,17 @@ def worker(method: str, num_shapes: int, dim: int, num_clusters: int) -> None:
     bank, truth = make_bank(num_shapes, dim, num_clusters)
     if method == "dense_rbf":
         from naive_reference import dense_rbf_spectral as fn
+    elif method == "spectral_knn_exact":
+        fn = functools.partial(clustering.spectral_knn, neighbor_search="exact")
     else:
         fn = getattr(clustering, method)
     extra = {}
-    if method == "spectral_knn":
+    if method.startswith("spectral_knn"):
         extra["eigen_solver"] = clustering.choose_eigen_solver(num_shapes, num_clusters)
+        ivf = method == "spectral_knn" and num_shapes >= clustering.IVF_MIN_SHAPES
+        extra["neighbor_search"] = "ivf" if ivf else "exact"
+        if ivf:  # untimed: recall of the true 10 nearest over 1,000 sampled rows
+            extra["knn_recall"] = knn_recall(bank, clustering.ivf_knn(bank, 10))
     try:
         Path("/proc/self/clear_refs").write_text("5")  # reset the peak-RSS mark
     except OSError:

@@ -52,5 +52,6 @@ def test_benchmark_quick_prints_json_rows(script):
         assert rows[1]["d_mean_abs_diff"] > 0
         assert rows[1]["d_pearson"] > 0.99 and rows[1]["g_cosine_min"] > 0.99
     if script == "bench_clustering.py":
-        assert {r["method"] for r in rows[1:]} == {"dense_rbf", "spectral_knn", "kmeans"}
+        methods = {r["method"] for r in rows[1:]}
+        assert methods == {"dense_rbf", "spectral_knn", "spectral_knn_exact", "kmeans"}
         assert all(r["ari"] >= 0.95 and r["peak_mb"] >= 0 for r in rows[1:])

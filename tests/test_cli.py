@@ -90,3 +90,18 @@ def test_optuna_search_runs_and_reports_best(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     best = (tmp_path / "outputs" / "optuna" / "optimization_results.yaml").read_text()
     assert "loss.alpha" in best and "best_value" in best
+
+
+def test_cpu_bf16_run_says_whether_this_cpu_has_native_bf16(tmp_path):
+    """trainer=cpu_bf16 trains (bf16-mixed) and, exactly on CPUs that only emulate bf16,
+    warns at the start that it is slower than float32."""
+    from distinct.runtime import native_cpu_bf16
+
+    fast = [a for a in FAST if not a.startswith("trainer.max_epochs")]
+    proc = run([*fast, "trainer=cpu_bf16", "trainer.max_epochs=1",
+                "hydra.run.dir=outputs/run"], tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = proc.stdout + proc.stderr
+    warned = "trainer.precision=bf16-mixed: this CPU has no native bfloat16" in out
+    assert warned == (not native_cpu_bf16())
+    assert (tmp_path / "outputs" / "run" / "checkpoints" / "last.ckpt").is_file()

@@ -1,11 +1,15 @@
 import numpy as np
 import pytest
+from sklearn.metrics import adjusted_rand_score
 
 from distinct.clustering import (
+    IVF_MIN_SHAPES,
     _has_module,
     agglomerative,
     choose_eigen_solver,
     cluster_sizes,
+    exact_knn,
+    ivf_knn,
     kmeans,
     knn_affinity,
     spectral_knn,
@@ -160,3 +164,82 @@ def test_knn_affinity_is_symmetric_sparse_connectivity():
     assert set(np.unique(a.data)) <= {0.5, 1.0}
     assert np.allclose(a.diagonal(), 1.0)  # every shape is its own neighbour
     assert (a.getnnz(axis=1) >= 5).all()
+
+
+
+def _brute_force_knn(x, k):
+    d2 = ((x[:, None, :] - x[None, :, :]) ** 2).sum(-1)
+    return np.argsort(d2, axis=1, kind="stable")[:, :k], np.sqrt(np.maximum(d2, 0))
+
+
+def test_exact_knn_matches_brute_force():
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(300, 24)) * rng.uniform(0.1, 3.0, size=24)  # tie-free, unequal scales
+    ref, _ = _brute_force_knn(x, 7)
+    got = exact_knn(x, 7)
+    assert got.shape == (300, 7)
+    assert all(set(a) == set(b) for a, b in zip(got, ref, strict=True))
+
+
+@pytest.mark.parametrize("cells, probes", [(1, 1), (20, 20), (20, 4), (300, 2)])
+def test_ivf_knn_is_exact_when_it_probes_every_row_and_close_otherwise(cells, probes):
+    """One cell, or probing every cell, is the exact search (the same neighbours as brute
+    force); a partial probe misses few neighbours; a cell per row widens its probes until
+    they hold k rows."""
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(300, 16))
+    ref, d = _brute_force_knn(x, 6)
+    got = ivf_knn(x, 6, num_cells=cells, num_probes=probes, seed=0)
+    assert got.shape == (300, 6) and got.dtype == np.int64
+    assert all(len(set(row)) == 6 for row in got)  # distinct neighbours
+    recall = np.mean([len(set(a) & set(b)) / 6 for a, b in zip(got, ref, strict=True)])
+    if cells == 1 or probes == cells:
+        assert recall == 1.0
+    else:  # every returned neighbour is a real row at its true distance; most are the nearest
+        assert recall >= 0.5
+        assert (np.take_along_axis(d, got, 1).max(1) >= np.sort(d, 1)[:, 5] - 1e-6).all()
+    assert (got == np.arange(300)[:, None]).any(1).all()  # every row is its own neighbour
+
+
+def test_ivf_knn_recall_on_clustered_bank():
+    """Unit vectors around 8 centres (the geometry of a memory bank): the default cells and
+    probes find >= 99 % of the true 10 nearest neighbours."""
+    rng = np.random.default_rng(6)
+    centres = rng.normal(size=(8, 32))
+    x = centres[rng.integers(0, 8, 4000)] + 0.3 * rng.normal(size=(4000, 32))
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    got = ivf_knn(x, 10)
+    ref = exact_knn(x, 10)
+    recall = np.mean([len(set(a) & set(b)) / 10 for a, b in zip(got, ref, strict=True)])
+    assert recall >= 0.99, recall
+
+
+def test_ivf_knn_rejects_bad_sizes():
+    x = np.random.default_rng(0).normal(size=(30, 4))
+    for kwargs, name in [(dict(n_neighbors=0), "n_neighbors"), (dict(n_neighbors=31), "n_neighbors"),
+                         (dict(n_neighbors=3, num_cells=31), "num_cells")]:
+        with pytest.raises(ValueError, match=name):
+            ivf_knn(x, **kwargs)
+
+
+def test_knn_affinity_matches_scikit_learn_graph():
+    """The exact graph is scikit-learn's kneighbors_graph, symmetrised; the inverted-file
+    graph equals it on well-separated blobs; "auto" switches at IVF_MIN_SHAPES."""
+    from sklearn.neighbors import kneighbors_graph
+
+    x, _ = blobs()
+    ref = kneighbors_graph(x, 6, include_self=True)
+    ref = (0.5 * (ref + ref.T)).astype(np.float32)
+    assert abs(knn_affinity(x, 6, "exact") - ref).max() == 0
+    assert abs(knn_affinity(x, 6, "auto") - ref).max() == 0  # 60 < IVF_MIN_SHAPES: exact
+    assert len(x) < IVF_MIN_SHAPES
+    with pytest.raises(ValueError, match="neighbor_search"):
+        knn_affinity(x, 6, "hnsw")
+
+
+def test_spectral_knn_with_inverted_file_graph_recovers_clusters():
+    x, y = blobs(n_per=200, dim=16, k=5, seed=2)
+    labels = spectral_knn(x, 5, neighbor_search="ivf")
+    assert adjusted_rand_score(y, labels) >= 0.95
+    with pytest.raises(ValueError, match="neighbor_search"):
+        spectral_knn(x, 5, neighbor_search="annoy")

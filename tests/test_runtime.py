@@ -49,3 +49,42 @@ def test_keep_freed_memory_avoids_page_faults_of_reallocation():
     assert applied
     assert kept_faults < default_faults / 4
 
+
+
+def test_check_bf16_speed_warns_on_emulated_cpus(monkeypatch, caplog):
+    """An emulated-bf16 CPU gets a warning naming the setting and the float32 way out; a
+    native one and a GPU device get none. The capability probe answers a bool here."""
+    import logging
+
+    from distinct import runtime
+
+    assert isinstance(runtime.native_cpu_bf16(), bool)
+    monkeypatch.setattr(runtime, "native_cpu_bf16", lambda: False)
+    with caplog.at_level(logging.WARNING, logger="distinct.runtime"):
+        assert runtime.check_bf16_speed("cpu", "trainer=cpu_bf16") is False
+    assert "trainer=cpu_bf16" in caplog.text and "no native bfloat16" in caplog.text
+    assert "float32" in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="distinct.runtime"):
+        assert runtime.check_bf16_speed("cuda", "precision=bf16") is True
+        monkeypatch.setattr(runtime, "native_cpu_bf16", lambda: True)
+        assert runtime.check_bf16_speed("cpu", "precision=bf16") is True
+    assert caplog.text == ""
+
+
+def test_detector_warns_for_emulated_bf16(monkeypatch, caplog):
+    """Detector(precision="bf16") on an emulated-bf16 CPU says so when it is built."""
+    import logging
+
+    from distinct import runtime
+    from distinct.detector import Detector
+    from distinct.models.attention import CBAMAttention
+    from distinct.models.backbones import PointNetBackbone
+    from distinct.models.network import DistinctNet
+
+    monkeypatch.setattr(runtime, "native_cpu_bf16", lambda: False)
+    backbone = PointNetBackbone(out_channels=8, local_mlp=(8,), global_mlp=(8,), seg_mlp=(8,))
+    net = DistinctNet(backbone, CBAMAttention(8))
+    with caplog.at_level(logging.WARNING, logger="distinct.runtime"):
+        Detector(net, num_points=64, precision="bf16")
+    assert "precision=bf16" in caplog.text

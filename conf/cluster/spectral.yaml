@@ -10,3 +10,5 @@ method:
   _target_: distinct.clustering.spectral_knn
   _partial_: true
   n_neighbors: 10
+  eigen_solver: auto       # auto (by size) | dense | arpack | lobpcg | amg
+  neighbor_search: auto    # auto (exact below 20,000 shapes, then ivf) | exact | ivf

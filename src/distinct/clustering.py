@@ -15,7 +15,8 @@ import numpy as np
 import sklearn
 from scipy import sparse
 from sklearn.cluster import AgglomerativeClustering, KMeans, SpectralClustering, kmeans_plusplus
-from sklearn.neighbors import kneighbors_graph
+from sklearn.metrics import pairwise_distances_argmin
+from sklearn.neighbors import NearestNeighbors
 
 
 def _check(bank: np.ndarray, num_clusters: int) -> np.ndarray:
@@ -60,13 +61,93 @@ def choose_eigen_solver(num_shapes: int, num_clusters: int) -> str:
     return "amg" if _has_module("pyamg") else "lobpcg"
 
 
-def knn_affinity(bank: np.ndarray, n_neighbors: int) -> sparse.csr_matrix:
+NEIGHBOR_SEARCHES = ("auto", "exact", "ivf")
+# From this many shapes the kNN graph comes from the inverted-file search: the exact brute
+# force is quadratic (100,000 x 128: 66 s of the 88 s re-clustering on a 2-core AVX2 CPU).
+IVF_MIN_SHAPES = 20000
+
+
+def exact_knn(bank: np.ndarray, n_neighbors: int) -> np.ndarray:
+    """``(S, k)`` indices of the ``k`` nearest rows of every row (itself included), by
+    scikit-learn's chunked brute force (256 MB working memory)."""
+    with sklearn.config_context(working_memory=256):
+        return NearestNeighbors(n_neighbors=n_neighbors).fit(bank).kneighbors(
+            bank, return_distance=False)
+
+
+def ivf_knn(bank: np.ndarray, n_neighbors: int, num_cells: int | None = None,
+            num_probes: int = 12, seed: int = 0) -> np.ndarray:
+    """Approximate ``(S, k)`` nearest-neighbour indices (itself included) by an inverted file.
+
+    k-means (scikit-learn, on a subsample of 64 rows per cell) splits the rows into
+    ``num_cells`` cells (default ``sqrt(S)``); the rows of a cell are compared exactly
+    (float32 GEMM) with every row of the ``num_probes`` cells whose centres are nearest to
+    that cell's centre (itself first), so the cost is ``S * num_probes * S / num_cells``
+    distances instead of ``S^2``. A neighbour is missed only when it lies outside those
+    cells. Recall of the true 10 nearest on 100,000 clustered 128-d unit vectors: 1.00 with
+    12 probes (0.98 with 8), and the re-clustering takes 22 s instead of 87 s with the exact
+    graph (2-core AVX2 CPU; ``benchmarks/bench_clustering.py`` reports both). On
+    unstructured data (uniform random) recall drops (0.5 in 32 dims), which only matters
+    where there are no clusters to find.
+    """
+    x = np.ascontiguousarray(bank, dtype=np.float32)
+    num, k = len(x), int(n_neighbors)
+    if not 1 <= k <= num:
+        raise ValueError(f"n_neighbors must be in [1, {num}], got {n_neighbors}")
+    cells = int(num_cells or max(1, round(np.sqrt(num))))
+    if not 1 <= cells <= num:
+        raise ValueError(f"num_cells must be in [1, {num}], got {num_cells}")
+    probes = max(1, min(int(num_probes), cells))
+    rng = np.random.default_rng(seed)
+    train = x[rng.choice(num, size=min(num, 64 * cells), replace=False)]
+    centres = KMeans(n_clusters=cells, n_init=1, max_iter=20, random_state=seed).fit(
+        train).cluster_centers_.astype(np.float32)
+    cell = pairwise_distances_argmin(x, centres)
+    order = np.argsort(cell, kind="stable")
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(cell, minlength=cells))])
+    centre_d2 = ((centres[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
+    np.fill_diagonal(centre_d2, -1.0)  # a cell probes itself first, even beside a twin
+    nearest_cells = np.argsort(centre_d2, axis=1, kind="stable")
+    half_sq = 0.5 * np.einsum("ij,ij->i", x, x)
+    out = np.empty((num, k), dtype=np.int64)
+    for c in range(cells):
+        queries = order[bounds[c]:bounds[c + 1]]
+        if len(queries) == 0:
+            continue
+        probed, total = [], 0
+        for other in nearest_cells[c]:  # the probes, widened until they hold k rows
+            probed.append(order[bounds[other]:bounds[other + 1]])
+            total += len(probed[-1])
+            if len(probed) >= probes and total >= k:
+                break
+        cand = np.concatenate(probed)
+        # x.y - |y|^2 / 2 = (|x|^2 - |x - y|^2) / 2: largest = nearest
+        scores = x[queries] @ x[cand].T - half_sq[cand]
+        top = np.argpartition(-scores, k - 1, axis=1)[:, :k] if k < len(cand) else \
+            np.broadcast_to(np.arange(len(cand)), (len(queries), len(cand)))
+        out[queries] = cand[top]
+    return out
+
+
+def knn_affinity(bank: np.ndarray, n_neighbors: int,
+                 neighbor_search: str = "auto") -> sparse.csr_matrix:
     """Symmetrised 0/1 kNN connectivity ``0.5 (A + A^T)`` (self included), float32 CSR.
 
-    The neighbour search is chunked (256 MB working memory), so memory stays linear in S.
+    ``neighbor_search``: ``"exact"`` (:func:`exact_knn`), ``"ivf"`` (:func:`ivf_knn`,
+    approximate) or ``"auto"``: exact below :data:`IVF_MIN_SHAPES` shapes. Memory stays
+    linear in S either way.
     """
-    with sklearn.config_context(working_memory=256):
-        graph = kneighbors_graph(bank, n_neighbors, include_self=True)
+    if neighbor_search not in NEIGHBOR_SEARCHES:
+        raise ValueError(f"cluster.method.neighbor_search must be one of {NEIGHBOR_SEARCHES}, "
+                         f"got {neighbor_search!r}")
+    num = len(bank)
+    if neighbor_search == "auto":
+        neighbor_search = "ivf" if num >= IVF_MIN_SHAPES else "exact"
+    search = ivf_knn if neighbor_search == "ivf" else exact_knn
+    cols = search(bank, n_neighbors).ravel()
+    rows = np.repeat(np.arange(num), n_neighbors)
+    graph = sparse.csr_matrix((np.ones(len(cols), dtype=np.float32), (rows, cols)),
+                              shape=(num, num))
     return (0.5 * (graph + graph.T)).astype(np.float32).tocsr()
 
 
@@ -76,6 +157,7 @@ def spectral_knn(
     seed: int = 0,
     n_neighbors: int = 10,
     eigen_solver: str = "auto",
+    neighbor_search: str = "auto",
 ) -> np.ndarray:
     """Spectral clustering on a sparse, symmetrised k-nearest-neighbour affinity graph.
 
@@ -83,6 +165,8 @@ def spectral_knn(
     same quality on our data; ``cluster_qr`` label assignment is deterministic.
     ``eigen_solver``: one of :data:`SPECTRAL_SOLVERS`; ``"auto"`` picks by size with
     :func:`choose_eigen_solver` (``benchmarks/bench_clustering.py`` measures them).
+    ``neighbor_search``: how the graph's neighbours are found (:func:`knn_affinity`: exact
+    below :data:`IVF_MIN_SHAPES` shapes, an approximate inverted file from there).
     """
     bank = _check(bank, num_clusters)
     if eigen_solver not in SPECTRAL_SOLVERS:
@@ -94,7 +178,7 @@ def spectral_knn(
     if eigen_solver == "amg" and not _has_module("pyamg"):
         raise ValueError("cluster.method.eigen_solver=amg needs pyamg: pip install 'distinct[amg]'")
     n_neighbors = max(1, min(n_neighbors, len(bank) - 1))
-    affinity = knn_affinity(bank, n_neighbors)
+    affinity = knn_affinity(bank, n_neighbors, neighbor_search)
     if eigen_solver == "dense":
         # dense eigensolver input: also valid when C is close to S
         affinity, eigen_solver = affinity.astype(np.float64).toarray(), "arpack"

@@ -32,6 +32,7 @@ from distinct.distinctiveness import (
 from distinct.models.network import DistinctNet
 from distinct.module import CHECKPOINT_KEY
 from distinct.projection import project_to_vertices
+from distinct.runtime import check_bf16_speed
 
 PRECISIONS = ("fp32", "bf16")
 
@@ -159,6 +160,8 @@ class Detector:
             raise ValueError(f"precision={precision!r}: choose one of {', '.join(PRECISIONS)}")
         self.precision = precision
         self.device = torch.device(device)
+        if precision == "bf16":
+            check_bf16_speed(self.device, "precision=bf16")
         self.net = net.to(self.device).eval()
         self.num_points = int(num_points)
         self.centroids = centroids

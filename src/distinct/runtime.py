@@ -1,4 +1,5 @@
-"""Process-level CPU speed settings (allocator behaviour), applied by ``train.py``.
+"""Process-level CPU speed settings (allocator behaviour, bfloat16 support), used by
+``train.py``, ``predict.py`` and :class:`~distinct.detector.Detector`.
 
 glibc's malloc serves every block above its mmap threshold (128 KiB, adapting up to
 32 MiB) with a fresh ``mmap`` and returns it with ``munmap`` when freed.  A PointNet++
@@ -8,6 +9,11 @@ train step allocates and frees tens of activations of 8-70 MB, so every step pag
 blocks from its heap and keep freed memory for reuse, the behaviour tcmalloc gives via
 ``LD_PRELOAD`` but without preloading anything.  The cost: the process keeps its peak heap
 (memory is not returned to the OS until exit).  No-op (returns ``False``) outside glibc.
+
+bfloat16 autocast on the CPU is only fast where the CPU computes in bf16 (AVX512-BF16 or
+AMX: recent Intel Xeons, AMD Zen 4+).  Elsewhere oneDNN emulates every bf16 GEMM, which is
+an order of magnitude *slower* than float32 (a pointnet2 train step on a 2-core AVX2 AMD
+EPYC: 11x, benchmarks/README.md); :func:`check_bf16_speed` says so before a run starts.
 """
 
 from __future__ import annotations
@@ -15,8 +21,13 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import functools
+import logging
 
-__all__ = ["keep_freed_memory"]
+import torch
+
+__all__ = ["check_bf16_speed", "keep_freed_memory", "native_cpu_bf16"]
+
+log = logging.getLogger(__name__)
 
 # mallopt parameters (malloc.h)
 _M_TRIM_THRESHOLD = -1
@@ -62,3 +73,28 @@ def keep_freed_memory(enable: bool = True) -> bool:
     if not enable and hasattr(libc, "malloc_trim"):
         libc.malloc_trim(0)
     return ok
+
+
+def native_cpu_bf16() -> bool:
+    """Whether this CPU computes bfloat16 GEMMs natively (AVX512-BF16 / AMX), as oneDNN
+    reports it; ``False`` when torch cannot tell."""
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+
+
+def check_bf16_speed(device: str | torch.device, what: str) -> bool:
+    """Warn when bfloat16 autocast is asked for on a CPU that only emulates it.
+
+    ``what`` names the setting in the message (``"trainer=cpu_bf16"``, ``"precision=bf16"``).
+    Returns whether bf16 is fast on ``device`` (always ``True`` off the CPU: GPUs decide for
+    themselves). The run goes on in bf16 either way: the results are valid, only slow.
+    """
+    if torch.device(device).type != "cpu" or native_cpu_bf16():
+        return True
+    log.warning("%s: this CPU has no native bfloat16 (no AVX512-BF16 / AMX; torch's CPU "
+                "capability: %s), so every bf16 GEMM is emulated and the run is about 10x "
+                "slower than in float32; drop %s to run in float32.", what,
+                torch.backends.cpu.get_cpu_capability(), what)
+    return False

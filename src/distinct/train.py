@@ -131,9 +131,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
     from distinct.evaluation.report import final_report
 
     t0 = time.perf_counter()
-    if cfg.get("keep_freed_memory"):
-        from distinct.runtime import keep_freed_memory
+    from distinct.runtime import check_bf16_speed, keep_freed_memory
 
+    if cfg.get("keep_freed_memory"):
         keep_freed_memory()
     run_dir = Path(cfg.paths.output_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -175,6 +175,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
         callbacks.append(instantiate(cfg.bn_schedule))
     trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=logger,
                                      plugins=[AtomicCheckpointIO()])
+    if str(trainer.precision).startswith("bf16"):
+        check_bf16_speed(trainer.strategy.root_device, f"trainer.precision={trainer.precision}")
     if logger:
         logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
     fit_or_explain(trainer, module, datamodule, ckpt_path, run_dir)
