@@ -214,6 +214,21 @@ def test_ivf_knn_recall_on_clustered_bank():
     assert recall >= 0.99, recall
 
 
+def test_ivf_knn_on_a_collapsed_bank_stays_chunked_and_valid():
+    """Nearly identical rows (a collapsed memory bank) put most rows in a few cells; the
+    search scores them in chunks of the working memory and still returns true neighbours."""
+    rng = np.random.default_rng(7)
+    x = np.ones((2000, 8)) + 1e-3 * rng.normal(size=(2000, 8))
+    x[:20] += rng.normal(size=(20, 8))  # a few outliers
+    got = ivf_knn(x, 5, working_memory_mb=0)  # one query row at a time
+    whole = ivf_knn(x, 5)  # same sets as unchunked, up to float near-ties of the GEMMs
+    assert np.mean([set(a) == set(b) for a, b in zip(got, whole, strict=True)]) >= 0.99
+    assert all(len(set(row)) == 5 for row in got)
+    ref, _ = _brute_force_knn(x, 5)
+    recall = np.mean([len(set(a) & set(b)) / 5 for a, b in zip(got, ref, strict=True)])
+    assert recall >= 0.9, recall
+
+
 def test_ivf_knn_rejects_bad_sizes():
     x = np.random.default_rng(0).normal(size=(30, 4))
     for kwargs, name in [(dict(n_neighbors=0), "n_neighbors"), (dict(n_neighbors=31), "n_neighbors"),

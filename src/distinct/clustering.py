@@ -76,7 +76,7 @@ def exact_knn(bank: np.ndarray, n_neighbors: int) -> np.ndarray:
 
 
 def ivf_knn(bank: np.ndarray, n_neighbors: int, num_cells: int | None = None,
-            num_probes: int = 12, seed: int = 0) -> np.ndarray:
+            num_probes: int = 12, seed: int = 0, working_memory_mb: int = 256) -> np.ndarray:
     """Approximate ``(S, k)`` nearest-neighbour indices (itself included) by an inverted file.
 
     k-means (scikit-learn, on a subsample of 64 rows per cell) splits the rows into
@@ -85,10 +85,11 @@ def ivf_knn(bank: np.ndarray, n_neighbors: int, num_cells: int | None = None,
     that cell's centre (itself first), so the cost is ``S * num_probes * S / num_cells``
     distances instead of ``S^2``. A neighbour is missed only when it lies outside those
     cells. Recall of the true 10 nearest on 100,000 clustered 128-d unit vectors: 1.00 with
-    12 probes (0.98 with 8), and the re-clustering takes 22 s instead of 87 s with the exact
-    graph (2-core AVX2 CPU; ``benchmarks/bench_clustering.py`` reports both). On
+    12 probes (0.98 with 8), and the re-clustering takes 25 s instead of 82 s with the exact
+    graph (same run, 2-core AVX2 CPU; ``benchmarks/bench_clustering.py`` reports both). On
     unstructured data (uniform random) recall drops (0.5 in 32 dims), which only matters
-    where there are no clusters to find.
+    where there are no clusters to find. Scores are computed ``working_memory_mb`` at a time,
+    so memory stays linear in S even when one cell holds most rows.
     """
     x = np.ascontiguousarray(bank, dtype=np.float32)
     num, k = len(x), int(n_neighbors)
@@ -108,7 +109,6 @@ def ivf_knn(bank: np.ndarray, n_neighbors: int, num_cells: int | None = None,
     centre_d2 = ((centres[:, None, :] - centres[None, :, :]) ** 2).sum(-1)
     np.fill_diagonal(centre_d2, -1.0)  # a cell probes itself first, even beside a twin
     nearest_cells = np.argsort(centre_d2, axis=1, kind="stable")
-    half_sq = 0.5 * np.einsum("ij,ij->i", x, x)
     out = np.empty((num, k), dtype=np.int64)
     for c in range(cells):
         queries = order[bounds[c]:bounds[c + 1]]
@@ -121,11 +121,19 @@ def ivf_knn(bank: np.ndarray, n_neighbors: int, num_cells: int | None = None,
             if len(probed) >= probes and total >= k:
                 break
         cand = np.concatenate(probed)
-        # x.y - |y|^2 / 2 = (|x|^2 - |x - y|^2) / 2: largest = nearest
-        scores = x[queries] @ x[cand].T - half_sq[cand]
-        top = np.argpartition(-scores, k - 1, axis=1)[:, :k] if k < len(cand) else \
-            np.broadcast_to(np.arange(len(cand)), (len(queries), len(cand)))
-        out[queries] = cand[top]
+        # distances are translation invariant: relative to the cell's centre the dot-product
+        # form loses no float32 precision to a large common offset (a collapsed bank)
+        keys = (x[cand] - centres[c]).T.copy()
+        key_half_sq = 0.5 * np.einsum("ij,ij->j", keys, keys)
+        # a cell may hold most rows (a collapsed bank): score <= working_memory_mb at a time
+        rows = max(1, (int(working_memory_mb) << 20) // (4 * len(cand)))
+        for start in range(0, len(queries), rows):
+            chunk = queries[start:start + rows]
+            # x.y - |y|^2 / 2 = (|x|^2 - |x - y|^2) / 2: largest = nearest
+            scores = (x[chunk] - centres[c]) @ keys - key_half_sq
+            top = np.argpartition(-scores, k - 1, axis=1)[:, :k] if k < len(cand) else \
+                np.broadcast_to(np.arange(len(cand)), (len(chunk), len(cand)))
+            out[chunk] = cand[top]
     return out
 
 
