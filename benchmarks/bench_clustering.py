@@ -78,9 +78,9 @@ def worker(method: str, num_shapes: int, dim: int, num_clusters: int) -> None:
     extra = {}
     if method.startswith("spectral_knn"):
         extra["eigen_solver"] = clustering.choose_eigen_solver(num_shapes, num_clusters)
-        ivf = method == "spectral_knn" and num_shapes >= clustering.IVF_MIN_SHAPES
-        extra["neighbor_search"] = "ivf" if ivf else "exact"
-        if ivf:  # untimed: recall of the true 10 nearest over 1,000 sampled rows
+        extra["neighbor_search"] = ("exact" if method == "spectral_knn_exact"
+                                    else clustering.choose_neighbor_search(num_shapes))
+        if extra["neighbor_search"] == "ivf":  # untimed: recall of the true 10 nearest
             extra["knn_recall"] = knn_recall(bank, clustering.ivf_knn(bank, 10))
     try:
         Path("/proc/self/clear_refs").write_text("5")  # reset the peak-RSS mark

@@ -7,6 +7,7 @@ from distinct.clustering import (
     _has_module,
     agglomerative,
     choose_eigen_solver,
+    choose_neighbor_search,
     cluster_sizes,
     exact_knn,
     ivf_knn,
@@ -166,7 +167,6 @@ def test_knn_affinity_is_symmetric_sparse_connectivity():
     assert (a.getnnz(axis=1) >= 5).all()
 
 
-
 def _brute_force_knn(x, k):
     d2 = ((x[:, None, :] - x[None, :, :]) ** 2).sum(-1)
     return np.argsort(d2, axis=1, kind="stable")[:, :k], np.sqrt(np.maximum(d2, 0))
@@ -195,9 +195,9 @@ def test_ivf_knn_is_exact_when_it_probes_every_row_and_close_otherwise(cells, pr
     recall = np.mean([len(set(a) & set(b)) / 6 for a, b in zip(got, ref, strict=True)])
     if cells == 1 or probes == cells:
         assert recall == 1.0
-    else:  # every returned neighbour is a real row at its true distance; most are the nearest
+    else:  # most are the nearest, and the misses are nearly as near
         assert recall >= 0.5
-        assert (np.take_along_axis(d, got, 1).max(1) >= np.sort(d, 1)[:, 5] - 1e-6).all()
+        assert np.take_along_axis(d, got, 1).mean() <= 1.1 * np.sort(d, 1)[:, :6].mean()
     assert (got == np.arange(300)[:, None]).any(1).all()  # every row is its own neighbour
 
 
@@ -248,6 +248,8 @@ def test_knn_affinity_matches_scikit_learn_graph():
     assert abs(knn_affinity(x, 6, "exact") - ref).max() == 0
     assert abs(knn_affinity(x, 6, "auto") - ref).max() == 0  # 60 < IVF_MIN_SHAPES: exact
     assert len(x) < IVF_MIN_SHAPES
+    assert choose_neighbor_search(IVF_MIN_SHAPES - 1) == "exact"
+    assert choose_neighbor_search(IVF_MIN_SHAPES) == "ivf"
     with pytest.raises(ValueError, match="neighbor_search"):
         knn_affinity(x, 6, "hnsw")
 

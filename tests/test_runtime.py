@@ -50,7 +50,6 @@ def test_keep_freed_memory_avoids_page_faults_of_reallocation():
     assert kept_faults < default_faults / 4
 
 
-
 def test_check_bf16_speed_warns_on_emulated_cpus(monkeypatch, caplog):
     """An emulated-bf16 CPU gets a warning naming the setting and the float32 way out; a
     native one and a GPU device get none. The capability probe answers a bool here."""

@@ -67,6 +67,12 @@ NEIGHBOR_SEARCHES = ("auto", "exact", "ivf")
 IVF_MIN_SHAPES = 20000
 
 
+def choose_neighbor_search(num_shapes: int) -> str:
+    """The search ``knn_affinity(neighbor_search="auto")`` uses: ``"exact"`` below
+    :data:`IVF_MIN_SHAPES` shapes, ``"ivf"`` from there."""
+    return "ivf" if num_shapes >= IVF_MIN_SHAPES else "exact"
+
+
 def exact_knn(bank: np.ndarray, n_neighbors: int) -> np.ndarray:
     """``(S, k)`` indices of the ``k`` nearest rows of every row (itself included), by
     scikit-learn's chunked brute force (256 MB working memory)."""
@@ -150,7 +156,7 @@ def knn_affinity(bank: np.ndarray, n_neighbors: int,
                          f"got {neighbor_search!r}")
     num = len(bank)
     if neighbor_search == "auto":
-        neighbor_search = "ivf" if num >= IVF_MIN_SHAPES else "exact"
+        neighbor_search = choose_neighbor_search(num)
     search = ivf_knn if neighbor_search == "ivf" else exact_knn
     cols = search(bank, n_neighbors).ravel()
     rows = np.repeat(np.arange(num), n_neighbors)

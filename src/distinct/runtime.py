@@ -13,7 +13,7 @@ blocks from its heap and keep freed memory for reuse, the behaviour tcmalloc giv
 bfloat16 autocast on the CPU is only fast where the CPU computes in bf16 (AVX512-BF16 or
 AMX: recent Intel Xeons, AMD Zen 4+).  Elsewhere oneDNN emulates every bf16 GEMM, which is
 an order of magnitude *slower* than float32 (a pointnet2 train step on a 2-core AVX2 AMD
-EPYC: 11x, benchmarks/README.md); :func:`check_bf16_speed` says so before a run starts.
+EPYC: 10.3x, benchmarks/README.md); :func:`check_bf16_speed` says so before a run starts.
 """
 
 from __future__ import annotations
