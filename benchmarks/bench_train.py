@@ -28,6 +28,18 @@ variant's time over the default's (> 1: slower than the default):
 * ``naive``: the naive PointNet++ SSG port of ``naive_reference.py`` (Conv2d layout, ops
   inside autograd, python-loop FPS, sort-based ball query) + the same CBAM, SSG configs;
   ``speedup`` = naive / default.
+
+``triplet_step`` rows time the real training step (``DistinctModule.training_step`` with
+the joint loss, backward, Adam) on ``--triplets`` triplets of clouds: the default (one
+network pass over the concatenated ``3 x triplets`` clouds) against ``separate``
+(``separate_passes=true``: one pass per cloud type, BatchNorm statistics per type, as the
+authors' code), interleaved.
+
+Train-step rows also carry ``gflop_per_cloud`` (the step's matrix-product and convolution
+FLOPs as ``torch.utils.flop_counter`` counts them, forward + backward) and ``gflops`` (that
+over the measured time), and a ``gemm_peak`` row gives the machine's float32 GEMM rate
+(best of 3 products of 4096 x 4096 matrices): ``gflop_per_cloud / peak`` is the time
+floor of a step if every GEMM ran at the square-matrix rate.
 """
 
 from __future__ import annotations
@@ -49,9 +61,11 @@ from naive_reference import NaivePointNet2SSG
 from omegaconf import OmegaConf
 
 from distinct import ops
+from distinct.losses import JointLoss
 from distinct.models.attention import CBAMAttention
 from distinct.models.backbones import pointnet
 from distinct.models.network import DistinctNet
+from distinct.module import DistinctModule
 from distinct.runtime import keep_freed_memory
 
 CONF = _common.ROOT / "conf"
@@ -138,6 +152,57 @@ def train_step(net: torch.nn.Module, x: torch.Tensor, context=contextlib.nullcon
     return step
 
 
+def triplet_step(net: DistinctNet, batch: dict[str, torch.Tensor], separate: bool,
+                 num_clusters: int = 10) -> Callable[[], None]:
+    """``DistinctModule.training_step`` + backward + Adam on a triplet batch."""
+    module = DistinctModule(net, JointLoss(), torch.optim.Adam, separate_passes=separate)
+    module.log = lambda *args, **kwargs: None  # no trainer attached
+    gen = torch.Generator().manual_seed(0)
+    centroids = torch.randn(num_clusters, net.feature_dim, generator=gen)
+    centroids = torch.nn.functional.normalize(centroids, dim=1)
+    module.set_clusters(centroids.numpy(), (torch.arange(len(batch["index"])) % num_clusters)
+                        .numpy())
+    opt = torch.optim.Adam(net.parameters())
+    net.train()
+
+    def step() -> None:
+        module.training_step(batch, 0).backward()
+        opt.step()
+        opt.zero_grad(set_to_none=True)
+
+    return step
+
+
+def triplet_batch(triplets: int, points: int) -> dict[str, torch.Tensor]:
+    clouds = unit_clouds(3 * triplets, points, seed=2).split(triplets)
+    batch = dict(zip(("anchor", "positive", "negative"), clouds, strict=True))
+    batch["index"] = torch.arange(triplets)
+    batch["neg_index"] = (torch.arange(triplets) + 1) % triplets
+    return batch
+
+
+def step_gflop(step: Callable[[], None]) -> float:
+    """GFLOP of one call of ``step`` (mm / addmm / bmm / conv, forward + backward)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        step()
+    return counter.get_total_flops() / 1e9
+
+
+def gemm_peak(size: int = 4096, repeats: int = 3) -> float:
+    """Seconds of the fastest of ``repeats`` float32 products of ``size x size`` matrices."""
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    torch.mm(a, b)
+    return min(_timed(lambda: torch.mm(a, b)) for _ in range(repeats))
+
+
+def _timed(fn: Callable[[], object]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
 def inference(net: torch.nn.Module, x: torch.Tensor, context=contextlib.nullcontext,
               bf16: bool = False):
     net.eval()
@@ -197,6 +262,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--backbones", nargs="*", default=None,
                         help="backbone config names (default: every conf/backbone/*.yaml)")
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--triplets", type=int, default=16,
+                        help="triplets per triplet_step row (the data configs' batch_size)")
     parser.add_argument("--bf16", action="store_true", help="also time bf16 autocast steps")
     parser.add_argument("--no-naive", action="store_true", help="skip the naive port")
     parser.add_argument("--no-train", action="store_true", help="inference rows only")
@@ -207,12 +274,15 @@ def main(argv: list[str] | None = None) -> None:
         torch.set_num_threads(args.threads)
     names = args.backbones or sorted(p.stem for p in (CONF / "backbone").glob("*.yaml"))
     if args.quick:
-        args.batch, args.points, args.repeats = 2, [256], 1
+        args.batch, args.points, args.repeats, args.triplets = 2, [256], 1, 2
         args.infer_points, args.infer_batches = 256, [1, 2]
         names = args.backbones or ["pointnet", "pointnet2_local"]
     keep_freed_memory(True)  # what train.py does (keep_freed_memory: true)
     torch.manual_seed(0)
     machine("train")
+    size = 256 if args.quick else 4096
+    seconds = gemm_peak(size)
+    emit(bench="gemm_peak", size=size, seconds=seconds, gflops=2 * size**3 / seconds / 1e9)
     for name in names:
         net = network(build(name))
         naive = None if args.no_naive else naive_for(name)
@@ -229,9 +299,23 @@ def main(argv: list[str] | None = None) -> None:
             if naive is not None:
                 fns["naive"] = train_step(naive, x)
             fns["glibc_malloc"] = train_step(net, x, glibc_malloc)
+            gflop = {k: step_gflop(fns[k]) / args.batch for k in ("default", "naive") if k in fns}
             sec = interleaved(fns, args.repeats)
-            emit_rows("train_step", name, points, args.batch,
-                      {k: v / args.batch * 1e3 for k, v in sec.items()}, params=params)
+            ms = {k: v / args.batch * 1e3 for k, v in sec.items()}
+            extra = dict(params=params, gflop_per_cloud=gflop["default"],
+                         gflops=gflop["default"] / ms["default"] * 1e3)
+            if "naive" in gflop:
+                extra.update(naive_gflop_per_cloud=gflop["naive"],
+                             naive_gflops=gflop["naive"] / ms["naive"] * 1e3)
+            emit_rows("train_step", name, points, args.batch, ms, **extra)
+        if not args.no_train:
+            batch = triplet_batch(args.triplets, args.points[0])
+            fns = {"default": triplet_step(net, batch, separate=False),
+                   "separate": triplet_step(net, batch, separate=True)}
+            sec = interleaved(fns, args.repeats)
+            emit_rows("triplet_step", name, args.points[0], 3 * args.triplets,
+                      {k: v / (3 * args.triplets) * 1e3 for k, v in sec.items()},
+                      triplets=args.triplets)
         for batch in args.infer_batches:
             x = unit_clouds(batch, args.infer_points, seed=1)
             fns = {"default": inference(net, x)}

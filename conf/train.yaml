@@ -48,6 +48,10 @@ render:                    # TensorBoard images of a few shapes coloured by d
   num_shapes: 4
   reduce: ${evaluate.reduce}
 
+separate_passes: false     # true: one forward per cloud type (anchor, positive, negative), so
+                           # BatchNorm statistics are per type, as the authors' code; false: one
+                           # pass over their concat (shared statistics): same quality, 2-7 %
+                           # faster steps (dgcnn, pointnet2_msg: 1.2x slower; benchmarks/README.md)
 checkpoint_every_n_epochs: 1
 keep_freed_memory: true    # glibc malloc keeps freed activations (no mmap + page faults per
                            # step): ~1.4x faster CPU steps; distinct.runtime.keep_freed_memory

@@ -15,7 +15,7 @@ DATA = ROOT.parent / "shared" / "data" / "modelnet10" / "train.h5"
 
 EXPECTED = {
     "bench_ops.py": {"fps", "ball_query", "knn", "three_nn_interpolate"},
-    "bench_train.py": {"train_step", "inference"},
+    "bench_train.py": {"gemm_peak", "train_step", "triplet_step", "inference"},
     "bench_clustering.py": {"clustering"},
     "bench_epoch.py": {"epoch"},
     "bench_precision.py": {"precision"},
@@ -45,6 +45,14 @@ def test_benchmark_quick_prints_json_rows(script):
     if script in ("bench_ops.py", "bench_train.py"):
         # the naive references ran in the same process and gave a ratio
         assert any("speedup" in r for r in rows[1:])
+    if script == "bench_train.py":
+        steps = [r for r in rows if r["bench"] == "train_step" and r["variant"] == "default"]
+        assert all(r["gflop_per_cloud"] > 0 and r["gflops"] > 0 for r in steps)
+        # the naive port does not split its first Linear per point: more FLOPs per cloud
+        assert all(r["naive_gflop_per_cloud"] > r["gflop_per_cloud"]
+                   for r in steps if "naive_gflop_per_cloud" in r)
+        triplets = {(r["backbone"], r["variant"]) for r in rows if r["bench"] == "triplet_step"}
+        assert {v for _, v in triplets} == {"default", "separate"}
     if script == "bench_ops.py":
         fps = [r for r in rows if r["bench"] == "fps" and r.get("start") == "first"]
         assert all(r["covering_ratio"] == pytest.approx(1.0) for r in fps)  # exact FPS

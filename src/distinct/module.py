@@ -39,6 +39,14 @@ class DistinctModule(L.LightningModule):
         scheduler: partial LR scheduler, called with the optimiser (stepped every step), or None.
         config: the resolved network/data settings, stored in every checkpoint (key
             ``"distinct"``) so that :class:`distinct.detector.Detector` can rebuild the network.
+        separate_passes: run the network once per cloud type (anchor, positive, negative), so
+            every BatchNorm normalises each type with its own batch statistics and updates its
+            running statistics once per type, as the authors' code (three model calls per
+            step); ``False``: one pass over their concatenation (statistics shared by all
+            three, the default: the same quality on the synthetic default over three seeds
+            and 2-7 % faster steps for five of the seven backbones on a 2-core CPU, 1.2x
+            slower for dgcnn and pointnet2_msg; ``benchmarks/bench_train.py``
+            ``triplet_step`` rows).
     """
 
     def __init__(
@@ -48,6 +56,7 @@ class DistinctModule(L.LightningModule):
         optimizer: Callable[..., torch.optim.Optimizer],
         scheduler: Callable[..., object] | None = None,
         config: dict | None = None,
+        separate_passes: bool = False,
     ) -> None:
         super().__init__()
         self.net = net
@@ -55,6 +64,7 @@ class DistinctModule(L.LightningModule):
         self.optimizer_factory = optimizer
         self.scheduler_factory = scheduler
         self.config = config or {}
+        self.separate_passes = bool(separate_passes)
         self.centroids: Tensor | None = None
         self.assignments: Tensor | None = None
 
@@ -75,8 +85,11 @@ class DistinctModule(L.LightningModule):
             raise RuntimeError("no clusters yet: DistinctModule needs a ReclusterCallback")
         names = self.clouds
         b = batch["anchor"].shape[0]
-        out = self.net(torch.cat([batch[n] for n in names]))  # one pass: shared BatchNorm stats
-        outputs = {_OUTPUT_NAME[n]: g for n, g in zip(names, out["g"].split(b), strict=True)}
+        if self.separate_passes:  # BatchNorm statistics per cloud type
+            gs = [self.net(batch[n])["g"] for n in names]
+        else:  # one pass: BatchNorm statistics shared by the cloud types
+            gs = self.net(torch.cat([batch[n] for n in names]))["g"].split(b)
+        outputs = {_OUTPUT_NAME[n]: g for n, g in zip(names, gs, strict=True)}
         terms = self.criterion(outputs, batch, self.centroids, self.assignments)
         loss = terms["loss"]
         # stop before the optimiser step spreads NaN to the weights; under DDP every rank

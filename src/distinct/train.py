@@ -63,6 +63,7 @@ def build_module(cfg: DictConfig) -> L.LightningModule:
         optimizer=instantiate(cfg.optim),
         scheduler=instantiate(cfg.scheduler) if cfg.get("scheduler") else None,
         config=checkpoint_config(cfg),
+        separate_passes=cfg.get("separate_passes", False),
     )
 
 
