@@ -101,6 +101,7 @@ def test_separate_and_joint_passes_differ_only_by_the_statistics():
 
 
 def test_config_switch(tmp_path):
-    for overrides, want in (([], False), (["separate_passes=true"], True)):
+    for overrides, want in (([], False), (["separate_passes=true"], True),
+                            (["experiment=paper"], True)):
         cfg = compose_config(["backbone=pointnet", *overrides], tmp_path)
         assert build_module(cfg).separate_passes is want

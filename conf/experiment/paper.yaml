@@ -2,7 +2,8 @@
 # The paper's full setting: PointCNN backbone (the authors' sizes, 0.48 M parameters with
 # CBAM), joint loss, CBAM, spectral (RBF, the authors' gamma=1), 2,048 points, batch 50,
 # 200 epochs, Adam 0.01 with the code's decay (x0.7 every 200k samples, conf/train.yaml),
-# SO(3) augmentation.
+# SO(3) augmentation, one network pass per cloud type (the code's per-type BatchNorm
+# statistics).
 defaults:
   - override /backbone: pointcnn
   - override /attention: cbam
@@ -16,4 +17,5 @@ data:
     rotation: so3
 trainer:
   max_epochs: 200
+separate_passes: true
 checkpoint_every_n_epochs: 50
