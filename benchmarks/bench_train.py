@@ -27,7 +27,10 @@ variant's time over the default's (> 1: slower than the default):
   (``DistinctNet(eval_chunk_points=8192)``; off by default);
 * ``naive``: the naive PointNet++ SSG port of ``naive_reference.py`` (Conv2d layout, ops
   inside autograd, python-loop FPS, sort-based ball query) + the same CBAM, SSG configs;
-  ``speedup`` = naive / default.
+  ``speedup`` = naive / default (on every variant's row: naive / that variant);
+* ``naive_glibc`` (train steps): the naive port with glibc's malloc defaults, i.e. as its
+  users run it (the process otherwise runs with distinct's ``keep_freed_memory``, which the
+  ``naive`` row then borrows); ``speedup_glibc`` = naive_glibc / that row.
 
 ``triplet_step`` rows time the real training step (``DistinctModule.training_step`` with
 the joint loss, backward, Adam) on ``--triplets`` triplets of clouds: the default (one
@@ -216,7 +219,8 @@ def inference(net: torch.nn.Module, x: torch.Tensor, context=contextlib.nullcont
 
 
 def interleaved(fns: dict[str, Callable[[], None]], repeats: int,
-                rewarm: frozenset = frozenset({"glibc_malloc"})) -> dict[str, float]:
+                rewarm: frozenset = frozenset({"glibc_malloc", "naive_glibc"})
+                ) -> dict[str, float]:
     """Median seconds of each fn over ``repeats`` rounds; one call of each per round.
 
     Every fn is called once untimed first; after a ``rewarm`` variant (one that changes
@@ -242,13 +246,23 @@ def emit_rows(bench: str, name: str, points: int, batch: int, ms: dict[str, floa
     base = ms["default"]
     row = dict(bench=bench, backbone=name, points=points, batch=batch, variant="default",
                ms_per_cloud=base, **extra)
-    if "naive" in ms:
-        row.update(naive_ms_per_cloud=ms["naive"], speedup=ms["naive"] / base)
+    naives = {k: ms[k] for k in NAIVE_KEYS if k in ms}
+    row.update({f"{k}_ms_per_cloud": v for k, v in naives.items()})
+    row.update(_speedups(naives, base))
     emit(**row)
     for key, value in ms.items():
-        if key not in ("default", "naive"):
+        if key not in ("default", *NAIVE_KEYS):
             emit(bench=bench, backbone=name, points=points, batch=batch, variant=key,
-                 ms_per_cloud=value, ratio=value / base)
+                 ms_per_cloud=value, ratio=value / base, **_speedups(naives, value))
+
+
+NAIVE_KEYS = ("naive", "naive_glibc")
+
+
+def _speedups(naives: dict[str, float], ms: float) -> dict[str, float]:
+    """``speedup`` (naive / ms) and ``speedup_glibc`` (naive_glibc / ms), where timed."""
+    names = {"naive": "speedup", "naive_glibc": "speedup_glibc"}
+    return {names[k]: v / ms for k, v in naives.items()}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -298,6 +312,7 @@ def main(argv: list[str] | None = None) -> None:
                 fns["bf16"] = train_step(net, x, bf16=True)
             if naive is not None:
                 fns["naive"] = train_step(naive, x)
+                fns["naive_glibc"] = train_step(naive, x, glibc_malloc)
             fns["glibc_malloc"] = train_step(net, x, glibc_malloc)
             gflop = {k: step_gflop(fns[k]) / args.batch for k in ("default", "naive") if k in fns}
             sec = interleaved(fns, args.repeats)

@@ -300,6 +300,35 @@ def test_fused_linear_bn_relu_max_matches_unfused_layers(training):
             linear_bn_relu_max(x[:1, :1, :1], w, bn_new)
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.bfloat16, torch.float64])
+def test_max_with_index_matches_torch_max(dtype):
+    """The channels-last max_pool2d path (float32 / bf16) and the fallback give torch.max's
+    values and first-maximum indices, ties and all-negative channels included; the arg-min
+    of mixed-sign BatchNorm channels likewise."""
+    from distinct.models.backbones.pointnet import _select_extremes, max_with_index
+
+    torch.manual_seed(7)
+    y = torch.randn(37, 11, 19).to(dtype)
+    y[:, 6] = y[:, 2]  # ties: the first index wins
+    y[3] = y[3, :1]  # a group whose neighbours are all one row
+    y[:, :, 4] = -y[:, :, 4].abs() - 1  # an all-negative channel
+    for arr in (y, y.transpose(0, 1).contiguous().transpose(0, 1)):  # also non-contiguous
+        val, idx = max_with_index(arr, 1)
+        ref_val, ref_idx = arr.max(1)
+        assert torch.equal(val, ref_val) and torch.equal(idx, ref_idx)
+        assert idx.dtype == torch.int64 and val.shape == (37, 19)
+    pos = torch.rand(19) > 0.5
+    sel, arg = _select_extremes(y, 1, pos, with_index=True)
+    lo_val, lo_idx = y.min(1)
+    hi_val, hi_idx = y.max(1)
+    assert torch.equal(sel, torch.where(pos, hi_val, lo_val))
+    assert torch.equal(arg, torch.where(pos, hi_idx, lo_idx))
+    for flag in (True, False):
+        sel, arg = _select_extremes(y, 1, torch.full((19,), flag), with_index=True)
+        want = y.max(1) if flag else y.min(1)
+        assert torch.equal(sel, want[0]) and torch.equal(arg, want[1])
+
+
 def _unfused(monkeypatch):
     from distinct.models.backbones import pointnet
 

@@ -51,6 +51,12 @@ def test_benchmark_quick_prints_json_rows(script):
         # the naive port does not split its first Linear per point: more FLOPs per cloud
         assert all(r["naive_gflop_per_cloud"] > r["gflop_per_cloud"]
                    for r in steps if "naive_gflop_per_cloud" in r)
+        # the naive port also ran with glibc's malloc defaults; both ratios on every variant
+        for r in (r for r in rows if r["bench"] == "train_step" and r["backbone"] == "pointnet2_local"):
+            assert r["speedup"] > 0 and r["speedup_glibc"] > 0, r
+            if r["variant"] == "default":
+                assert r["naive_glibc_ms_per_cloud"] / r["ms_per_cloud"] == \
+                    pytest.approx(r["speedup_glibc"], rel=1e-2)  # rounded JSON
         triplets = {(r["backbone"], r["variant"]) for r in rows if r["bench"] == "triplet_step"}
         assert {v for _, v in triplets} == {"default", "separate"}
     if script == "bench_ops.py":

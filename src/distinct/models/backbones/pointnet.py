@@ -26,6 +26,7 @@ __all__ = [
     "fold_batchnorm",
     "linear_bn_relu_max",
     "linear_relu",
+    "max_with_index",
     "uses_running_stats",
 ]
 
@@ -254,8 +255,9 @@ class _LinearBNReLUMaxFn(torch.autograd.Function):
             w32 = weight.to(acc)
             if need_w:
                 gram = torch.mm(x2.t(), x2).to(acc)
+                # (sum(dtype=float32) would first copy a bf16 x2 to float32: 6x slower)
                 dw = dw.to(acc) + coef_y[:, None] * torch.mm(w32, gram) \
-                    + const[:, None] * x2.sum(0, dtype=acc)
+                    + const[:, None] * x2.sum(0).to(acc)
             if need_x:
                 dx.addmm_(x2, torch.mm(w32.t(), coef_y[:, None] * w32).to(x2.dtype))
                 dx += torch.mv(w32.t(), const).to(dx.dtype)
@@ -296,12 +298,36 @@ def _select_extremes(y: Tensor, dim: int, pos: Tensor, with_index: bool
             return y.amin(dim), None
         return torch.where(pos, y.amax(dim), y.amin(dim)), None
     if bool(pos.all()):
-        return y.max(dim)
+        return max_with_index(y, dim)
     if not bool(pos.any()):
-        return y.min(dim)
-    hi, arg_hi = y.max(dim)
-    lo, arg_lo = y.min(dim)
+        return _min_with_index(y, dim)
+    hi, arg_hi = max_with_index(y, dim)
+    lo, arg_lo = _min_with_index(y, dim)
     return torch.where(pos, hi, lo), torch.where(pos, arg_hi, arg_lo)
+
+
+def max_with_index(y: Tensor, dim: int) -> tuple[Tensor, Tensor]:
+    """``y.max(dim)`` (values and the index of the first maximum).
+
+    For a contiguous ``(G, K, C)`` CPU tensor reduced over ``K`` this runs as a channels-last
+    ``max_pool2d`` with indices, a kernel vectorised over ``C``: 4-6x faster than
+    ``torch.max`` along a non-last dim (bf16 and float32, ``(4096, 32, 128)``, this 2-core
+    CPU), same values and indices (ties included).
+    """
+    if y.device.type == "cpu" and y.dim() == 3 and dim % 3 == 1 and y.is_contiguous() \
+            and not y.requires_grad and y.dtype in (torch.float32, torch.bfloat16):
+        g, k, c = y.shape
+        val, idx = F.max_pool2d(y.view(g, k, 1, c).permute(0, 3, 1, 2), (k, 1),
+                                return_indices=True)
+        return val.view(g, c), idx.view(g, c)
+    return y.max(dim)
+
+
+def _min_with_index(y: Tensor, dim: int) -> tuple[Tensor, Tensor]:
+    if y.device.type == "cpu":
+        val, idx = max_with_index(y.neg(), dim)
+        return val.neg_(), idx
+    return y.min(dim)
 
 
 def _bn_statistics(y: Tensor, bn: nn.BatchNorm1d, batch_stats: bool,
