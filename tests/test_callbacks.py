@@ -87,6 +87,40 @@ def test_network_initialised_bank(tmp_path):
     assert np.allclose(rec.seen[0]["bank"], expected, atol=1e-4)
 
 
+@pytest.mark.parametrize("precision", ["32-true", "bf16-mixed"])
+def test_bank_refresh_runs_in_the_trainers_precision(tmp_path, precision):
+    """The eval pass that refreshes the bank runs under the trainer's autocast (Lightning does
+    not apply it to callbacks), and the bank stays float32 and matches that pass."""
+    col = load_synthetic("airplanes", num_shapes=8, pool_size=128, seed=0)
+    dm = ShapeDataModule(col, num_points=64, batch_size=4, augmentation=NoAugmentation())
+    net = DistinctNet(PointNetBackbone(out_channels=16, local_mlp=[16], global_mlp=[32],
+                                       seg_mlp=[32]), CBAMAttention(16))
+    seen = []
+    forward = net.forward
+
+    def recording_forward(x):
+        seen.append((net.training, torch.is_autocast_enabled("cpu")))
+        return forward(x)
+
+    net.forward = recording_forward
+    module = DistinctModule(net, JointLoss(), functools.partial(torch.optim.Adam, lr=1e-3))
+    rc = ReclusterCallback(num_clusters=2, method=functools.partial(kmeans, n_init=2))
+    trainer = L.Trainer(max_epochs=1, logger=False, enable_checkpointing=False,
+                        enable_progress_bar=False, enable_model_summary=False,
+                        accelerator="cpu", precision=precision, default_root_dir=tmp_path,
+                        callbacks=[rc])
+    trainer.fit(module, datamodule=dm)
+    bf16 = precision == "bf16-mixed"
+    refresh = [autocast for training, autocast in seen if not training]
+    assert refresh and all(a == bf16 for a in refresh)
+    assert all(a == bf16 for training, a in seen if training)  # as the training steps
+    assert rc.bank.dtype == np.float32 and rc.bank.shape == (8, 16)
+    net.eval()
+    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+        expected = forward(torch.from_numpy(dm.bank_set.all_points()))["g"].float()
+    np.testing.assert_allclose(rc.bank, expected.detach().numpy(), atol=1e-6 if bf16 else 1e-4)
+
+
 def test_state_round_trip_and_mismatch(tmp_path):
     trainer, module, dm, rc, _ = make(tmp_path, epochs=1)
     trainer.fit(module, datamodule=dm)
