@@ -46,13 +46,16 @@ def test_benchmark_quick_prints_json_rows(script):
         # the naive references ran in the same process and gave a ratio
         assert any("speedup" in r for r in rows[1:])
     if script == "bench_train.py":
-        steps = [r for r in rows if r["bench"] == "train_step" and r["variant"] == "default"]
+        steps_all = [r for r in rows if r["bench"] == "train_step"]
+        steps = [r for r in steps_all if r["variant"] == "default"]
         assert all(r["gflop_per_cloud"] > 0 and r["gflops"] > 0 for r in steps)
         # the naive port does not split its first Linear per point: more FLOPs per cloud
         assert all(r["naive_gflop_per_cloud"] > r["gflop_per_cloud"]
                    for r in steps if "naive_gflop_per_cloud" in r)
         # the naive port also ran with glibc's malloc defaults; both ratios on every variant
-        for r in (r for r in rows if r["bench"] == "train_step" and r["backbone"] == "pointnet2_local"):
+        ssg = [r for r in steps_all if r["backbone"] == "pointnet2_local"]
+        assert ssg
+        for r in ssg:
             assert r["speedup"] > 0 and r["speedup_glibc"] > 0, r
             if r["variant"] == "default":
                 assert r["naive_glibc_ms_per_cloud"] / r["ms_per_cloud"] == \

@@ -42,7 +42,7 @@ class Recorder(L.Callback):
         })
 
 
-def make(tmp_path, epochs=2, init_bank="random"):
+def make(tmp_path, epochs=2, init_bank="random", precision="32-true"):
     col = load_synthetic("airplanes", num_shapes=12, pool_size=256, seed=0)
     dm = ShapeDataModule(col, num_points=128, batch_size=4, augmentation=NoAugmentation())
     net = DistinctNet(PointNetBackbone(out_channels=16, local_mlp=[16], global_mlp=[32],
@@ -53,7 +53,8 @@ def make(tmp_path, epochs=2, init_bank="random"):
     rec = Recorder(rc)
     trainer = L.Trainer(max_epochs=epochs, logger=False, enable_checkpointing=False,
                         enable_progress_bar=False, enable_model_summary=False,
-                        default_root_dir=tmp_path, callbacks=[rc, rec])
+                        accelerator="cpu", precision=precision, default_root_dir=tmp_path,
+                        callbacks=[rc, rec])
     return trainer, module, dm, rc, rec
 
 
@@ -91,10 +92,8 @@ def test_network_initialised_bank(tmp_path):
 def test_bank_refresh_runs_in_the_trainers_precision(tmp_path, precision):
     """The eval pass that refreshes the bank runs under the trainer's autocast (Lightning does
     not apply it to callbacks), and the bank stays float32 and matches that pass."""
-    col = load_synthetic("airplanes", num_shapes=8, pool_size=128, seed=0)
-    dm = ShapeDataModule(col, num_points=64, batch_size=4, augmentation=NoAugmentation())
-    net = DistinctNet(PointNetBackbone(out_channels=16, local_mlp=[16], global_mlp=[32],
-                                       seg_mlp=[32]), CBAMAttention(16))
+    trainer, module, dm, rc, _ = make(tmp_path, epochs=1, precision=precision)
+    net = module.net
     seen = []
     forward = net.forward
 
@@ -103,18 +102,12 @@ def test_bank_refresh_runs_in_the_trainers_precision(tmp_path, precision):
         return forward(x)
 
     net.forward = recording_forward
-    module = DistinctModule(net, JointLoss(), functools.partial(torch.optim.Adam, lr=1e-3))
-    rc = ReclusterCallback(num_clusters=2, method=functools.partial(kmeans, n_init=2))
-    trainer = L.Trainer(max_epochs=1, logger=False, enable_checkpointing=False,
-                        enable_progress_bar=False, enable_model_summary=False,
-                        accelerator="cpu", precision=precision, default_root_dir=tmp_path,
-                        callbacks=[rc])
     trainer.fit(module, datamodule=dm)
     bf16 = precision == "bf16-mixed"
     refresh = [autocast for training, autocast in seen if not training]
     assert refresh and all(a == bf16 for a in refresh)
     assert all(a == bf16 for training, a in seen if training)  # as the training steps
-    assert rc.bank.dtype == np.float32 and rc.bank.shape == (8, 16)
+    assert rc.bank.dtype == np.float32 and rc.bank.shape == (12, 16)
     net.eval()
     with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
         expected = forward(torch.from_numpy(dm.bank_set.all_points()))["g"].float()
