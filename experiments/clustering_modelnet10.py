@@ -22,8 +22,9 @@ import torch
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
+from distinct.checkpointing import read_checkpoint
 from distinct.data.sources import load_h5
-from distinct.detector import Detector, read_checkpoint
+from distinct.detector import Detector
 from distinct.evaluation.metrics import cluster_metrics
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -16,8 +16,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from distinct.checkpointing import export_inference_checkpoint
-from distinct.detector import read_checkpoint
+from distinct.checkpointing import export_inference_checkpoint, read_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 SHOWN = ("nmi", "ari", "cluster_acc", "epochs", "num_parameters", "wall_time_s")

@@ -15,8 +15,8 @@ import torch
 from conftest import MODELNET, ROOT, TINY, TINY_SYNTHETIC, compose_config
 
 import distinct.data.sources as sources
+from distinct.checkpointing import CheckpointError
 from distinct.data.sources import ShapeLoadError, load_mesh_folder
-from distinct.detector import CheckpointError
 from distinct.train import train
 
 # every way a file inside a mesh folder can be broken, with the reason we expect

@@ -7,7 +7,8 @@ import pytest
 import torch
 from conftest import TINY, TINY_SYNTHETIC, compose_config
 
-from distinct.detector import CheckpointError, Detector
+from distinct.checkpointing import CheckpointError
+from distinct.detector import Detector
 from distinct.distinctiveness import predict_distinctiveness
 from distinct.train import train
 
@@ -80,8 +81,8 @@ def test_bad_checkpoints_name_the_file(tmp_path, trained):
 
 def test_inference_export_is_small_and_predicts_the_same(tmp_path, trained):
     """export_inference_checkpoint drops the resume state; the Detector output is unchanged."""
-    from distinct.checkpointing import export_inference_checkpoint
-    from distinct.detector import Detector, read_checkpoint
+    from distinct.checkpointing import export_inference_checkpoint, read_checkpoint
+    from distinct.detector import Detector
 
     trained_checkpoint = trained
     slim = export_inference_checkpoint(trained_checkpoint, tmp_path / "slim.ckpt",

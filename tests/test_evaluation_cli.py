@@ -13,8 +13,9 @@ from conftest import CONF, ROOT
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
+from distinct.checkpointing import CheckpointError
 from distinct.classifier import load_classifier
-from distinct.detector import CheckpointError, Detector
+from distinct.detector import Detector
 from distinct.evaluation.app import evaluate
 
 MODELNET = ["data=modelnet10", "data.max_shapes=24", "data.num_points=128",

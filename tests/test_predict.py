@@ -19,9 +19,10 @@ from conftest import MODELNET, ROOT, TINY, TINY_SYNTHETIC, compose_config
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
+from distinct.checkpointing import CheckpointError
 from distinct.data.readers import InputError, find_inputs, read_shapes
 from distinct.data.synthetic import make_synthetic_set
-from distinct.detector import CheckpointError, Detector, cover_indices
+from distinct.detector import Detector, cover_indices
 from distinct.export import write_gallery, write_prediction
 from distinct.predict import run_prediction
 from distinct.projection import project_to_vertices
@@ -366,7 +367,7 @@ def test_cli_default_checkpoint_is_the_shipped_modelnet10_model(tmp_path):
     assert out["vertex_d"].shape == (summary["shapes"][0]["num_vertices"],)
     assert out["vertex_d"].min() == 0 and out["vertex_d"].max() == 1
     assert np.ptp(out["d"]) > 0 and len(np.unique(out["d"])) > 100  # a real, varied score
-    from distinct.detector import read_checkpoint
+    from distinct.checkpointing import read_checkpoint
 
     card = read_checkpoint(ROOT / "pretrained" / "modelnet10_pointcnn_c10.ckpt")["distinct"][
         "model_card"]

@@ -13,12 +13,47 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import torch
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
-from distinct.detector import CheckpointError, read_checkpoint
 from distinct.module import CHECKPOINT_KEY
 
 RESUME_KEYS = ("state_dict", "optimizer_states", "loops", "callbacks")
+
+
+class CheckpointError(ValueError):
+    """A file that is missing, unreadable, or not a distinct checkpoint."""
+
+
+def read_checkpoint(path: str | Path, key: str = CHECKPOINT_KEY, kind: str = "distinct",
+                    hint: str = "train one with `python train.py`") -> dict:
+    """Load a checkpoint safely (tensors and plain containers only) and check it is ours.
+
+    ``key`` is the entry our modules write (``kind`` names it in errors, ``hint`` says how to
+    make one).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{kind} checkpoint not found: {path}")
+    try:
+        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # pickle, zip and unsafe-global errors all mean "not ours"
+        raise CheckpointError(f"{path}: not a readable {kind} checkpoint ({err})") from err
+    if not isinstance(checkpoint, dict) or key not in checkpoint \
+            or "state_dict" not in checkpoint:
+        raise CheckpointError(f"{path}: not a {kind} checkpoint (no '{key}' entry; {hint})")
+    return checkpoint
+
+
+def load_net_weights(net: torch.nn.Module, checkpoint: dict, path: str | Path) -> None:
+    """Load the ``net.*`` weights of a LightningModule checkpoint into ``net``."""
+    weights = {k.removeprefix("net."): v for k, v in checkpoint["state_dict"].items()
+               if k.startswith("net.")}
+    try:
+        net.load_state_dict(weights)
+    except RuntimeError as err:
+        raise CheckpointError(f"{path}: weights do not match the stored network "
+                              f"config ({err})") from err
 
 
 class AtomicCheckpointIO(TorchCheckpointIO):
@@ -53,7 +88,7 @@ class AtomicCheckpointIO(TorchCheckpointIO):
 def check_resume_checkpoint(path: str | Path) -> Path:
     """Fail early and clearly unless ``path`` is a complete distinct training checkpoint.
 
-    Raises :class:`distinct.detector.CheckpointError` for a missing file, a file that is not
+    Raises :class:`CheckpointError` for a missing file, a file that is not
     a (safe) torch checkpoint, a checkpoint of another program, or one without the training
     state (optimiser, loops, memory bank) needed to continue.
     """

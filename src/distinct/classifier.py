@@ -17,7 +17,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
-from distinct.detector import load_net_weights, read_checkpoint
+from distinct.checkpointing import load_net_weights, read_checkpoint
 from distinct.optim import lightning_optimizers
 
 CLASSIFIER_KEY = "distinct_classifier"

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from hydra.utils import instantiate
 
+from distinct.checkpointing import load_net_weights, read_checkpoint
 from distinct.data.readers import InputError, InputShape, check_points, read_shapes
 from distinct.data.sources import sample_mesh_surface, unit_sphere_transform
 from distinct.distinctiveness import (
@@ -35,41 +36,6 @@ from distinct.projection import project_to_vertices
 from distinct.runtime import check_bf16_speed
 
 PRECISIONS = ("fp32", "bf16")
-
-
-class CheckpointError(ValueError):
-    """A file that is missing, unreadable, or not a distinct checkpoint."""
-
-
-def read_checkpoint(path: str | Path, key: str = CHECKPOINT_KEY, kind: str = "distinct",
-                    hint: str = "train one with `python train.py`") -> dict:
-    """Load a checkpoint safely (tensors and plain containers only) and check it is ours.
-
-    ``key`` is the entry our modules write (``kind`` names it in errors, ``hint`` says how to
-    make one).
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"{kind} checkpoint not found: {path}")
-    try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # pickle, zip and unsafe-global errors all mean "not ours"
-        raise CheckpointError(f"{path}: not a readable {kind} checkpoint ({err})") from err
-    if not isinstance(checkpoint, dict) or key not in checkpoint \
-            or "state_dict" not in checkpoint:
-        raise CheckpointError(f"{path}: not a {kind} checkpoint (no '{key}' entry; {hint})")
-    return checkpoint
-
-
-def load_net_weights(net: torch.nn.Module, checkpoint: dict, path: str | Path) -> None:
-    """Load the ``net.*`` weights of a LightningModule checkpoint into ``net``."""
-    weights = {k.removeprefix("net."): v for k, v in checkpoint["state_dict"].items()
-               if k.startswith("net.")}
-    try:
-        net.load_state_dict(weights)
-    except RuntimeError as err:
-        raise CheckpointError(f"{path}: weights do not match the stored network "
-                              f"config ({err})") from err
 
 
 @dataclass

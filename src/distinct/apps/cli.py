@@ -20,7 +20,8 @@ log = logging.getLogger(__name__)
 
 def load_predictor(cfg: DictConfig) -> Predictor:
     """The :class:`~distinct.detector.Detector` of ``cfg.checkpoint``."""
-    from distinct.detector import CheckpointError, Detector
+    from distinct.checkpointing import CheckpointError
+    from distinct.detector import Detector
 
     if cfg.get("checkpoint") in (None, ""):
         raise CheckpointError("checkpoint=<path to last.ckpt> is required (train one with "

@@ -318,8 +318,9 @@ def run_clusters(
     """
     import torch
 
+    from distinct.checkpointing import CheckpointError, read_checkpoint
     from distinct.data.sources import _resolve
-    from distinct.detector import CheckpointError, Detector, read_checkpoint
+    from distinct.detector import Detector
 
     path = _resolve(ckpt)
     state = read_checkpoint(path).get("callbacks", {}).get("ReclusterCallback", {})
