@@ -8,9 +8,9 @@ device: null               # null: cuda when available, else cpu
 rule: null                 # geometric_contrast | network; null: the checkpoint's (train.py's
                            # evaluate.rule when it stored its clustered clouds, else network)
 reduce: null               # max | top3 | l2 | mean | contrast; null: the checkpoint's (max)
-precision: fp32            # fp32 | bf16 (bfloat16 autocast: 1.2-1.5x faster on AMX CPUs,
-                           # 6-8x slower on CPUs without native bf16 (warned);
-                           # d correlation >= 0.9996 with fp32: benchmarks/bench_precision.py)
+precision: fp32            # fp32 | bf16 (bfloat16 autocast: faster on GPUs and CPUs with
+                           # native bf16 (AMX / AVX512-BF16), much slower without (warned);
+                           # agreement with fp32: benchmarks/bench_precision.py)
 progress: true             # progress bar over the input files
 
 predict:

@@ -2,7 +2,7 @@
 defaults:
   - _self_
   - data: airplanes
-  - backbone: pointcnn          # the paper's network; measured best on the synthetic airplanes
+  - backbone: pointcnn          # the paper's network (X-Conv encoder + interpolation decoder)
   - attention: cbam
   - loss: joint
   - cluster: spectral
@@ -50,11 +50,11 @@ render:                    # TensorBoard images of a few shapes coloured by d
 
 separate_passes: false     # true: one forward per cloud type (anchor, positive, negative), so
                            # BatchNorm statistics are per type, as the authors' code; false: one
-                           # pass over their concat (shared statistics): same quality, 2-7 %
-                           # faster steps (dgcnn, pointnet2_msg: 1.2x slower; benchmarks/README.md)
+                           # pass over their concat (shared statistics); quality and speed of
+                           # both: docs/RESULTS.md, docs/performance.md
 checkpoint_every_n_epochs: 1
 keep_freed_memory: true    # glibc malloc keeps freed activations (no mmap + page faults per
-                           # step): ~1.4x faster CPU steps; distinct.runtime.keep_freed_memory
+                           # step): faster CPU steps; distinct.runtime.keep_freed_memory
 
 paths:
   output_dir: ${hydra:runtime.output_dir}

@@ -11,6 +11,9 @@ from hydra.core.global_hydra import GlobalHydra
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
 MODELNET = ROOT.parent / "shared" / "data" / "modelnet10"
+MODELNET_ABSENT = (
+    f"../shared/data/modelnet10 not present: this test reads the real ModelNet10 data "
+    f"(train.h5, test.h5 and meshes/), expected at {MODELNET}")
 
 # small enough for a CPU step in about a second, big enough for every backbone level
 TINY = [
@@ -38,3 +41,17 @@ def compose_config(overrides: list[str], output_dir: Path, return_hydra_config: 
 def _chdir_root(monkeypatch):
     # configs use paths relative to the project root (../shared/data/...), as a user does
     monkeypatch.chdir(ROOT)
+
+
+@pytest.fixture(scope="session")
+def modelnet10() -> Path:
+    """The real ModelNet10 copy (``../shared/data/modelnet10``); skips the test when absent.
+
+    Request it as an argument or with ``@pytest.mark.usefixtures("modelnet10")`` in every test
+    (or fixture) that reads the real data, so a checkout without ``../shared`` skips those
+    tests with a clear reason instead of erroring.
+    """
+    needed = [MODELNET / "train.h5", MODELNET / "test.h5", MODELNET / "meshes"]
+    if not all(p.exists() for p in needed):
+        pytest.skip(MODELNET_ABSENT)
+    return MODELNET

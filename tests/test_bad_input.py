@@ -37,7 +37,7 @@ GOOD = [("chair", "chair_0002.off"), ("chair", "chair_0007.off"),
 
 
 @pytest.fixture
-def mesh_folder(tmp_path):
+def mesh_folder(tmp_path, modelnet10):
     root = tmp_path / "meshes"
     for cls, name in GOOD:
         (root / cls).mkdir(parents=True, exist_ok=True)

@@ -94,6 +94,7 @@ def test_normalize_unit_sphere():
     assert np.isclose(np.linalg.norm(p, axis=1).max(), 1)
 
 
+@pytest.mark.usefixtures("modelnet10")
 def test_load_modelnet_h5():
     col = load_h5(f"{MODELNET}/test.h5", max_shapes=5)
     assert col.points.shape == (5, 2048, 3) and col.points.dtype == np.float32
@@ -101,6 +102,7 @@ def test_load_modelnet_h5():
     assert col.names[0] and col.has_labels
 
 
+@pytest.mark.usefixtures("modelnet10")
 def test_h5_max_shapes_spans_the_file_not_its_first_class():
     col = load_h5(f"{MODELNET}/train.h5", max_shapes=50)  # the file is sorted by class
     assert len(col) == 50 and len(np.unique(col.labels)) == 10

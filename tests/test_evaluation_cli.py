@@ -38,7 +38,7 @@ def evaluate_in_process(overrides, output_dir):
 
 
 @pytest.fixture(scope="module")
-def checkpoints(tmp_path_factory):
+def checkpoints(tmp_path_factory, modelnet10):
     """A tiny ModelNet10 classifier and a tiny distinct checkpoint (train.py CLI)."""
     root = tmp_path_factory.mktemp("cli")
     paths = {}

@@ -93,7 +93,7 @@ def test_collect_metrics(tmp_path):
     assert proc.returncode != 0 and "c: no metrics.json" in proc.stderr
 
 
-@pytest.mark.skipif(not (MODELNET / "meshes").is_dir(), reason="shared ModelNet10 meshes absent")
+@pytest.mark.usefixtures("modelnet10")  # skips when ../shared/data is absent
 def test_gallery_on_real_meshes(tmp_path):
     proc = script("gallery.py", "--limit", "1", "--samplings", "1", "--figures",
                   str(tmp_path / "fig"), "--page", str(tmp_path / "gallery.md"),

@@ -11,7 +11,7 @@ MESHES = Path("../shared/data/modelnet10/meshes")
 
 
 @pytest.fixture
-def small_folder(tmp_path):
+def small_folder(tmp_path, modelnet10):
     """Two classes x two real ModelNet meshes, in root/<class>/<split>/ layout."""
     root = tmp_path / "meshes"
     for cls in ("chair", "toilet"):

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import torch
 import trimesh
-from conftest import MODELNET, ROOT, TINY, TINY_SYNTHETIC, compose_config
+from conftest import MODELNET, MODELNET_ABSENT, ROOT, TINY, TINY_SYNTHETIC, compose_config
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
@@ -30,8 +30,17 @@ from distinct.rendering import refine_for_display, render_point_views, values_to
 from distinct.train import train
 
 MESHES = MODELNET / "meshes"
-CHAIR = sorted((MESHES / "chair" / "test").glob("*.off"))[0]
-TOILET = sorted((MESHES / "toilet" / "test").glob("*.off"))[0]
+
+
+def _first_test_mesh(cls: str):
+    """The first real ModelNet10 test mesh of a class (a placeholder path when the data is
+    absent: every test that reads it requests the ``modelnet10`` fixture, which skips)."""
+    files = sorted((MESHES / cls / "test").glob("*.off"))
+    return files[0] if files else MESHES / cls / "test" / f"{cls}_absent.off"
+
+
+CHAIR = _first_test_mesh("chair")
+TOILET = _first_test_mesh("toilet")
 
 
 @pytest.fixture(scope="module")
@@ -86,6 +95,7 @@ def write_every_format(folder):
     return expected
 
 
+@pytest.mark.usefixtures("modelnet10")
 def test_each_input_format_loads(tmp_path):
     expected = write_every_format(tmp_path / "in")
     assert {p.name for p in find_inputs(tmp_path / "in")} == set(expected)
@@ -147,6 +157,7 @@ def test_unsupported_empty_and_nan_inputs(tmp_path):
 # ---------------------------------------------------------------- projection and rendering
 
 
+@pytest.mark.usefixtures("modelnet10")
 def test_projection_matches_brute_force_average():
     mesh = chair_mesh()
     rng = np.random.default_rng(0)
@@ -178,6 +189,7 @@ def test_refinement_interpolates_a_linear_field_exactly():
     np.testing.assert_allclose(area.sum(), 50.0)
 
 
+@pytest.mark.usefixtures("modelnet10")
 def test_render_draws_mesh_triangles_and_points():
     mesh = chair_mesh()
     values = np.linspace(0, 1, len(mesh.vertices))
@@ -222,6 +234,7 @@ def test_cloud_average_is_minmax_of_mean_raw_in_input_order(n, samplings):
     np.testing.assert_allclose(pred.raw, (x - centre[0]) / scale, atol=1e-5)
 
 
+@pytest.mark.usefixtures("modelnet10")
 def test_mesh_prediction_in_input_coordinates(detector):
     mesh = chair_mesh()
     pred = detector.predict(CHAIR, samplings=2, num_points=256)
@@ -235,6 +248,7 @@ def test_mesh_prediction_in_input_coordinates(detector):
     assert np.isclose(np.linalg.norm(pred.g), 1, atol=1e-5)
 
 
+@pytest.mark.usefixtures("modelnet10")
 def test_test_time_averaging_is_the_mean_of_single_passes(detector):
     passes = [detector.predict(TOILET, samplings=1, seed=s).vertex_raw for s in (5, 6, 7)]
     averaged = detector.predict(TOILET, samplings=3, seed=5)
@@ -272,6 +286,7 @@ def test_reduce_and_bad_arguments(detector, tmp_path):
 # ---------------------------------------------------------------- exports
 
 
+@pytest.mark.usefixtures("modelnet10")
 def test_ply_reloads_with_one_colour_per_vertex_from_vertex_d(detector, tmp_path):
     pred = detector.predict(CHAIR)
     files = write_prediction(pred, tmp_path)
@@ -314,6 +329,7 @@ def run_cli(args, cwd):
                           capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.usefixtures("modelnet10")
 def test_cli_on_a_folder_writes_everything_and_a_gallery(ckpt, tmp_path):
     folder = tmp_path / "in"
     for cls, mesh in (("chair", CHAIR), ("toilet", TOILET)):
@@ -345,6 +361,7 @@ def test_cli_on_a_folder_writes_everything_and_a_gallery(ckpt, tmp_path):
     assert "broken.ply" in page
 
 
+@pytest.mark.usefixtures("modelnet10")
 def test_cli_default_out_is_the_hydra_run_dir(ckpt, tmp_path):
     proc = run_cli([f"ckpt={ckpt}", f"input={CHAIR}", "export.outputs=[npz,png]",
                     "hydra.run.dir=outputs/predict/run"], tmp_path)
@@ -355,6 +372,7 @@ def test_cli_default_out_is_the_hydra_run_dir(ckpt, tmp_path):
     assert (run_dir / ".hydra" / "config.yaml").is_file()
 
 
+@pytest.mark.usefixtures("modelnet10")
 def test_cli_default_checkpoint_is_the_shipped_modelnet10_model(tmp_path):
     """No ckpt=: the pretrained/ model (found from any working directory) scores a mesh."""
     proc = run_cli([f"input={CHAIR}", "export.outputs=[npz]", "out=o"], tmp_path)
@@ -376,6 +394,8 @@ def test_cli_default_checkpoint_is_the_shipped_modelnet10_model(tmp_path):
 
 def bad_case(case, ckpt, tmp_path):
     """Overrides for one kind of bad input, and the text the error must name."""
+    if case not in ("missing", "unsupported", "empty_mesh", "empty_folder") and not CHAIR.exists():
+        pytest.skip(MODELNET_ABSENT)  # these cases score a real ModelNet10 chair
     if case == "missing":
         return [f"ckpt={ckpt}", f"input={tmp_path / 'nope.off'}"], "nope.off"
     if case == "unsupported":

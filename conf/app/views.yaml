@@ -15,8 +15,8 @@ views:
   patch_diameter: 1.0      # crop diameter in scene units (~1 m, the size of a trained object)
   patch_cover: 0.6         # every point within patch_cover * radius of a patch centre
   points_per_patch: 2048
-  scene_normalize: true    # one min-max of the merged raw scores over the scene (false: per patch;
-                           # measured: AUROC on the objects 0.80 vs 0.53, README)
+  scene_normalize: true    # one min-max of the merged raw scores over the scene (false: per patch,
+                           # which stretches bare-floor patches to the full range; docs/RESULTS.md)
   num_points: 40000        # dense scene samples that patches are cut from
   num_visibility_points: 20000
   num_cameras: 50          # uniform on the upper hemisphere

@@ -1,5 +1,5 @@
-# PointNet++ SSG at CPU-friendly widths (about 0.49 M parameters, ~4x faster than pointnet2
-# on a 2-core CPU at 1,024 points): the embedded default's backbone.
+# PointNet++ SSG at CPU-friendly widths (about 0.49 M parameters; step times against the
+# other backbones: docs/performance.md).
 defaults:
   - pointnet2
   - _self_

@@ -1,7 +1,7 @@
 # PointNet++ SSG without the global level (features stay local: receptive field = the last
-# radius, like the paper's PointCNN encoder), at CPU-friendly widths: ~0.11 M parameters,
-# ~3 s per epoch of the default on a 2-core CPU. The embedded default's backbone: with a
-# global level every point's feature knows the shape's type and d spreads over the shape.
+# radius, like the paper's PointCNN encoder), at CPU-friendly widths: ~0.11 M parameters, the
+# fastest backbone. Without a global level d stays local: with one, every point's feature
+# knows the shape's type and d spreads over the shape.
 defaults:
   - pointnet2
   - _self_

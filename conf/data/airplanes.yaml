@@ -8,8 +8,8 @@ num_eval_shapes: 32        # held-out shapes (another generator seed) for gt_aur
 pool_size: 2048            # points pre-sampled per shape; clouds are subsets
 frame: null                # shared | unit_sphere | null (the family's: shared, mix: unit_sphere)
 num_points: 1024
-max_epochs: 50             # trainer.max_epochs default: the types cluster by epoch 20-45
-                           # (30 left seed 2 unclustered; docs/core-findings.md, session 6)
+max_epochs: 50             # trainer.max_epochs default: long enough for the two types to
+                           # cluster (docs/core-findings.md)
 batch_size: 16
 num_workers: 0
 num_classes: 2
