@@ -24,10 +24,14 @@ projection:                # sampled points -> mesh vertices
   radius: null             # ... or of all samples within this radius (unit-sphere units)
 
 export:
-  outputs: [npz, txt, ply, png]
+  outputs: [npz, txt, ply, png, html]  # html: <name>.html 3-D view + plotly.min.js once
   txt_value: d             # d (normalised) | raw (the authors' .txt files hold raw)
-  up: z                    # the data's up axis, for the PNG views (ModelNet: z)
+  up: z                    # the data's up axis for the PNG and 3-D views (ModelNet: z);
+                           # z | y | x | auto (y when the shape looks y-up); with z, a
+                           # shape that looks y-up is logged as a warning
   max_faces: 40000         # triangles drawn per PNG view (long ones split for display)
+  view_faces: 6000         # triangles of a mesh's 3-D view (decimated for display)
+  view_points: 6000        # points of a cloud's 3-D view (subsampled for display)
 
 paths:
   output_dir: ${hydra:runtime.output_dir}

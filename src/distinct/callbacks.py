@@ -327,11 +327,13 @@ class DistinctivenessRenderCallback(Callback):
 
     def render_final(self, trainer: L.Trainer, arrays: dict, rule: str) -> None:
         """Render the final report's d (``arrays``: ``points``, ``d``, ``names``) of a few
-        shapes, spread over the collection, as ``final_d/<name>``."""
+        shapes, spread over the collection, as ``final_d/<name>`` images and as coloured
+        point clouds of TensorBoard's mesh plugin, ``final_d_3d/<name>``."""
         tb = _tensorboard(trainer)
         if tb is None or self.num_shapes <= 0:
             return
         from distinct.rendering import render_point_views
+        from distinct.viewer import add_point_clouds
 
         n = min(self.num_shapes, len(arrays["points"]))
         for i in np.linspace(0, len(arrays["points"]) - 1, n).round().astype(int):
@@ -339,6 +341,8 @@ class DistinctivenessRenderCallback(Callback):
             fig = render_point_views(arrays["points"][i], arrays["d"][i],
                                      title=f"{name}: d ({rule})")
             tb.add_figure(f"final_d/{name}", fig, trainer.current_epoch)
+            add_point_clouds(tb, "final_d_3d", arrays["points"][i][None], arrays["d"][i][None],
+                             [name], trainer.current_epoch)
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         last = trainer.current_epoch + 1 == trainer.max_epochs

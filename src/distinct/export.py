@@ -2,22 +2,26 @@
 
 ``<name>.npz`` (arrays), ``<name>.txt`` (``x y z d``, the authors' layout),
 ``<name>_colored.ply`` (mesh with per-vertex colours, or coloured points),
-``<name>.png`` (three views and a colorbar) and, for many shapes, ``index.html``.
+``<name>.png`` (three views and a colorbar), ``<name>.html`` (interactive 3-D view, see
+:mod:`distinct.viewer`) and, for many shapes, ``index.html``.
 Colours: red = most distinctive on ``coolwarm`` (see :mod:`distinct.rendering`).
 """
 
 from __future__ import annotations
 
 import html
+import os
 from collections.abc import Sequence
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
 from distinct.detector import Prediction
-from distinct.rendering import CMAP, render_point_views, values_to_colors
+from distinct.rendering import CMAP, render_point_views, resolve_up_axis, values_to_colors
+from distinct.viewer import write_shape_page
 
-OUTPUT_KINDS = ("npz", "txt", "ply", "png")
+OUTPUT_KINDS = ("npz", "txt", "ply", "png", "html")
 
 
 def write_npz(pred: Prediction, path: Path) -> Path:
@@ -78,9 +82,13 @@ def write_png(pred: Prediction, path: Path, up: str = "z", dpi: int = 100,
 
 
 def write_prediction(pred: Prediction, out_dir: Path, kinds: Sequence[str] = OUTPUT_KINDS,
-                     txt_value: str = "d", up: str = "z", max_faces: int = 40000
-                     ) -> dict[str, Path]:
-    """Every requested output of one shape into ``out_dir``; returns kind -> path."""
+                     txt_value: str = "d", up: str = "z", max_faces: int = 40000,
+                     view_faces: int = 6000, view_points: int = 6000) -> dict[str, Path]:
+    """Every requested output of one shape into ``out_dir``; returns kind -> path.
+
+    ``up``: the data's up axis for the PNG and the 3-D view, ``auto`` to detect it (see
+    :func:`~distinct.rendering.resolve_up_axis`); ``view_faces`` / ``view_points``: the
+    display budget of the 3-D view."""
     unknown = set(kinds) - set(OUTPUT_KINDS)
     if unknown:
         raise ValueError(f"unknown output kinds {sorted(unknown)}; choose from {OUTPUT_KINDS}")
@@ -93,21 +101,45 @@ def write_prediction(pred: Prediction, out_dir: Path, kinds: Sequence[str] = OUT
         written["txt"] = write_txt(pred, stem.with_name(f"{pred.name}.txt"), txt_value)
     if "ply" in kinds:
         written["ply"] = write_colored_ply(pred, stem.with_name(f"{pred.name}_colored.ply"))
+    if "png" in kinds or "html" in kinds:
+        up = resolve_up_axis(pred.mesh if pred.is_mesh else pred.points, up, pred.name)
     if "png" in kinds:
         written["png"] = write_png(pred, stem.with_name(f"{pred.name}.png"), up=up,
                                    max_faces=max_faces)
+    if "html" in kinds:
+        written["html"] = write_shape_page(pred, stem.with_name(f"{pred.name}.html"), up=up,
+                                           max_faces=view_faces, max_points=view_points)
     return written
 
 
-def write_gallery(out_dir: Path, entries: Sequence[tuple[str, str]], checkpoint: str,
+def _href(file_name: str) -> str:
+    # percent-encode the file's bytes (names from non-UTF-8 file names carry surrogates)
+    return html.escape(quote(os.fsencode(file_name)), quote=True)
+
+
+def write_gallery(out_dir: Path, entries: Sequence[tuple], checkpoint: str,
                   title: str = "distinct predictions", notes: Sequence[str] = ()) -> Path:
-    """``index.html`` showing every ``(name, png file name)`` with its name and the
-    checkpoint used (``notes``: extra lines, e.g. the settings or skipped files)."""
-    cards = "\n".join(
-        f'<figure><a href="{html.escape(png, quote=True)}"><img src="{html.escape(png, quote=True)}"'
-        f' alt="{html.escape(name, quote=True)}" loading="lazy"></a>'
-        f"<figcaption>{html.escape(name)}</figcaption></figure>"
-        for name, png in entries)
+    """``index.html`` showing every ``(name, png file name[, 3-D page file name])`` with its
+    name and the checkpoint used (``notes``: extra lines, e.g. the settings or skipped
+    files). With 3-D pages (:mod:`distinct.viewer`), a card opens its shape in the viewer
+    frame beside the cards; a None png or page is left out."""
+    pages = [e[2] if len(e) > 2 else None for e in entries]
+    cards = []
+    for (name, png, *_), page in zip(entries, pages, strict=True):
+        img = (f'<img src="{html.escape(png, quote=True)}" alt="{html.escape(name, quote=True)}"'
+               f' loading="lazy">' if png else f"<span>{html.escape(name)}</span>")
+        link = (f'<a href="{_href(page)}" target="viewer">{img}</a>' if page
+                else f'<a href="{html.escape(png, quote=True)}">{img}</a>' if png else img)
+        more = f' · <a href="{_href(page)}" target="_blank">page</a>' if page else ""
+        more += f' · <a href="{html.escape(png, quote=True)}">png</a>' if page and png else ""
+        cards.append(f"<figure>{link}<figcaption>{html.escape(name)}{more}</figcaption>"
+                     "</figure>")
+    cards = "\n".join(cards)
+    first = next((p for p in pages if p), None)
+    viewer = (f'<iframe name="viewer" src="{_href(first)}" title="3-D view"></iframe>'
+              if first else "")
+    how = (" Click a shape to turn and zoom it in the 3-D view on the right (colour: d, raw"
+           " score or curvature; the slider greys out d below it)." if first else "")
     extra = "".join(f"<p>{html.escape(n)}</p>" for n in notes)
     page = f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
@@ -116,11 +148,15 @@ body {{ font-family: sans-serif; margin: 1em; }}
 figure {{ display: inline-block; margin: 0.4em; text-align: center; }}
 img {{ width: 520px; border: 1px solid #ddd; }}
 figcaption {{ font-size: 0.9em; }}
-</style></head><body>
+body.with-viewer {{ margin-right: 52vw; }}
+iframe {{ position: fixed; top: 0; right: 0; width: 50vw; height: 100vh; border: 0;
+          border-left: 1px solid #ddd; }}
+</style></head><body{' class="with-viewer"' if first else ""}>
 <h1>{html.escape(title)}</h1>
 <p>checkpoint: <code>{html.escape(checkpoint)}</code>; {len(entries)} shapes;
-colour: distinctiveness, blue = 0 to red = 1 (most distinctive).</p>
+colour: distinctiveness, blue = 0 to red = 1 (most distinctive).{how}</p>
 {extra}
+{viewer}
 {cards}
 </body></html>
 """

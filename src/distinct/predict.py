@@ -117,7 +117,9 @@ def run_prediction(cfg: DictConfig) -> dict:
             t1 = time.perf_counter()
             written = write_prediction(pred, out_dir, kinds=list(cfg.export.outputs),
                                        txt_value=cfg.export.txt_value, up=cfg.export.up,
-                                       max_faces=int(cfg.export.max_faces))
+                                       max_faces=int(cfg.export.max_faces),
+                                       view_faces=int(cfg.export.view_faces),
+                                       view_points=int(cfg.export.view_points))
             t2 = time.perf_counter()
             shapes.append({"name": pred.name, "source": str(path),
                            "kind": "mesh" if pred.is_mesh else "points",
@@ -135,10 +137,13 @@ def run_prediction(cfg: DictConfig) -> dict:
                "num_shapes": len(shapes), "skipped": skipped,
                "total_s": round(time.perf_counter() - t_start, 2), "shapes": shapes}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    if (is_folder or len(shapes) > 1) and "png" in cfg.export.outputs:
+    kinds = set(cfg.export.outputs)
+    if (is_folder or len(shapes) > 1) and kinds & {"png", "html"}:
         notes = [f"settings: {OmegaConf.to_yaml(OmegaConf.create(settings)).strip()}"]
         notes += [f"skipped {s['source']}: {s['reason']}" for s in skipped]
-        write_gallery(out_dir, [(s["name"], f"{s['name']}.png") for s in shapes],
+        write_gallery(out_dir, [(s["name"], f"{s['name']}.png" if "png" in kinds else None,
+                                 f"{s['name']}.html" if "html" in kinds else None)
+                                for s in shapes],
                       checkpoint=str(cfg.ckpt), notes=notes)
     log.info("%d shapes scored in %.1f s (%d skipped) -> %s", len(shapes),
              summary["total_s"], len(skipped), out_dir)

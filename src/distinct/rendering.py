@@ -6,6 +6,7 @@ prediction writes. Red = most distinctive on a perceptual blue-to-red map (``coo
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 
 import matplotlib
@@ -22,6 +23,84 @@ CMAP = "coolwarm"
 # display axes for data whose up axis is not z (matplotlib's up): a rotation, not a mirror
 UP_AXIS_TO_Z = {"z": np.eye(3), "y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
                 "x": np.array([[0, 1.0, 0], [0, 0, 1], [1, 0, 0]])}
+UP_AXES = (*UP_AXIS_TO_Z, "auto")
+# y_up_evidence above this: the shape looks y-up. On the 150 z-up ModelNet10 meshes of
+# ../shared/data/modelnet10/meshes, 3 of 150 score above it and 84 of the same 150 turned
+# y-up do; of 300 test.h5 clouds, 0 and 58% (boxes such as dressers give no cue either way).
+Y_UP_EVIDENCE = 0.25
+
+log = logging.getLogger(__name__)
+
+
+def y_up_evidence(geometry, num_samples: int = 4096, seed: int = 0) -> float:
+    """How much more a shape looks y-up than z-up (> 0: y-up), from two cues of objects
+    that stand on the floor: (1) horizontal surfaces (seats, table tops, the base) face up
+    or down, so more surface faces along the up axis; (2) the shape rests on a flat
+    footprint, so its convex hull has a large facet facing straight down at the bottom.
+
+    Each cue is compared between y and z (x is never taken for up): the difference of the
+    fraction of surface area facing along each, plus the difference of the downward hull
+    facet's area as a fraction of the bounding rectangle it could fill.
+
+    Args:
+        geometry: a ``trimesh.Trimesh`` or an (N, 3) point cloud (normals then estimated
+            from the 16 nearest neighbours).
+    """
+    from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+    rng = np.random.default_rng(seed)
+    if hasattr(geometry, "faces"):
+        import trimesh
+
+        if len(geometry.faces) == 0 or not geometry.area > 0:
+            return 0.0
+        samples, face = trimesh.sample.sample_surface(geometry, num_samples, seed=seed)
+        normals = np.asarray(geometry.face_normals)[face]
+        hull_points = np.asarray(geometry.vertices, dtype=np.float64)
+    else:
+        samples = np.asarray(geometry, dtype=np.float64)
+        if len(samples) > num_samples:
+            samples = samples[rng.choice(len(samples), num_samples, replace=False)]
+        if len(samples) < 16:
+            return 0.0
+        _, idx = cKDTree(samples).query(samples, k=16)
+        nbrs = samples[idx] - samples[idx].mean(axis=1, keepdims=True)
+        normals = np.linalg.eigh(np.einsum("pki,pkj->pij", nbrs, nbrs))[1][:, :, 0]
+        hull_points = samples
+    if len(hull_points) > 50000:
+        hull_points = hull_points[rng.choice(len(hull_points), 50000, replace=False)]
+    facing = np.abs(normals).mean(axis=0)
+    extent = np.ptp(hull_points, axis=0)
+    try:
+        hull = ConvexHull(hull_points)
+    except (QhullError, ValueError):  # flat or degenerate: no footprint cue
+        return float(facing[1] - facing[2])
+    tri = hull_points[hull.simplices]
+    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1) / 2
+    footprint = []
+    for axis, (a, b) in ((1, (0, 2)), (2, (0, 1))):
+        down = hull.equations[:, axis] < -0.99  # outward unit normals facing -axis
+        footprint.append(area[down].sum() / max(extent[a] * extent[b], 1e-12))
+    return float(facing[1] - facing[2] + footprint[0] - footprint[1])
+
+
+def resolve_up_axis(geometry, up: str = "z", name: str = "") -> str:
+    """The up axis to draw ``geometry`` with: ``up`` as configured, or for ``up="auto"`` y
+    when the shape looks y-up (:func:`y_up_evidence`), else z. With ``up="z"``, a shape
+    that looks y-up is drawn as asked but logged as a warning."""
+    if up not in UP_AXES:
+        raise ValueError(f"up must be one of {list(UP_AXES)}, got {up!r}")
+    if up not in ("z", "auto"):
+        return up
+    evidence = y_up_evidence(geometry)
+    if up == "auto":
+        return "y" if evidence > Y_UP_EVIDENCE else "z"
+    if evidence > Y_UP_EVIDENCE:
+        log.warning("%s looks y-up (y-up evidence %.2f > %.2f: more surface and a flat base "
+                    "facing along y than z) but export.up=z, so its views show it on its "
+                    "side; set export.up=y (or export.up=auto) if y is its up axis",
+                    name or "input", evidence, Y_UP_EVIDENCE)
+    return up
 
 
 def values_to_colors(values: np.ndarray, cmap: str = CMAP, vmin: float = 0.0,

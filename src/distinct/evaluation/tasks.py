@@ -203,6 +203,13 @@ def run_gt(
     for provider in providers:
         t0 = time.perf_counter()
         scores = provider(points, labels, seed=seed)
+        if writer is not None:  # a few shapes' importance as coloured clouds (mesh plugin)
+            from distinct.viewer import add_point_clouds
+
+            shown = range(min(4, len(shapes)))
+            add_point_clouds(writer, f"gt_3d/{provider.name}", points[:len(shown)],
+                             scores[:len(shown)], [collection.names[shapes[s]] for s in shown],
+                             normalize=True)
         auroc = per_shape_auroc(scores, masks)
         for s in range(len(shapes)):
             has_both = 0 < masks[s].sum() < masks.shape[1]
