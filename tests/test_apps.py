@@ -213,14 +213,96 @@ def wall_scene():
     return mesh, face_obj
 
 
-def test_visibility_respects_occlusion():
+@pytest.mark.parametrize("engine", ["auto", "numpy"])
+def test_visibility_respects_occlusion(engine):
     mesh, _ = wall_scene()
     cam = views.Camera(np.array([-4.0, 0, 1.0]), np.array([0.0, 0, 1.0]), 90.0)
     pts = np.array([[-0.05, 0, 1.0],    # front face of the wall: visible
                     [1.0, 0, 0.5],      # top of the object behind the wall: hidden
                     [-2.0, 0, 0.0],     # floor in front: visible
                     [-3.5, 3.0, 3.0]])  # outside the field of view
-    assert views.visible_mask(mesh, pts, cam, 1e-3).tolist() == [True, False, True, False]
+    assert views.visible_mask(mesh, pts, cam, 1e-3, engine).tolist() == [True, False, True, False]
+
+
+def reference_visible(mesh, points, camera, tolerance):
+    """Brute force: every ray against every triangle (trimesh's pure-numpy caster)."""
+    from trimesh.ray.ray_triangle import RayMeshIntersector
+
+    vec = points - camera.eye
+    dist = np.linalg.norm(vec, axis=1)
+    dirs = vec / dist[:, None]
+    rays = np.flatnonzero(dirs @ -camera.direction >= np.cos(np.radians(camera.fov_deg) / 2))
+    loc, index_ray, _ = RayMeshIntersector(mesh).intersects_location(
+        np.repeat(camera.eye[None], len(rays), axis=0), dirs[rays], multiple_hits=False)
+    hit = np.full(len(rays), np.inf)
+    hit[index_ray] = np.linalg.norm(loc - camera.eye, axis=1)
+    visible = np.zeros(len(points), dtype=bool)
+    visible[rays] = hit >= dist[rays] - tolerance
+    return visible
+
+
+def test_point_behind_a_box_is_hidden_in_front_visible():
+    box = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
+    cam = views.Camera(np.array([-5.0, 0, 0]), np.zeros(3), 60.0)
+    pts = np.array([[-0.5, 0.1, 0.2],   # on the face towards the camera
+                    [0.5, 0.1, 0.2],    # on the far face: behind the box
+                    [-2.0, 0.0, 0.0],   # in front of the box, in the air
+                    [2.0, 0.0, 0.0],    # behind it
+                    [2.0, 0.0, 1.5]])   # behind, but above the box's shadow
+    expected = [True, False, True, False, True]
+    for budget in (256.0, 12 * views.PAIR_BYTES / 2**20):  # one chunk; one ray per chunk
+        assert views.visible_mask(box, pts, cam, 1e-3, "numpy", budget).tolist() == expected
+    assert reference_visible(box, pts, cam, 1e-3).tolist() == expected
+
+
+def test_numpy_visibility_equals_brute_force_rays():
+    """On a cluttered scene, from outside and from inside its bounds (triangles crossing the
+    camera plane), with the budget forcing many chunks: the same mask as ray casting."""
+    rng = np.random.default_rng(0)
+    parts = [trimesh.creation.box(extents=[6, 6, 0.1])]
+    for _ in range(12):
+        b = trimesh.creation.box(extents=rng.uniform(0.2, 1.0, 3))
+        b.apply_transform(trimesh.transformations.random_rotation_matrix(rng.random(3)))
+        b.apply_translation([*rng.uniform(-2.5, 2.5, 2), rng.uniform(0.2, 1.2)])
+        parts.append(b)
+    parts.append(trimesh.creation.icosphere(subdivisions=2, radius=0.6))
+    mesh = trimesh.util.concatenate(parts)
+    pts, _ = trimesh.sample.sample_surface(mesh, 1500, seed=1)
+    look = np.array([0.0, 0, 0.5])
+    cams = views.hemisphere_cameras(look, 3.0, 4) + [
+        views.Camera(np.array([0.3, -0.2, 0.8]), np.array([2.0, 1.0, 0.3]), 90.0),
+        views.Camera(np.array([-2.9, 0.0, 0.5]), look, 100.0)]
+    tol = 1e-3 * float(np.linalg.norm(mesh.extents))
+    agree, total = 0, 0
+    for cam in cams:
+        ref = reference_visible(mesh, pts, cam, tol)
+        ours = views.visible_mask(mesh, pts, cam, tol, "numpy", memory_budget_mb=0.5)
+        assert ref.any() and (~ref).any()
+        agree += int((ours == ref).sum())
+        total += len(pts)
+    # float64 on both sides: only a ray through a triangle edge may differ
+    assert agree / total >= 0.999
+
+
+def test_visibility_engine_and_budget_errors():
+    from distinct.memory_guard import MemoryBudgetError
+
+    box = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
+    cam = views.Camera(np.array([-5.0, 0, 0]), np.zeros(3), 60.0)
+    pts = np.array([[-0.5, 0.1, 0.2]])
+    with pytest.raises(ValueError, match="views.ray_engine must be one of"):
+        views.visible_mask(box, pts, cam, 1e-3, "optix")
+    if not views.has_embree():
+        with pytest.raises(ValueError, match="needs embreex"):
+            views.visible_mask(box, pts, cam, 1e-3, "embree")
+    # one ray's candidates do not fit: one line naming the setting, not an OOM kill
+    with pytest.raises(MemoryBudgetError, match="views.memory_budget_mb"):
+        views.occluded_rays(box.triangles, cam, np.array([[1.0, 0, 0]]), np.array([10.0]),
+                            memory_budget_mb=1e-6)
+    # the scene samples are checked before they are drawn
+    with pytest.raises(MemoryBudgetError, match="lower views.num_points"):
+        views.check_scene_memory(40000, 20000, 50, limit_bytes=1 << 20)
+    views.check_scene_memory(40000, 20000, 50, limit_bytes=1 << 30)
 
 
 def test_camera_seeing_planted_object_ranks_above_one_facing_away():

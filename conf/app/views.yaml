@@ -23,3 +23,6 @@ views:
   fov_deg: 60
   target: null             # [xmin, ymin, zmin, xmax, ymax, zmax]: local best view of that box
   render: true             # best_view.png, worst_view.png
+  ray_engine: auto         # auto (embree when embreex is installed, else numpy) | embree | numpy
+                           # (exact ray-triangle tests on an image-space grid, bounded memory)
+  memory_budget_mb: 256    # numpy engine: candidate (ray, triangle) pairs tested at a time

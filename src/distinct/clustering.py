@@ -18,6 +18,8 @@ from sklearn.cluster import AgglomerativeClustering, KMeans, SpectralClustering,
 from sklearn.metrics import pairwise_distances_argmin
 from sklearn.neighbors import NearestNeighbors
 
+from distinct.memory_guard import check_allocation
+
 
 def _check(bank: np.ndarray, num_clusters: int) -> np.ndarray:
     bank = np.asarray(bank, dtype=np.float64)
@@ -33,6 +35,21 @@ def _check(bank: np.ndarray, num_clusters: int) -> np.ndarray:
     if not np.isfinite(bank).all():
         raise ValueError("the memory bank contains NaN or inf values")
     return bank
+
+
+# float64 S x S copies scikit-learn holds at once for a dense spectral clustering (affinity,
+# Laplacian, eigen solver work) and for Ward linkage (condensed distances, linkage work)
+DENSE_SPECTRAL_COPIES = 3
+WARD_COPIES = 1.5
+
+
+def check_dense(num_shapes: int, copies: float, what: str, fix: str,
+                memory_limit_gb: float | None = None) -> None:
+    """Fail with ``fix`` when ``copies`` dense S x S float64 matrices would not fit (the
+    memory available now, or ``memory_limit_gb``)."""
+    limit = None if memory_limit_gb is None else float(memory_limit_gb) * (1 << 30)
+    check_allocation(copies * 8.0 * num_shapes * num_shapes,
+                     f"{what} of {num_shapes} shapes ({num_shapes} x {num_shapes})", fix, limit)
 
 
 SPECTRAL_SOLVERS = ("auto", "dense", "arpack", "lobpcg", "amg")
@@ -172,6 +189,7 @@ def spectral_knn(
     n_neighbors: int = 10,
     eigen_solver: str = "auto",
     neighbor_search: str = "auto",
+    memory_limit_gb: float | None = None,
 ) -> np.ndarray:
     """Spectral clustering on a sparse, symmetrised k-nearest-neighbour affinity graph.
 
@@ -191,6 +209,10 @@ def spectral_knn(
         eigen_solver = choose_eigen_solver(len(bank), num_clusters)
     if eigen_solver == "amg" and not _has_module("pyamg"):
         raise ValueError("cluster.method.eigen_solver=amg needs pyamg: pip install 'distinct[amg]'")
+    if eigen_solver == "dense":
+        check_dense(len(bank), DENSE_SPECTRAL_COPIES, "cluster.method.eigen_solver=dense",
+                    "use cluster.method.eigen_solver=arpack (sparse affinity)",
+                    memory_limit_gb)
     n_neighbors = max(1, min(n_neighbors, len(bank) - 1))
     affinity = knn_affinity(bank, n_neighbors, neighbor_search)
     if eigen_solver == "dense":
@@ -210,10 +232,16 @@ def spectral_knn(
 
 
 def spectral_rbf(
-    bank: np.ndarray, num_clusters: int, seed: int = 0, gamma: float = 1.0
+    bank: np.ndarray, num_clusters: int, seed: int = 0, gamma: float = 1.0,
+    memory_limit_gb: float | None = None,
 ) -> np.ndarray:
-    """The authors' setting: ``SpectralClustering(n_clusters=C, gamma=1)``, dense RBF affinity."""
+    """The authors' setting: ``SpectralClustering(n_clusters=C, gamma=1)``, dense RBF affinity.
+
+    Quadratic memory: stops with the setting to change when the dense affinity would not
+    fit (the memory available now, or ``memory_limit_gb``)."""
     bank = _check(bank, num_clusters)
+    check_dense(len(bank), DENSE_SPECTRAL_COPIES, "cluster=spectral_rbf: the dense RBF affinity",
+                "use cluster=spectral (sparse kNN affinity, linear memory)", memory_limit_gb)
     model = SpectralClustering(
         n_clusters=num_clusters, affinity="rbf", gamma=gamma, random_state=seed
     )
@@ -262,9 +290,13 @@ def kmeans(
     ).astype(np.int64)
 
 
-def agglomerative(bank: np.ndarray, num_clusters: int, seed: int = 0) -> np.ndarray:
-    """Ward agglomerative clustering (deterministic; ``seed`` unused)."""
+def agglomerative(bank: np.ndarray, num_clusters: int, seed: int = 0,
+                  memory_limit_gb: float | None = None) -> np.ndarray:
+    """Ward agglomerative clustering (deterministic; ``seed`` unused). Quadratic memory
+    (pairwise distances): checked first as :func:`spectral_rbf`."""
     bank = _check(bank, num_clusters)
+    check_dense(len(bank), WARD_COPIES, "cluster=agglomerative: Ward's pairwise distances",
+                "use cluster=spectral or cluster=kmeans (linear memory)", memory_limit_gb)
     return AgglomerativeClustering(n_clusters=num_clusters, linkage="ward").fit_predict(
         bank
     ).astype(np.int64)

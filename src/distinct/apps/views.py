@@ -7,10 +7,12 @@
    patch the d of its nearest predicted point; average over overlapping patches.
 2. Place ``num_cameras`` cameras uniformly on the upper hemisphere around the scene centre (or
    around a user box ``views.target`` for a local best view), looking at it.
-3. A sample is visible from a camera when it is inside the field of view and the first hit of
-   the ray from the camera to it is the sample itself (trimesh ray casting; Embree when
-   ``embreex`` is installed). Score = mean d of the visible samples (inside the target box
-   when one is given). Best view = highest score.
+3. A sample is visible from a camera when it is inside the field of view and the ray from the
+   camera to it hits no triangle before it (``views.ray_engine``: trimesh's Embree caster when
+   ``embreex`` is installed, else exact ray-triangle tests on candidates from an image-space
+   grid, in chunks of ``views.memory_budget_mb``; trimesh's own fallback caster builds every
+   ray's candidates at once, tens of GB at the defaults). Score = mean d of the
+   visible samples (inside the target box when one is given). Best view = highest score.
 """
 
 from __future__ import annotations
@@ -141,9 +143,169 @@ def hemisphere_cameras(look_at: np.ndarray, radius: float, num: int = 50, fov_de
             for v in hemisphere_directions(num)]
 
 
+RAY_ENGINES = ("auto", "embree", "numpy")
+# bytes of float64 temporaries per (ray, triangle) candidate pair in occluded_rays (~260
+# counting numpy's intermediates; rounded up so a chunk stays inside its budget)
+PAIR_BYTES = 320
+
+
+def has_embree() -> bool:
+    """Whether trimesh ray casts with Embree (``pip install -e ".[embree]"``)."""
+    return bool(getattr(trimesh.ray, "has_embree", False))
+
+
+def resolve_ray_engine(engine: str) -> str:
+    """``auto`` -> ``embree`` when installed, else ``numpy`` (:func:`occluded_rays`)."""
+    if engine not in RAY_ENGINES:
+        raise ValueError(f"views.ray_engine must be one of {RAY_ENGINES}, got {engine!r}")
+    if engine == "auto":
+        return "embree" if has_embree() else "numpy"
+    if engine == "embree" and not has_embree():
+        raise ValueError("views.ray_engine=embree needs embreex: pip install -e \".[embree]\" "
+                         "(or views.ray_engine=numpy)")
+    return engine
+
+
+def camera_basis(camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forward, right and up unit vectors of the camera (z up; straight down: x right)."""
+    forward = -camera.direction
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right = right / max(np.linalg.norm(right), 1e-12) if np.linalg.norm(right) > 1e-9 \
+        else np.array([1.0, 0.0, 0.0])
+    return forward, right, np.cross(right, forward)
+
+
+def _grid_incidences(umin, umax, vmin, vmax, lo, cell, size):
+    """(triangle, cell) pairs of the triangles' image boxes on a size x size grid."""
+    ix0 = np.clip(((umin - lo[0]) // cell[0]).astype(np.int64), 0, size - 1)
+    ix1 = np.clip(((umax - lo[0]) // cell[0]).astype(np.int64), 0, size - 1)
+    iy0 = np.clip(((vmin - lo[1]) // cell[1]).astype(np.int64), 0, size - 1)
+    iy1 = np.clip(((vmax - lo[1]) // cell[1]).astype(np.int64), 0, size - 1)
+    nx = ix1 - ix0 + 1
+    counts = nx * (iy1 - iy0 + 1)
+    return ix0, iy0, nx, counts
+
+
+def occluded_rays(triangles: np.ndarray, camera: Camera, dirs: np.ndarray, max_t: np.ndarray,
+                  memory_budget_mb: float = 256.0) -> np.ndarray:
+    """(R,) bool: whether the ray from the eye along ``dirs[i]`` (unit, inside the field of
+    view) hits a triangle at a distance in (0, ``max_t[i]``).
+
+    Exact ray-triangle tests (Moeller-Trumbore, float64) on candidates from an image-space
+    grid: a triangle in front of the camera can only be hit by the rays through its projected
+    bounding box, so each ray is tested against the triangles binned into its cell (and the
+    few that cross the camera plane, which do not project). Candidate pairs are processed
+    ``memory_budget_mb`` at a time, so memory is bounded whatever the scene; trimesh's
+    fallback engine instead builds every ray's candidates at once.
+    """
+    from distinct.memory_guard import check_allocation
+
+    num_rays = len(dirs)
+    hit_any = np.zeros(num_rays, dtype=bool)
+    if num_rays == 0 or len(triangles) == 0:
+        return hit_any
+    budget = float(memory_budget_mb) * (1 << 20)
+    max_pairs = max(1, int(budget // PAIR_BYTES))
+    forward, right, up = camera_basis(camera)
+    tan_half = np.tan(np.radians(camera.fov_deg) / 2)
+    rel = np.asarray(triangles, dtype=np.float64) - camera.eye  # (T, 3, 3), eye at the origin
+    depth = rel @ forward
+    scale = float(np.abs(rel).max())
+    front = depth.max(axis=1) > 0  # wholly behind the eye: no forward ray reaches it
+    wide = front & (depth.min(axis=1) <= 1e-9 * scale)  # crosses the camera plane
+    proj = np.flatnonzero(front & ~wide)
+    wide = np.flatnonzero(wide)
+    ray_z = dirs @ forward
+    pu = (dirs @ right) / (ray_z * tan_half)
+    pv = (dirs @ up) / (ray_z * tan_half)
+    zz = depth[proj]
+    tu = (rel[proj] @ right) / (zz * tan_half)
+    tv = (rel[proj] @ up) / (zz * tan_half)
+    umin, umax, vmin, vmax = tu.min(1), tu.max(1), tv.min(1), tv.max(1)
+    lo = np.array([pu.min(), pv.min()])
+    hi = np.array([pu.max(), pv.max()])
+    keep = (umax >= lo[0]) & (umin <= hi[0]) & (vmax >= lo[1]) & (vmin <= hi[1])
+    proj, umin, umax, vmin, vmax = proj[keep], umin[keep], umax[keep], vmin[keep], vmax[keep]
+    # ~4 rays per cell; a coarser grid when the boxes' cell incidences would not fit
+    size = int(np.clip(np.sqrt(num_rays / 4.0), 1, 512))
+    while True:
+        cell = np.maximum((hi - lo) / size, 1e-12)
+        ix0, iy0, nx, counts = _grid_incidences(umin, umax, vmin, vmax, lo, cell, size)
+        if size == 1 or counts.sum() * 40 <= budget:
+            break
+        size = max(1, size // 2)
+    total = int(counts.sum())
+    check_allocation(total * 40.0, f"views visibility: {len(proj)} triangles' image cells",
+                     "raise views.memory_budget_mb or simplify the scene mesh", budget)
+    owner = np.repeat(np.arange(len(proj)), counts)
+    local = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+    cx = ix0[owner] + local % nx[owner]
+    cy = iy0[owner] + local // nx[owner]
+    del local
+    cell_id = cy * size + cx
+    order = np.argsort(cell_id, kind="stable")
+    cell_tris = proj[owner[order]]
+    cell_start = np.concatenate([[0], np.cumsum(np.bincount(cell_id, minlength=size * size))])
+    del owner, cx, cy, cell_id, order
+    rcx = np.clip(((pu - lo[0]) // cell[0]).astype(np.int64), 0, size - 1)
+    rcy = np.clip(((pv - lo[1]) // cell[1]).astype(np.int64), 0, size - 1)
+    ray_cell = rcy * size + rcx
+    n_cell = cell_start[ray_cell + 1] - cell_start[ray_cell]
+    n_cand = n_cell + len(wide)
+    worst = int(n_cand.max())
+    check_allocation(worst * float(PAIR_BYTES), f"views visibility: one ray's {worst} candidate "
+                     "triangles", "raise views.memory_budget_mb or simplify the scene mesh",
+                     budget)
+    v0 = rel[:, 0]
+    e1 = rel[:, 1] - v0
+    e2 = rel[:, 2] - v0
+    cum = np.cumsum(n_cand)
+    a = 0
+    while a < num_rays:
+        # the longest run of rays whose candidates fit the budget (at least one ray)
+        base = cum[a - 1] if a else 0
+        b = max(a + 1, int(np.searchsorted(cum, base + max_pairs, side="right")))
+        counts = n_cell[a:b]
+        n = int(counts.sum())
+        local = np.arange(n) - np.repeat(np.cumsum(counts) - counts, counts)
+        tri = cell_tris[np.repeat(cell_start[ray_cell[a:b]], counts) + local]
+        ray = np.repeat(np.arange(a, b), counts)
+        if len(wide):
+            tri = np.concatenate([tri, np.tile(wide, b - a)])
+            ray = np.concatenate([ray, np.repeat(np.arange(a, b), len(wide))])
+        hit_any[np.unique(ray[_ray_hits(dirs[ray], v0[tri], e1[tri], e2[tri], max_t[ray])])] = True
+        a = b
+    return hit_any
+
+
+def _ray_hits(d: np.ndarray, v0: np.ndarray, e1: np.ndarray, e2: np.ndarray,
+              max_t: np.ndarray) -> np.ndarray:
+    """Moeller-Trumbore for rays from the origin: (n,) hit at a distance in (0, max_t)."""
+    p = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    s = -v0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det
+        u = np.einsum("ij,ij->i", s, p) * inv
+        q = np.cross(s, e1)
+        v = np.einsum("ij,ij->i", d, q) * inv
+        t = np.einsum("ij,ij->i", e2, q) * inv
+    # a ray in the triangle's plane does not hit it (as trimesh's engines)
+    area = np.einsum("ij,ij->i", e1, e1) * np.einsum("ij,ij->i", e2, e2)
+    return ((det * det > 1e-24 * area) & (u >= 0) & (v >= 0) & (u + v <= 1)
+            & (t > 0) & (t < max_t))
+
+
 def visible_mask(mesh: trimesh.Trimesh, points: np.ndarray, camera: Camera,
-                 tolerance: float) -> np.ndarray:
-    """(N,) bool: inside the field of view and not occluded (first ray hit is the point)."""
+                 tolerance: float, engine: str = "auto", memory_budget_mb: float = 256.0
+                 ) -> np.ndarray:
+    """(N,) bool: inside the field of view and not occluded (nothing is hit on the way from
+    the camera to the point, up to ``tolerance`` before it).
+
+    ``engine``: ``embree`` (trimesh with Embree, when installed), ``numpy``
+    (:func:`occluded_rays`, bounded memory) or ``auto`` (embree when installed).
+    """
+    engine = resolve_ray_engine(engine)
     vec = points - camera.eye
     dist = np.linalg.norm(vec, axis=1)
     dirs = vec / np.maximum(dist, 1e-12)[:, None]
@@ -152,6 +314,10 @@ def visible_mask(mesh: trimesh.Trimesh, points: np.ndarray, camera: Camera,
     visible = np.zeros(len(points), dtype=bool)
     rays = np.flatnonzero(in_view)
     if len(rays) == 0:
+        return visible
+    if engine == "numpy":
+        visible[rays] = ~occluded_rays(mesh.triangles, camera, dirs[rays], dist[rays] - tolerance,
+                                       memory_budget_mb)
         return visible
     locations, index_ray, _ = mesh.ray.intersects_location(
         np.repeat(camera.eye[None], len(rays), axis=0), dirs[rays], multiple_hits=False)
@@ -171,7 +337,8 @@ class ViewScore:
 
 def score_views(mesh: trimesh.Trimesh, points: np.ndarray, d: np.ndarray,
                 cameras: Sequence[Camera], scored: np.ndarray | None = None,
-                tolerance: float | None = None) -> list[ViewScore]:
+                tolerance: float | None = None, engine: str = "auto",
+                memory_budget_mb: float = 256.0) -> list[ViewScore]:
     """Score each camera by the mean d of the visible points (of ``scored``, when given),
     best first; cameras that see none of them come last."""
     if tolerance is None:
@@ -179,7 +346,7 @@ def score_views(mesh: trimesh.Trimesh, points: np.ndarray, d: np.ndarray,
     scored = np.ones(len(points), dtype=bool) if scored is None else scored
     out = []
     for cam in cameras:
-        vis = visible_mask(mesh, points, cam, tolerance)
+        vis = visible_mask(mesh, points, cam, tolerance, engine, memory_budget_mb)
         sel = vis & scored
         out.append(ViewScore(cam, float(d[sel].mean()) if sel.any() else float("nan"),
                              int(sel.sum()), vis))
@@ -205,11 +372,7 @@ def target_region(points: np.ndarray, target: Sequence[float] | None
 def project(camera: Camera, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Pinhole projection: (N, 2) image coordinates in [-1, 1] over the field of view and
     (N,) depth along the viewing direction."""
-    forward = -camera.direction
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right = right / max(np.linalg.norm(right), 1e-12) if np.linalg.norm(right) > 1e-9 \
-        else np.array([1.0, 0.0, 0.0])  # looking straight down
-    up = np.cross(right, forward)
+    forward, right, up = camera_basis(camera)
     v = points - camera.eye
     depth = v @ forward
     scale = np.tan(np.radians(camera.fov_deg) / 2) * np.maximum(depth, 1e-9)
@@ -247,6 +410,24 @@ def render_view(points: np.ndarray, d: np.ndarray, view: ViewScore, title: str, 
     return path
 
 
+# bytes per dense scene sample: coordinates, k-d trees and the ~10 overlapping patches'
+# member lists (Python ints) of predict_scene, with a margin
+SCENE_BYTES_PER_POINT = 1024
+
+
+def check_scene_memory(num_points: int, num_visibility_points: int, num_cameras: int,
+                       limit_bytes: float | None = None) -> None:
+    """Stop with the setting to change when the scene samples would not fit in memory."""
+    from distinct.memory_guard import check_allocation
+
+    vis = min(num_visibility_points, num_points)
+    need = num_points * SCENE_BYTES_PER_POINT + vis * (num_cameras + 200)
+    check_allocation(need, f"views.num_points={num_points} scene samples "
+                     f"(views.num_visibility_points={num_visibility_points} x "
+                     f"views.num_cameras={num_cameras} visibility masks)",
+                     "lower views.num_points / views.num_visibility_points", limit_bytes)
+
+
 def make_scene(vc: DictConfig, seed: int) -> Scene:
     """The user's ``views.mesh``, else the synthetic demo scene."""
     if vc.mesh not in (None, ""):
@@ -264,6 +445,9 @@ def run(cfg: DictConfig, predictor: Predictor | None = None) -> dict:
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    engine = resolve_ray_engine(str(vc.get("ray_engine", "auto")))
+    budget_mb = float(vc.get("memory_budget_mb", 256))
+    check_scene_memory(int(vc.num_points), int(vc.num_visibility_points), int(vc.num_cameras))
     predictor = predictor or load_predictor(cfg)
     scene = make_scene(vc, cfg.seed)
     points, faces = trimesh.sample.sample_surface(scene.mesh, int(vc.num_points), seed=cfg.seed)
@@ -277,7 +461,8 @@ def run(cfg: DictConfig, predictor: Predictor | None = None) -> dict:
     scored, look_at, radius = target_region(vis_points, target)
     cameras = hemisphere_cameras(look_at, radius, int(vc.num_cameras), vc.fov_deg)
     t1 = time.perf_counter()
-    ranked = score_views(scene.mesh, vis_points, vis_d, cameras, scored)
+    ranked = score_views(scene.mesh, vis_points, vis_d, cameras, scored, engine=engine,
+                         memory_budget_mb=budget_mb)
     t_views = time.perf_counter() - t1
 
     rows = [{"rank": r, "score": v.score, "num_visible": v.num_visible, **v.camera.as_dict()}
@@ -300,7 +485,7 @@ def run(cfg: DictConfig, predictor: Predictor | None = None) -> dict:
                     out_dir / "worst_view.png")
     summary = {"app": "views", "scene": str(vc.mesh or "synthetic"), "num_patches": len(sd.centres),
                "num_points": len(points), "num_cameras": len(cameras),
-               "ray_engine": type(scene.mesh.ray).__module__.rsplit(".", 1)[-1],
+               "ray_engine": engine,
                "best": rows[0], "worst": rows[worst_rank], "predict_time_s": round(t_predict, 2),
                "views_time_s": round(t_views, 2), "wall_time_s": round(time.perf_counter() - t0, 2)}
     write_json(out_dir / "summary.json", summary)
