@@ -61,7 +61,7 @@ def main() -> None:
     ap.add_argument("--page", default="chair_0890.html", help="the page to photograph")
     ap.add_argument("--shapes", nargs="+", default=["chair/test/chair_0890.off",
                                                     "toilet/test/toilet_0345.off"])
-    ap.add_argument("--eye", default="-1.5,-1.1,0.9", help="camera position, z up")
+    ap.add_argument("--eye", default="-1.9,-1.4,1.0", help="camera position, z up")
     ap.add_argument("--field", default="d", choices=["d", "raw", "curvature"])
     ap.add_argument("--threshold", type=float, default=0.0, help="grey out d below it")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "figures" / "viewer.png")
