@@ -5,7 +5,7 @@ defaults:
 
 checkpoint: null           # outputs/train/<run>/checkpoints/last.ckpt (required)
 device: null               # null = cuda when available, else cpu
-reduce: max                # channel reduction for d (max | top3 | l2 | mean | contrast)
+reduce: null               # channel reduction for d (max | top3 | l2 | mean | contrast); null: the checkpoint's
 batch_size: 16             # clouds per network pass
 seed: 0
 

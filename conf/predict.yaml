@@ -6,7 +6,7 @@ out: null                  # null: the Hydra run dir, outputs/predict/<date_time
 task_name: predict
 device: null               # null: cuda when available, else cpu
 rule: null                 # geometric_contrast | network; null: the checkpoint's (train.py's
-                           # evaluate.rule when it stored its clustered clouds, else network)
+                           # scoring.rule when it stored its clustered clouds, else network)
 reduce: null               # max | top3 | l2 | mean | contrast; null: the checkpoint's (max)
 precision: fp32            # fp32 | bf16 (bfloat16 autocast: faster on GPUs and CPUs with
                            # native bf16 (AMX / AVX512-BF16), much slower without (warned);

@@ -31,22 +31,28 @@ scheduler:                 # x0.7 every 200k samples (staircase), floored at 1e-
   decay_rate: 0.7
   min_lr: 1.0e-5
 
-evaluate:
-  rule: geometric_contrast # d of the report (metrics.json gt_auroc, distinctiveness.npz):
-                           # geometric_contrast: distance to the other clusters' shapes minus
+scoring:                   # d of the report (metrics.json, distinctiveness*.npz), stored in
+                           # last.ckpt so predict.py, evaluate.py and the apps score the same
+  rule: geometric_contrast # geometric_contrast: distance to the other clusters' shapes minus
                            # to the own cluster's (aligned data; docs/core-findings.md) |
                            # network: the paper's read-out of F_r (reported either way)
-  contrast_reference_shapes: 64  # training pools the contrast compares with, balanced over clusters
   reduce: max              # network read-out, channel reduction: max | top3 | l2 | mean
-  passes: 8                # gt_auroc's d: mean over 8 views (rotated about z, fresh subsets)
-  smooth_k: 16             # ... then over each point's 16 nearest neighbours; 1 and 1: the
-                           # paper's single pass (always reported too, as gt_auroc_single)
+  passes: 8                # mean over 8 views (rotated about up_axis, fresh subsets of the pool)
+  smooth_k: 16             # ... then over each point's 16 nearest neighbours; passes=1
+                           # smooth_k=1: the paper's single pass (reported as gt_auroc_single)
+  view_points: ${data.num_points}  # points per view (null: the whole pool)
+  up_axis: 2
+
+report:
+  contrast_reference_shapes: 64  # training pools the contrast compares with, balanced over clusters
   curvature_k: 16          # neighbours of the PCA surface-variation baseline
+  quality_shapes: 32       # held-out shapes of metrics.json's d_seed_stability,
+                           # d_rotation_stability, d_peak_fraction (0: off)
 
 render:                    # TensorBoard images of a few shapes coloured by d
   every_n_epochs: 10
   num_shapes: 4
-  reduce: ${evaluate.reduce}
+  reduce: ${scoring.reduce}
 
 separate_passes: false     # true: one forward per cloud type (anchor, positive, negative), so
                            # BatchNorm statistics are per type, as the authors' code; false: one

@@ -28,11 +28,6 @@ import numpy as np  # noqa: E402
 from distinct.data.sources import load_synthetic  # noqa: E402
 from distinct.data.triplets import FixedSampleDataset  # noqa: E402
 from distinct.detector import Detector  # noqa: E402
-from distinct.distinctiveness import (  # noqa: E402
-    ensemble_distinctiveness,
-    minmax_normalize,
-    smooth_scores,
-)
 from distinct.evaluation.baselines import surface_variation  # noqa: E402
 from distinct.evaluation.metrics import per_shape_auroc  # noqa: E402
 from distinct.rendering import crop_white, figure_to_array, render_point_views  # noqa: E402
@@ -64,16 +59,19 @@ def main() -> None:
     masks = np.stack([col.gt_mask[i][fixed.indices(i)] for i in pick]).astype(float)
     maps = {"ground truth": masks}
     if len(detectors) == 1:
-        if det.reference is not None:  # the run's default d: the geometric contrast
-            raw = det.predict_batch(pts, rule="geometric_contrast")["raw"]
-            maps["d (geometric contrast)"] = minmax_normalize(smooth_scores(pts, raw, 16))
-        maps["d (8 views, 16-NN)"] = ensemble_distinctiveness(det.net, pts, col.points[pick],
-                                                              det.num_points, 8, 16)
-        maps["d (single pass)"] = det.predict_batch(pts)["d"]
+        if det.clustering is not None and det.clustering.has_reference:
+            maps["d (geometric contrast)"] = det.predict_batch(
+                pts, rule="geometric_contrast", smooth_k=16)["d"]
+        maps["d (8 views, 16-NN)"] = det.predict_batch(pts, pools=col.points[pick],
+                                                       rule="network", passes=8, smooth_k=16,
+                                                       view_points=det.num_points)["d"]
+        maps["d (single pass)"] = det.predict_batch(pts, rule="network", passes=1,
+                                                    smooth_k=1, view_points=None)["d"]
     else:
         for label, d in zip(labels, detectors, strict=True):
-            maps[f"d {label}"] = ensemble_distinctiveness(d.net, pts, col.points[pick],
-                                                          d.num_points, 8, 16)
+            maps[f"d {label}"] = d.predict_batch(pts, pools=col.points[pick], rule="network",
+                                                 passes=8, smooth_k=16,
+                                                 view_points=d.num_points)["d"]
     maps["curvature"] = surface_variation(pts, 16)
     fig, axes = plt.subplots(len(pick), len(maps), figsize=(3.2 * len(maps), 2.6 * len(pick)),
                              squeeze=False)

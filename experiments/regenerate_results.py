@@ -26,14 +26,14 @@ ROOT = Path(__file__).resolve().parents[1]
 PY = "python"  # the environment the project is installed in
 
 # ModelNet10 budget shared by the full pipeline and every ablation / backbone row.
-# evaluate.rule=network: the published ModelNet10 tables score the network's read-out (the
+# scoring.rule=network: the published ModelNet10 tables score the network's read-out (the
 # session-6 default, the geometric contrast, would be stored in the checkpoints otherwise)
 MN10 = ("data=modelnet10 data.max_shapes=1000 cluster.num_clusters=10 trainer.max_epochs=7 "
-        "trainer.enable_progress_bar=false render.every_n_epochs=0 evaluate.rule=network")
+        "trainer.enable_progress_bar=false render.every_n_epochs=0 scoring.rule=network")
 # the setting the synthetic-airplane tables of docs/RESULTS.md (experiments 3, 4, 6) were
 # measured in, before session 6 (unit-sphere frame, 30 epochs, the network's d); the current
 # default's figures: `python experiments/core_acceptance.py` without it
-SESSION5_SYNTHETIC = "data.frame=unit_sphere trainer.max_epochs=30 evaluate.rule=network"
+SESSION5_SYNTHETIC = "data.frame=unit_sphere trainer.max_epochs=30 scoring.rule=network"
 MN10_RUNS = {  # run name -> overrides; outputs/mn10/<name>
     "full": "",
     "wo_atten": "experiment=wo_atten",

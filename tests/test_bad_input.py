@@ -223,7 +223,7 @@ def test_resume_rejects_checkpoints_that_are_not_ours(tmp_path, kind):
 
 
 def test_unknown_d_rule_fails_before_training(tmp_path):
-    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "evaluate.rule=no_such_rule"], tmp_path)
-    with pytest.raises(ValueError, match="evaluate.rule='no_such_rule'"):
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "scoring.rule=no_such_rule"], tmp_path)
+    with pytest.raises(ValueError, match="scoring.rule='no_such_rule'"):
         train(cfg)
     assert not (tmp_path / "checkpoints").exists()  # nothing trained

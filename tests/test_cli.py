@@ -63,7 +63,7 @@ def check_tensorboard(tb):
 
 def test_multirun_two_jobs(tmp_path):
     proc = run(["-m", *FAST, "trainer.max_epochs=1", "loss.alpha=0.1,3",
-                "evaluate.rule=network", "hydra.sweep.dir=outputs/sweep"], tmp_path)
+                "scoring.rule=network", "hydra.sweep.dir=outputs/sweep"], tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     for job in ("0", "1"):
         metrics = json.loads((tmp_path / "outputs" / "sweep" / job / "metrics.json").read_text())

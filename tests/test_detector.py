@@ -30,11 +30,27 @@ def test_checkpoint_rebuilds_network_and_matches_direct_prediction(trained):
     assert out["d"].shape == (3, 128) and out["g"].shape[0] == 3
     assert out["refined"].shape[:2] == (3, 128)
     np.testing.assert_allclose(out["d"].min(1), 0) and np.testing.assert_allclose(out["d"].max(1), 1)
-    # the same weights used directly give the same scores
+    # the paper's single pass with the same weights used directly gives the same scores
+    single = det.predict_batch(clouds, rule="network", passes=1, smooth_k=1)
     ref = predict_distinctiveness(det.net, clouds)
-    np.testing.assert_allclose(out["raw"], ref["raw"], rtol=1e-5, atol=1e-6)
-    one = det.predict_batch(clouds[0])
-    np.testing.assert_allclose(one["raw"], out["raw"][0], rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(single["raw"], ref["raw"], rtol=1e-5, atol=1e-6)
+    one = det.predict_batch(clouds[0], rule="network", passes=1, smooth_k=1)
+    np.testing.assert_allclose(one["raw"], single["raw"][0], rtol=1e-4, atol=1e-5)
+
+
+def test_checkpoint_carries_the_runs_score_settings(trained):
+    from distinct.checkpointing import read_checkpoint
+    from distinct.scoring import ScoreSettings
+
+    det = Detector.from_checkpoint(trained, device="cpu")
+    stored = read_checkpoint(trained)["distinct"]
+    assert ScoreSettings.from_dict(stored["scoring"]) == det.settings
+    assert det.settings.rule == "geometric_contrast" and det.settings.passes == 8
+    clustering = stored["clustering"]
+    assert len(clustering["reference_clusters"]) == len(clustering["reference_points"])
+    assert set(clustering["reference_clusters"].tolist()) <= set(
+        clustering["assignments"].tolist())
+    assert clustering["centroids"].shape[0] == 2
 
 
 def test_bf16_precision_agrees_with_float32(trained):
@@ -89,7 +105,8 @@ def test_inference_export_is_small_and_predicts_the_same(tmp_path, trained):
                                        {"epochs": 2, "note": "test"})
     full, small = read_checkpoint(trained_checkpoint), read_checkpoint(slim)
     assert "optimizer_states" in full and "optimizer_states" not in small
-    assert "bank" not in small["callbacks"]["ReclusterCallback"]
+    assert "bank" not in small.get("callbacks", {}).get("ReclusterCallback", {})
+    assert "clustering" in small["distinct"]
     assert small["distinct"]["model_card"] == {"epochs": 2, "note": "test"}
     assert slim.stat().st_size < trained_checkpoint.stat().st_size
     pts = np.random.default_rng(0).normal(size=(2, 128, 3)).astype(np.float32)
@@ -107,41 +124,43 @@ def test_geometric_contrast_rule_uses_the_stored_reference(tmp_path, trained):
 
     det = Detector.from_checkpoint(trained, device="cpu")
     # train.py stored the clustered training pools it compared with, and its rule
-    ref_points, ref_clusters, ref_centroids = det.reference
+    clustering = det.clustering
+    ref_points, ref_clusters = clustering.reference_points, clustering.reference_clusters
     assert ref_points.ndim == 3 and ref_points.shape[-1] == 3
     assert len(ref_clusters) == len(ref_points) and len(np.unique(ref_clusters)) >= 2
-    assert ref_centroids.shape == det.centroids.shape
     assert det.default_rule == "geometric_contrast"
     clouds = ref_points[:3, :128]
-    out = det.predict_batch(clouds, rule="geometric_contrast")
-    net = det.predict_batch(clouds)
-    clusters = np.argmax(net["g"] @ ref_centroids.T, axis=1)
+    out = det.predict_batch(clouds, rule="geometric_contrast", smooth_k=1)
+    clusters = np.argmax(out["g"] @ det.centroids.T, axis=1)
     np.testing.assert_array_equal(out["clusters"], clusters)
     np.testing.assert_allclose(out["raw"], geometric_contrast(clouds, clusters, ref_points,
                                                               ref_clusters), rtol=1e-6)
     np.testing.assert_allclose(out["d"].min(1), 0) and np.testing.assert_allclose(out["d"].max(1), 1)
+    net = det.predict_batch(clouds, rule="network", smooth_k=1)
     np.testing.assert_allclose(out["d_network"], net["d"], rtol=1e-6)
     # predict() on an array takes the checkpoint's rule; rule="network" gives the network's d
     pred = det.predict(clouds[0])
     assert pred.rule == "geometric_contrast"
     assert det.predict(clouds[0], rule="network").rule == "network"
-    # the small inference export keeps the reference
+    # the small inference export keeps the clustering and the settings
     slim = export_inference_checkpoint(trained, tmp_path / "slim.ckpt")
-    assert Detector.from_checkpoint(slim, device="cpu").default_rule == "geometric_contrast"
-    # the stored clustering may number its clusters unlike the last epoch's centroids: the
-    # contrast must not depend on the numbering (a swap of the reference's labels and
-    # centroids gives the same d)
-    from distinct.checkpointing import attach_contrast_reference
+    assert Detector.from_checkpoint(slim, device="cpu").settings == det.settings
+    # the contrast must not depend on the numbering of the clusters (a swap of the
+    # reference's labels and centroids gives the same d)
+    from distinct.checkpointing import attach_final_clustering
+    from distinct.scoring import Clustering
 
     swapped = tmp_path / "swapped.ckpt"
     swapped.write_bytes(trained.read_bytes())
-    attach_contrast_reference(swapped, ref_points, 1 - ref_clusters, ref_centroids[::-1])
+    attach_final_clustering(swapped, Clustering(
+        centroids=det.centroids[::-1], assignments=1 - clustering.assignments,
+        reference_points=ref_points, reference_clusters=1 - ref_clusters), det.settings)
     other = Detector.from_checkpoint(swapped, device="cpu")
     np.testing.assert_allclose(other.predict_batch(clouds, rule="geometric_contrast")["d"],
-                               out["d"], rtol=1e-6)
-    np.testing.assert_array_equal(other.centroids, det.centroids)  # the epoch's, unchanged
+                               det.predict_batch(clouds, rule="geometric_contrast")["d"],
+                               rtol=1e-6)
     # without a reference the rule is refused with a message saying what to do
-    bare = Detector(det.net, num_points=128, centroids=det.centroids)
+    bare = Detector(det.net, num_points=128, clustering=Clustering(centroids=det.centroids))
     assert bare.default_rule == "network"
     with pytest.raises(ValueError, match="rule=network"):
         bare.predict_batch(clouds, rule="geometric_contrast")

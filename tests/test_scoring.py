@@ -1,4 +1,4 @@
-"""The multi-view, smoothed d of the training report and the distinct importance provider."""
+"""The one scoring path (:class:`distinct.scoring.Scorer`): views, smoothing, rules."""
 
 import numpy as np
 import pytest
@@ -6,12 +6,18 @@ import torch
 from omegaconf import OmegaConf
 
 from distinct.distinctiveness import (
-    ensemble_distinctiveness,
+    geometric_contrast,
     minmax_normalize,
     predict_distinctiveness,
     rotation_about_axis,
     smooth_scores,
 )
+from distinct.scoring import Clustering, Scorer, ScoreSettings
+
+
+def ensemble(net, pts, pools=None, view_points=None, passes=1, smooth_k=1, **kw):
+    settings = ScoreSettings(passes=passes, smooth_k=smooth_k, view_points=view_points)
+    return Scorer(net, settings, **kw).score(pts, pools)["d"]
 
 
 class CoordinateNet(torch.nn.Module):
@@ -61,40 +67,86 @@ def test_single_pass_is_the_paper_rule():
     pts = np.random.default_rng(1).normal(size=(4, 64, 3)).astype(np.float32)
     net = x_net()
     want = predict_distinctiveness(net, pts)["d"]
-    got = ensemble_distinctiveness(net, pts, passes=1, smooth_k=1)
-    np.testing.assert_allclose(got, want, atol=1e-6)
+    np.testing.assert_allclose(ensemble(net, pts), want, atol=1e-6)
+
+
+def relu_x_net():  # max(x, 0): not invariant under rotations about z, and not cancelled by them
+    return CoordinateNet(lambda p: p[..., 0].clamp(min=0))
 
 
 def test_views_are_scored_at_their_unrotated_positions():
     pts = np.random.default_rng(2).normal(size=(2, 80, 3)).astype(np.float32)
     # an invariant score does not change when averaged over rotated views
-    inv = ensemble_distinctiveness(radial_net(), pts, passes=4, smooth_k=1)
+    inv = ensemble(radial_net(), pts, passes=4)
     np.testing.assert_allclose(inv, predict_distinctiveness(radial_net(), pts)["d"], atol=1e-5)
-    # x over 3 views a third of a turn apart: the score of each point is that of its rotated
-    # copy, so the ensemble is min-max of mean_t minmax(x of view t), not of the input's x
-    got = ensemble_distinctiveness(x_net(), pts, passes=3, smooth_k=1)
+    # relu(x) over 3 views a third of a turn apart: the raw score of each point is that of its
+    # rotated copy; the views' raw scores are averaged, then min-max normalised
+    got = ensemble(relu_x_net(), pts, passes=3)
     views = []
     for t in range(3):
         rot = rotation_about_axis(2 * np.pi * t / 3, 2).astype(np.float32)
-        views.append(minmax_normalize((pts @ rot.T)[..., 0]))
+        views.append(np.maximum((pts @ rot.T)[..., 0], 0))
     np.testing.assert_allclose(got, minmax_normalize(np.mean(views, 0)), atol=1e-5)
-    assert np.abs(got - views[0]).max() > 0.1
+    assert np.abs(got - minmax_normalize(views[0])).max() > 0.1
+
+
+def test_smoothing_follows_the_views():
+    pts = np.random.default_rng(5).normal(size=(2, 60, 3)).astype(np.float32)
+    got = Scorer(relu_x_net(), ScoreSettings(passes=2, smooth_k=7)).score(pts)
+    views = [np.maximum((pts @ rotation_about_axis(np.pi * t, 2).T.astype(np.float32))[..., 0],
+                        0) for t in range(2)]
+    raw = smooth_scores(pts, np.mean(views, 0), 7)
+    np.testing.assert_allclose(got["raw"], raw, atol=1e-5)
+    np.testing.assert_allclose(got["d"], minmax_normalize(raw), atol=1e-5)
+    np.testing.assert_allclose(got["raw_network"], np.mean(views, 0), atol=1e-5)
 
 
 def test_pool_subsets_are_interpolated_back():
     rng = np.random.default_rng(3)
     pools = rng.normal(size=(2, 400, 3)).astype(np.float32)
     pts = pools[:, :100]
-    d = ensemble_distinctiveness(radial_net(), pts, pools, num_points=200, passes=3,
-                                 smooth_k=1)
+    d = ensemble(radial_net(), pts, pools, view_points=200, passes=3)
     assert d.shape == (2, 100) and d.min() == 0 and d.max() == 1
     # a smooth invariant score survives subsetting + 3-NN interpolation closely
     want = predict_distinctiveness(radial_net(), pts)["d"]
     assert np.corrcoef(d.ravel(), want.ravel())[0, 1] > 0.95
     with pytest.raises(ValueError, match="pools"):
-        ensemble_distinctiveness(radial_net(), pts, pools[:1])
+        ensemble(radial_net(), pts, pools[:1])
     with pytest.raises(ValueError, match="passes"):
-        ensemble_distinctiveness(radial_net(), pts, passes=0)
+        ensemble(radial_net(), pts, passes=0)
+
+
+def test_geometric_contrast_rule_uses_the_nearest_centroid_and_smooths():
+    rng = np.random.default_rng(4)
+    pts = rng.normal(size=(3, 50, 3)).astype(np.float32)
+    ref = rng.normal(size=(4, 60, 3)).astype(np.float32)
+    ref_clusters = np.array([0, 0, 1, 1])
+    centroids = np.array([[1.0, 0.0], [0.0, 1.0]], np.float32)
+    clustering = Clustering(centroids=centroids, reference_points=ref,
+                            reference_clusters=ref_clusters)
+    scorer = Scorer(radial_net(), ScoreSettings(rule="geometric_contrast", smooth_k=5),
+                    clustering)
+    out = scorer.score(pts)
+    # the radial net's g is (1, 1)/sqrt(2) for every shape: the first centroid wins the tie
+    np.testing.assert_array_equal(out["clusters"], [0, 0, 0])
+    raw = smooth_scores(pts, geometric_contrast(pts, out["clusters"], ref, ref_clusters), 5)
+    np.testing.assert_allclose(out["raw"], raw, atol=1e-5)
+    np.testing.assert_allclose(out["d"], minmax_normalize(raw), atol=1e-5)
+    np.testing.assert_allclose(out["d_network"], minmax_normalize(
+        smooth_scores(pts, out["raw_network"], 5)), atol=1e-5)
+    with pytest.raises(ValueError, match="geometric_contrast needs"):
+        Scorer(radial_net(), ScoreSettings(rule="geometric_contrast"))
+
+
+def test_settings_are_checked_and_round_trip():
+    s = ScoreSettings(rule="network", reduce="top3", passes=4, smooth_k=8, view_points=512)
+    assert ScoreSettings.from_dict(s.to_dict()) == s
+    assert ScoreSettings.from_dict({"passes": 2, "curvature_k": 16}).passes == 2
+    for bad, match in (({"rule": "x"}, "rule"), ({"reduce": "x"}, "reduce"),
+                       ({"passes": 0}, "passes"), ({"smooth_k": 0}, "smooth_k"),
+                       ({"view_points": 0}, "view_points"), ({"up_axis": 3}, "up_axis")):
+        with pytest.raises(ValueError, match=match):
+            ScoreSettings(**bad)
 
 
 def test_checkpoint_entries_take_provider_keys(tmp_path):
@@ -103,6 +155,6 @@ def test_checkpoint_entries_take_provider_keys(tmp_path):
     cfg = OmegaConf.create({"device": "cpu", "classifier": {"ckpt": None}})
     node = distinct_config(cfg, "ens", {"ckpt": "a.ckpt", "passes": 8, "smooth_k": 16})
     assert (node.ckpt, node.name, node.passes, node.smooth_k) == ("a.ckpt", "ens", 8, 16)
-    assert distinct_config(cfg, "plain", "b.ckpt").passes == 1
+    assert distinct_config(cfg, "plain", "b.ckpt").passes is None  # the checkpoint's
     with pytest.raises(ValueError, match="task.checkpoints.bad.*pases"):
         distinct_config(cfg, "bad", {"ckpt": "a.ckpt", "pases": 8})

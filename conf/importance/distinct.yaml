@@ -3,9 +3,9 @@ _target_: distinct.evaluation.importance.DistinctImportance
 name: distinct
 ckpt: ???
 d_rule: null               # geometric_contrast | network; null: the checkpoint's (train.py's
-                           # evaluate.rule when it stored its clustered clouds, else network)
-reduce: max                # the network rule's channel reduction
+                           # scoring.rule when it stored its clustered clouds, else network)
+reduce: null               # the network rule's channel reduction; null: the checkpoint's
 batch_size: 16
 device: ${device}
-passes: 1                  # > 1: mean d over rotated views / fresh subsets of the cloud
-smooth_k: 1                # > 1: then over each point's k nearest neighbours (train: 8 / 16)
+passes: null               # views averaged (rotations, fresh subsets); null: the checkpoint's
+smooth_k: null             # neighbours d is averaged over; null: the checkpoint's

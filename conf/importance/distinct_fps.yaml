@@ -5,8 +5,8 @@ name: distinct_fps
 ckpt: ???
 strength: 1.0
 max_points: 1024
-reduce: max
+reduce: null               # null: the checkpoint's d settings (its scoring block)
 batch_size: 16
 device: ${device}
-passes: 1
-smooth_k: 1
+passes: null
+smooth_k: null

@@ -17,6 +17,7 @@ from lightning.pytorch.loggers import TensorBoardLogger
 from distinct.clustering import cluster_sizes, unit_centroids
 from distinct.distinctiveness import predict_distinctiveness
 from distinct.evaluation.metrics import cluster_metrics
+from distinct.scoring import Scorer, ScoreSettings
 
 log = logging.getLogger(__name__)
 
@@ -318,8 +319,9 @@ class DistinctivenessRenderCallback(Callback):
         # spread over the collection so several types appear
         idx = np.linspace(0, len(ds) - 1, n).round().astype(int)
         points = np.stack([ds[int(i)]["points"].numpy() for i in idx])
-        res = predict_distinctiveness(pl_module.net, points, reduce=self.reduce,
-                                      device=pl_module.device)
+        # the network rule as it stands (the final clustering does not exist yet)
+        res = Scorer(pl_module.net, ScoreSettings(reduce=self.reduce),
+                     device=pl_module.device).score(points)
         for k, i in enumerate(idx):
             fig = render_point_views(points[k], res["d"][k], title=ds.collection.names[i])
             tb.add_figure(f"distinctiveness/{ds.collection.names[i]}", fig,

@@ -13,10 +13,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
 from distinct.module import CHECKPOINT_KEY
+from distinct.scoring import Clustering, ScoreSettings
 
 RESUME_KEYS = ("state_dict", "optimizer_states", "loops", "callbacks")
 
@@ -133,24 +135,76 @@ def export_inference_checkpoint(src: str | Path, dst: str | Path,
     return dst
 
 
-def attach_contrast_reference(path: str | Path, points: Any, clusters: Any, centroids: Any,
-                              rule: str = "geometric_contrast") -> None:
-    """Store the clustered training clouds the geometric contrast compares with in a
-    checkpoint (``checkpoint["distinct"]["contrast_reference"]``, rewritten atomically), so
-    :class:`~distinct.detector.Detector` scores new shapes with the run's d rule.
+CLUSTERING_KEY = "clustering"  # checkpoint["distinct"]["clustering"]: the final clustering
+SCORING_KEY = "scoring"        # checkpoint["distinct"]["scoring"]: the run's ScoreSettings
 
-    ``centroids`` are those of the same clustering: the final re-clustering may number the
-    clusters differently from the centroids saved with the last epoch, and a new shape must
-    be assigned with the numbering of ``clusters``.
+
+def _array(value: Any, dtype) -> np.ndarray | None:
+    if value is None:
+        return None
+    if isinstance(value, torch.Tensor):
+        value = value.detach().cpu().numpy()
+    return np.asarray(value, dtype=dtype)
+
+
+def attach_final_clustering(path: str | Path, clustering: Clustering,
+                            settings: ScoreSettings) -> None:
+    """Store a run's final clustering and its d settings in a checkpoint (rewritten
+    atomically), so every tool scores new shapes as the run's report did.
+
+    The clustering is the one of ``on_fit_end``, not the last epoch's callback state: the
+    final re-clustering may number the clusters differently.
     """
-    import numpy as np
-    import torch
-
     checkpoint = read_checkpoint(path)
-    checkpoint[CHECKPOINT_KEY]["contrast_reference"] = {
-        "points": torch.from_numpy(np.ascontiguousarray(points, dtype=np.float32)),
-        "clusters": torch.from_numpy(np.ascontiguousarray(clusters, dtype=np.int64)),
-        "centroids": torch.from_numpy(np.ascontiguousarray(centroids, dtype=np.float32)),
-        "rule": str(rule),
+
+    def tensor(x, dtype):
+        return None if x is None else torch.from_numpy(np.ascontiguousarray(x, dtype=dtype))
+
+    checkpoint[CHECKPOINT_KEY][CLUSTERING_KEY] = {
+        "centroids": tensor(clustering.centroids, np.float32),
+        "assignments": tensor(clustering.assignments, np.int64),
+        "reference_points": tensor(clustering.reference_points, np.float32),
+        "reference_clusters": tensor(clustering.reference_clusters, np.int64),
     }
+    checkpoint[CHECKPOINT_KEY][SCORING_KEY] = settings.to_dict()
+    checkpoint[CHECKPOINT_KEY].pop("contrast_reference", None)
     AtomicCheckpointIO().save_checkpoint(checkpoint, path)
+
+
+def read_clustering(checkpoint: dict) -> Clustering | None:
+    """The final clustering of a checkpoint read with :func:`read_checkpoint`.
+
+    Checkpoints written before the final clustering had its own entry carry it in two
+    places (the geometric contrast's reference and the recluster callback's state of the
+    last epoch): the reference's centroids are the final ones and win.
+    """
+    card = checkpoint.get(CHECKPOINT_KEY, {})
+    stored = card.get(CLUSTERING_KEY)
+    if stored is not None:
+        return Clustering(centroids=_array(stored["centroids"], np.float32),
+                          assignments=_array(stored.get("assignments"), np.int64),
+                          reference_points=_array(stored.get("reference_points"), np.float32),
+                          reference_clusters=_array(stored.get("reference_clusters"), np.int64))
+    callback = checkpoint.get("callbacks", {}).get("ReclusterCallback", {})
+    reference = card.get("contrast_reference")
+    if reference is not None and "centroids" in reference:
+        return Clustering(centroids=_array(reference["centroids"], np.float32),
+                          assignments=_array(callback.get("assignments"), np.int64),
+                          reference_points=_array(reference["points"], np.float32),
+                          reference_clusters=_array(reference["clusters"], np.int64))
+    if callback.get("centroids") is not None:
+        return Clustering(centroids=_array(callback["centroids"], np.float32),
+                          assignments=_array(callback.get("assignments"), np.int64))
+    return None
+
+
+def read_score_settings(checkpoint: dict) -> ScoreSettings:
+    """The d settings a checkpoint was reported with (older files: their stored rule and
+    channel reduction, single pass)."""
+    card = checkpoint.get(CHECKPOINT_KEY, {})
+    if card.get(SCORING_KEY) is not None:
+        return ScoreSettings.from_dict(card[SCORING_KEY])
+    reference = card.get("contrast_reference") or {}
+    rule = str(reference.get("rule", "geometric_contrast")) if "centroids" in reference \
+        else "network"
+    return ScoreSettings(rule=rule, reduce=card.get("config", {}).get("reduce") or "max")

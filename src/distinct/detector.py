@@ -11,7 +11,6 @@ when loaded; a file that is not a distinct checkpoint raises :class:`CheckpointE
 
 from __future__ import annotations
 
-from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,23 +18,23 @@ import numpy as np
 import torch
 from hydra.utils import instantiate
 
-from distinct.checkpointing import load_net_weights, read_checkpoint
+from distinct.checkpointing import (
+    CheckpointError,
+    load_net_weights,
+    read_checkpoint,
+    read_clustering,
+    read_score_settings,
+)
 from distinct.data.readers import InputError, InputShape, check_points, read_shapes
 from distinct.data.sources import sample_mesh_surface, unit_sphere_transform
-from distinct.distinctiveness import (
-    D_RULES,
-    RULES,
-    geometric_contrast,
-    minmax_normalize,
-    nearest_centroid,
-    predict_distinctiveness,
-)
+from distinct.distinctiveness import minmax_normalize
 from distinct.models.network import DistinctNet
 from distinct.module import CHECKPOINT_KEY
 from distinct.projection import project_to_vertices
 from distinct.runtime import check_bf16_speed
+from distinct.scoring import PRECISIONS, Clustering, Scorer, ScoreSettings
 
-PRECISIONS = ("fp32", "bf16")
+__all__ = ["CheckpointError", "Detector", "Prediction", "PRECISIONS", "cover_indices"]
 
 
 @dataclass
@@ -100,120 +99,115 @@ def _unit(v: np.ndarray) -> np.ndarray:
 class Detector:
     """A trained distinctiveness network ready for inference.
 
+    Scoring goes through :class:`~distinct.scoring.Scorer`, the one path every tool shares.
+
     Args:
         net: the :class:`DistinctNet` (put in eval mode here).
         num_points: points per cloud the network was trained with.
-        centroids: (C, M) cluster centroids of the checkpoint (for ``reduce="contrast"``).
+        clustering: the run's final :class:`~distinct.scoring.Clustering` (centroids that
+            assign a new shape; the clustered training clouds the geometric contrast compares
+            with), in the training frame.
+        settings: the default :class:`~distinct.scoring.ScoreSettings` (the checkpoint's).
         config: the settings stored in the checkpoint.
         device: where the network runs.
         precision: ``"fp32"``, or ``"bf16"``: the forward under bfloat16 autocast (faster on
-            CPUs with AVX512-BF16 / AMX and on GPUs; on ModelNet10 d agrees with float32 to a
-            correlation of >= 0.9996: ``benchmarks/bench_precision.py``).
-        reference: ``(points (R, P, 3), clusters (R,), centroids (C, M))``, the clustered
-            training clouds that ``rule="geometric_contrast"`` compares with and the centroids
-            of that clustering, which assign a new shape (``train.py`` stores them in the
-            checkpoint), in the training frame.
-        rule: the default d rule (:data:`~distinct.distinctiveness.D_RULES`); ``None``: the
-            checkpoint's when it carries a reference, else ``network``.
+            CPUs with AVX512-BF16 / AMX and on GPUs; ``benchmarks/bench_precision.py``).
     """
 
     def __init__(self, net: torch.nn.Module, num_points: int = 1024,
-                 centroids: np.ndarray | None = None, config: dict | None = None,
-                 device: str | torch.device = "cpu", precision: str = "fp32",
-                 reference: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-                 rule: str | None = None) -> None:
+                 clustering: Clustering | None = None, settings: ScoreSettings | None = None,
+                 config: dict | None = None, device: str | torch.device = "cpu",
+                 precision: str = "fp32") -> None:
         if precision not in PRECISIONS:
             raise ValueError(f"precision={precision!r}: choose one of {', '.join(PRECISIONS)}")
-        self.precision = precision
         self.device = torch.device(device)
         if precision == "bf16":
             check_bf16_speed(self.device, "precision=bf16")
         self.net = net.to(self.device).eval()
         self.num_points = int(num_points)
-        self.centroids = centroids
         self.config = config or {}
-        self.reference = reference
-        self.default_rule = rule or ("geometric_contrast" if reference is not None
-                                     else "network")
-        self.check_rule(self.default_rule)
+        self.scorer = Scorer(self.net, settings, clustering, self.device, precision)
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, device: str | torch.device | None = None,
                         precision: str = "fp32") -> Detector:
-        """Rebuild the network of a ``train.py`` checkpoint (``last.ckpt``)."""
+        """Rebuild the network of a ``train.py`` checkpoint (``last.ckpt``) with its final
+        clustering and d settings."""
         checkpoint = read_checkpoint(path)
         config = checkpoint[CHECKPOINT_KEY]["config"]
         net = DistinctNet(backbone=instantiate(config["backbone"]),
                           attention=instantiate(config["attention"]))
         load_net_weights(net, checkpoint, path)
-        recluster = checkpoint.get("callbacks", {}).get("ReclusterCallback", {})
-        centroids = recluster.get("centroids")
-        if isinstance(centroids, torch.Tensor):
-            centroids = centroids.numpy()
         device = device or ("cuda" if torch.cuda.is_available() else "cpu")
-        stored = checkpoint[CHECKPOINT_KEY].get("contrast_reference")
-        reference, rule = None, None
-        if stored is not None and "centroids" in stored:
-            reference = (np.asarray(stored["points"], dtype=np.float32),
-                         np.asarray(stored["clusters"], dtype=np.int64),
-                         np.asarray(stored["centroids"], dtype=np.float32))
-            rule = str(stored.get("rule", "geometric_contrast"))
-        return cls(net, num_points=config.get("num_points") or 1024, centroids=centroids,
-                   config=config, device=device, precision=precision, reference=reference,
-                   rule=rule)
+        return cls(net, num_points=config.get("num_points") or 1024,
+                   clustering=read_clustering(checkpoint),
+                   settings=read_score_settings(checkpoint), config=config, device=device,
+                   precision=precision)
+
+    @property
+    def precision(self) -> str:
+        return self.scorer.precision
+
+    @property
+    def settings(self) -> ScoreSettings:
+        """The default d settings (the checkpoint's)."""
+        return self.scorer.settings
+
+    @property
+    def clustering(self) -> Clustering | None:
+        return self.scorer.clustering
+
+    @property
+    def centroids(self) -> np.ndarray | None:
+        """(C, M) centroids of the final clustering (``None`` when not stored)."""
+        return None if self.clustering is None else self.clustering.centroids
+
+    @property
+    def default_rule(self) -> str:
+        return self.settings.rule
 
     def check_rule(self, rule: str) -> None:
         """Raise ValueError unless ``rule`` is known and usable with this checkpoint."""
-        if rule not in D_RULES:
-            raise ValueError(f"rule={rule!r}: choose one of {', '.join(D_RULES)}")
-        if rule == "geometric_contrast" and self.reference is None:
-            raise ValueError("rule=geometric_contrast needs a checkpoint that carries the "
-                             "clustered training clouds (train.py writes them; exported and "
-                             "older checkpoints may not): use rule=network")
+        self.scorer.resolve(rule=rule)
 
-    def predict_batch(self, points: np.ndarray, reduce: str = "max", batch_size: int = 32,
-                      keep_refined: bool = False, rule: str = "network",
-                      ) -> dict[str, np.ndarray]:
-        """Score (B, N, 3) clouds (or one (N, 3) cloud), in the training frame.
+    def predict_batch(self, points: np.ndarray, reduce: str | None = None,
+                      batch_size: int | None = None, keep_refined: bool = False,
+                      rule: str | None = None, seed: int = 0, pools: np.ndarray | None = None,
+                      **overrides) -> dict[str, np.ndarray]:
+        """Score (B, N, 3) clouds (or one (N, 3) cloud), in the training frame, with the
+        checkpoint's settings (``rule``, ``reduce`` and other
+        :class:`~distinct.scoring.ScoreSettings` fields override them); ``pools`` (B, P, 3)
+        are the points the views are drawn from (default: ``points``).
 
-        Returns ``d`` (B, N) min-max normalised per shape, ``raw`` (B, N), ``g`` (B, M),
-        ``spatial_weights`` (B, N) when the network has attention, and ``refined``
-        (B, N, M) when ``keep_refined``. With ``rule="geometric_contrast"`` ``d`` / ``raw``
-        are :func:`~distinct.distinctiveness.geometric_contrast` against the checkpoint's
-        reference, each cloud in the cluster whose centroid is nearest its g (``clusters``);
-        the network's are kept as ``d_network`` / ``raw_network``. A single (N, 3) cloud
-        gives arrays without the batch axis.
+        Returns what :meth:`~distinct.scoring.Scorer.score` returns: ``d`` (B, N), ``raw``,
+        ``g`` (B, M), ``d_network`` / ``raw_network``, ``clusters`` when the checkpoint has
+        its clustering, ``spatial_weights`` with attention, ``refined`` (B, N, M) when
+        ``keep_refined``. A single (N, 3) cloud gives arrays without the batch axis.
         """
-        self.check_rule(rule)
         points = np.asarray(points, dtype=np.float32)
         single = points.ndim == 2
         if single:
             points = points[None]
         if points.ndim != 3 or points.shape[-1] != 3:
             raise ValueError(f"points must be (B, N, 3) or (N, 3), got {points.shape}")
-        # fp32: no autocast context at all, so a caller's own autocast still applies
-        low = self.precision == "bf16"
-        with torch.autocast(self.device.type, dtype=torch.bfloat16) if low else nullcontext():
-            out = predict_distinctiveness(self.net, points, reduce=reduce,
-                                          batch_size=batch_size, device=self.device,
-                                          centroids=self.centroids, keep_refined=keep_refined)
-        if rule == "geometric_contrast":
-            ref_points, ref_clusters, ref_centroids = self.reference
-            clusters = nearest_centroid(out["g"], ref_centroids)
-            raw = geometric_contrast(points, clusters, ref_points, ref_clusters)
-            out.update(d_network=out["d"], raw_network=out["raw"], clusters=clusters, raw=raw,
-                       d=minmax_normalize(raw).astype(np.float32))
+        if batch_size is not None:
+            self.scorer.batch_size = int(batch_size)
+        out = self.scorer.score(points, pools=None if pools is None else
+                                np.asarray(pools, np.float32).reshape(len(points), -1, 3),
+                                seed=seed, keep_refined=keep_refined, rule=rule, reduce=reduce,
+                                **overrides)
         return {k: v[0] for k, v in out.items()} if single else out
 
     @property
     def default_reduce(self) -> str:
-        """The channel reduction the checkpoint was evaluated with (``max`` if unknown)."""
-        return self.config.get("reduce") or "max"
+        """The channel reduction of the checkpoint's settings."""
+        return self.settings.reduce
 
     def predict(self, shape: str | Path | np.ndarray | object, reduce: str | None = None,
                 samplings: int = 1, num_points: int | None = None, seed: int = 0,
                 neighbors: int = 8, radius: float | None = None, batch_size: int = 32,
-                name: str | None = None, rule: str | None = None) -> Prediction:
+                name: str | None = None, rule: str | None = None,
+                **overrides) -> Prediction:
         """Score one shape: a file path, an (N, 3) array, a ``trimesh.Trimesh`` or an
         :class:`~distinct.data.readers.InputShape`.
 
@@ -226,7 +220,10 @@ class Detector:
         point gets the mean raw score over every cloud it was in. ``d`` and ``vertex_d``
         are those averages min-max normalised over the shape, so they span [0, 1].
 
-        ``rule`` (default: :attr:`default_rule`) picks the network's read-out or the
+        Each cloud is scored by :meth:`predict_batch` (the checkpoint's
+        :class:`~distinct.scoring.ScoreSettings`; ``overrides`` such as ``passes`` or
+        ``smooth_k`` change them). ``rule`` (default: :attr:`default_rule`) picks the
+        network's read-out or the
         geometric contrast against the checkpoint's clustered training clouds (meaningful
         for shapes aligned like the training data; the unit-sphere frame matches training on
         files, HDF5 sets and ModelNet, not the synthetic families' shared-part frame).
@@ -235,16 +232,13 @@ class Detector:
         holding several shapes, e.g. an HDF5 set, needs :meth:`predict_file`).
         """
         item = self._as_input(shape, name)
-        rule = rule or self.default_rule
-        self.check_rule(rule)
-        reduce = reduce or self.default_reduce
+        settings = self.scorer.resolve(rule=rule, reduce=reduce, **overrides)
+        rule, reduce = settings.rule, settings.reduce
         num_points = int(num_points or self.num_points)
-        if reduce not in RULES:
-            raise ValueError(f"reduce must be one of {list(RULES)}, got {reduce!r}")
         if samplings < 1 or num_points < 1:
             raise ValueError(f"samplings and num_points must be >= 1, got {samplings}, "
                              f"{num_points}")
-        run = dict(reduce=reduce, batch_size=batch_size, rule=rule)
+        run = dict(batch_size=batch_size, seed=seed, **settings.to_dict())
         if item.is_mesh:
             pred = self._predict_mesh(item, samplings, num_points, seed, neighbors, radius, run)
         else:

@@ -12,7 +12,7 @@ import torch.nn.functional as F
 from scipy.spatial import cKDTree
 from torch import Tensor
 
-from distinct.ops import knn, three_nn_interpolate
+from distinct.ops import knn
 
 
 def reduce_max(refined: Tensor) -> Tensor:
@@ -165,71 +165,14 @@ def smooth_scores(points: np.ndarray, scores: np.ndarray, k: int) -> np.ndarray:
     return scores[np.arange(len(scores))[:, None, None], idx.numpy()].mean(axis=-1)
 
 
-@torch.no_grad()
-def ensemble_distinctiveness(
-    net: torch.nn.Module,
-    points: np.ndarray,
-    pools: np.ndarray | None = None,
-    num_points: int | None = None,
-    passes: int = 4,
-    smooth_k: int = 16,
-    reduce: str = "max",
-    up_axis: int = 2,
-    seed: int = 0,
-    batch_size: int = 32,
-    device: str | torch.device = "cpu",
-    centroids: np.ndarray | Tensor | None = None,
-) -> np.ndarray:
-    """d of (S, N, 3) clouds averaged over ``passes`` views of each shape, then smoothed.
-
-    Pass ``t`` feeds the network the shape rotated by ``2 pi t / passes`` about ``up_axis``
-    (the training augmentation's axis) and, when the source has more than ``num_points``
-    points, a fresh random subset of ``num_points`` of them; the source is ``pools`` (S, P,
-    3), e.g. the 2,048-point pools the clouds were drawn from, or the clouds themselves.
-    Each pass's min-max normalised d is carried to ``points`` by 3-NN inverse-distance
-    interpolation, the passes are averaged, each point takes the mean of its ``smooth_k``
-    nearest neighbours (the paper's display also averages d over nearby samples) and the
-    result is min-max normalised per shape. ``passes=1, smooth_k=1`` with no pool is the
-    paper's single-pass rule.
-
-    Returns:
-        (S, N) d in [0, 1].
-    """
-    points = np.asarray(points, dtype=np.float32)
-    source = points if pools is None else np.asarray(pools, dtype=np.float32)
-    if source.ndim != 3 or source.shape[0] != points.shape[0] or source.shape[-1] != 3:
-        raise ValueError(f"pools must be (S, P, 3) with S = {points.shape[0]}, got "
-                         f"{source.shape}")
-    if passes < 1:
-        raise ValueError(f"passes must be >= 1, got {passes}")
-    num_points = min(int(num_points or source.shape[1]), source.shape[1])
-    rng = np.random.default_rng(seed)
-    total = np.zeros(points.shape[:2], dtype=np.float64)
-    for t in range(passes):
-        if num_points < source.shape[1]:
-            idx = np.argsort(rng.random(source.shape[:2]), axis=1)[:, :num_points]
-            clouds = np.take_along_axis(source, idx[..., None], axis=1)
-        else:
-            clouds = source
-        rot = rotation_about_axis(2 * np.pi * t / passes, up_axis).astype(np.float32)
-        d = predict_distinctiveness(net, clouds @ rot.T, reduce=reduce, batch_size=batch_size,
-                                    device=device, centroids=centroids)["d"]
-        if clouds is points:
-            total += d
-        else:
-            total += three_nn_interpolate(torch.from_numpy(clouds),
-                                          torch.from_numpy(d[..., None]),
-                                          torch.from_numpy(points))[..., 0].numpy()
-    return minmax_normalize(smooth_scores(points, total / passes, smooth_k)).astype(np.float32)
-
-
 # --------------------------------------------------------------------------------------------
 # cluster-conditioned geometric contrast
 # --------------------------------------------------------------------------------------------
 
 D_RULES = ("geometric_contrast", "network")
 """What a run reports as d: ``geometric_contrast`` (:func:`geometric_contrast`, aligned data)
-or ``network`` (the paper's read-out of the refined features, :func:`ensemble_distinctiveness`)."""
+or ``network`` (the paper's read-out of the refined features); :class:`distinct.scoring.Scorer`
+applies them."""
 
 
 def _check_clouds(name: str, x: np.ndarray) -> np.ndarray:

@@ -7,6 +7,7 @@ import logging
 import math
 import os
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import hydra
@@ -19,12 +20,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from distinct.checkpointing import (
     AtomicCheckpointIO,
-    attach_contrast_reference,
+    attach_final_clustering,
     check_resume_checkpoint,
 )
-from distinct.distinctiveness import D_RULES, select_reference
+from distinct.distinctiveness import select_reference
 from distinct.models.network import DistinctNet
 from distinct.module import DistinctModule, NonFiniteLossError
+from distinct.scoring import Clustering, Scorer, ScoreSettings
 
 log = logging.getLogger(__name__)
 
@@ -46,7 +48,7 @@ def checkpoint_config(cfg: DictConfig) -> dict:
 
     return {"backbone": part("backbone"), "attention": part("attention"),
             "num_points": part("data.num_points"), "data_name": part("data.name"),
-            "num_clusters": part("data.num_clusters"), "reduce": part("evaluate.reduce")}
+            "num_clusters": part("data.num_clusters"), "reduce": part("scoring.reduce")}
 
 
 def build_module(cfg: DictConfig) -> L.LightningModule:
@@ -105,6 +107,27 @@ def write_skipped_inputs(datamodule, run_dir: Path) -> int:
     return len(skipped)
 
 
+def final_scorer(cfg: DictConfig, net, recluster, pools: np.ndarray, device) -> Scorer:
+    """The scorer of a finished run: its final clustering (with the training pools the
+    geometric contrast compares with, balanced over the clusters) and ``cfg.scoring``'s d
+    settings. With a single populated cluster the contrast is undefined: d is the network's.
+    """
+    assignments = np.asarray(recluster.assignments, dtype=np.int64)
+    settings = ScoreSettings.from_dict(OmegaConf.to_container(cfg.scoring, resolve=True))
+    clustering = Clustering(centroids=np.asarray(recluster.centroids, dtype=np.float32),
+                            assignments=assignments)
+    if len(np.unique(assignments)) >= 2:
+        keep = select_reference(assignments, int(cfg.report.contrast_reference_shapes))
+        clustering.reference_points = pools[keep]
+        clustering.reference_clusters = assignments[keep]
+        clustering.extra["index"] = keep
+    elif settings.rule == "geometric_contrast":  # report what we can rather than lose the run
+        log.warning("scoring.rule=geometric_contrast needs >= 2 populated clusters; the final "
+                    "clustering has one, so d is the network's")
+        settings = replace(settings, rule="network")
+    return Scorer(net, settings, clustering, device)
+
+
 def fit_or_explain(trainer: L.Trainer, module: DistinctModule, datamodule, ckpt_path,
                    run_dir: Path) -> None:
     """``trainer.fit``; a NaN loss stops with where it happened and the last good checkpoint.
@@ -140,9 +163,10 @@ def train(cfg: DictConfig) -> dict[str, float]:
     run_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(cfg.seed, workers=True)
 
-    rule = cfg.get("evaluate", {}).get("rule", "network")
-    if rule not in D_RULES:  # fail before training, not in the report at its end
-        raise ValueError(f"evaluate.rule={rule!r}: choose one of {', '.join(D_RULES)}")
+    try:  # fail before training, not in the report at its end
+        ScoreSettings.from_dict(OmegaConf.to_container(cfg.scoring, resolve=True))
+    except ValueError as err:
+        raise ValueError(f"scoring.{err}") from None
     ckpt_path = check_resume_checkpoint(cfg.ckpt_path) if cfg.get("ckpt_path") else None
     datamodule = instantiate_data(cfg)
     train_set = datamodule.train_collection
@@ -189,29 +213,18 @@ def train(cfg: DictConfig) -> dict[str, float]:
         metrics = {k.replace("train/", ""): float(v) for k, v in trainer.callback_metrics.items()
                    if k.startswith(("train/", "val/"))}
         if recluster is not None:
-            # the training pools the geometric contrast compares with, balanced over the final
-            # clusters; needs >= 2 populated clusters
-            assignments = np.asarray(recluster.assignments, dtype=np.int64)
-            keep = None
-            if len(np.unique(assignments)) >= 2:
-                keep = select_reference(assignments,
-                                        int(cfg.evaluate.get("contrast_reference_shapes", 64)))
-            metrics.update(final_report(module.net, datamodule, assignments, run_dir,
-                                        centroids=recluster.centroids,
-                                        reduce=cfg.evaluate.reduce,
-                                        curvature_k=cfg.evaluate.curvature_k,
-                                        device=module.device,
-                                        passes=cfg.evaluate.get("passes", 1),
-                                        smooth_k=cfg.evaluate.get("smooth_k", 1),
-                                        rule=rule, contrast_reference=keep))
+            scorer = final_scorer(cfg, module.net, recluster, train_set.points, module.device)
+            metrics.update(final_report(scorer, datamodule, run_dir,
+                                        curvature_k=cfg.report.curvature_k,
+                                        quality_shapes=cfg.report.quality_shapes,
+                                        reference_index=scorer.clustering.extra.get("index")))
             last = run_dir / "checkpoints" / "last.ckpt"
-            if keep is not None and last.is_file():  # predict.py scores with the same rule
-                attach_contrast_reference(last, train_set.points[keep], assignments[keep],
-                                          recluster.centroids, metrics["d_rule"])
+            if last.is_file():  # predict.py, evaluate.py and the apps score as the report did
+                attach_final_clustering(last, scorer.clustering, scorer.settings)
             final = run_dir / ("distinctiveness_eval.npz" if datamodule.eval_set is not None
                                else "distinctiveness.npz")
             with np.load(final) as arrays:
-                render.render_final(trainer, dict(arrays), metrics.get("d_rule", "network"))
+                render.render_final(trainer, dict(arrays), scorer.settings.rule)
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
                         "skipped_inputs": num_skipped,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})
@@ -222,7 +235,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
                                step=trainer.global_step)
         shown = {k: round(v, 4) if isinstance(v, float) else v for k, v in metrics.items()
                  if k in ("loss", "nmi", "ari", "cluster_acc", "d_rule", "gt_auroc",
-                          "gt_auroc_network", "curvature_auroc", "rarity_auroc")}
+                          "gt_auroc_network", "curvature_auroc", "rarity_auroc",
+                          "d_seed_stability", "d_rotation_stability", "d_peak_fraction")}
         log.info("final metrics: %s", shown)
         log.info("results:    %s", run_dir)
         log.info("checkpoint: %s", run_dir / "checkpoints" / "last.ckpt")

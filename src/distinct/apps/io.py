@@ -33,8 +33,12 @@ class Predictor(Protocol):
 
     num_points: int
 
-    def predict_batch(self, points: np.ndarray, reduce: str = "max", batch_size: int = 32,
-                      keep_refined: bool = False) -> dict[str, np.ndarray]: ...
+    def predict_batch(self, points: np.ndarray, reduce: str | None = None,
+                      batch_size: int | None = None, keep_refined: bool = False,
+                      ) -> dict[str, np.ndarray]: ...
+
+    def predict(self, shape: np.ndarray, reduce: str | None = None, seed: int = 0,
+                batch_size: int = 32) -> Any: ...
 
 
 def resolve_path(path: str | Path) -> Path:
@@ -134,25 +138,13 @@ def load_shapes(source: str | Path, pool_size: int = 2048, seed: int = 0,
                            names=[path.stem], sources=[str(path)])
 
 
-def predict_points(predictor: Predictor, points: np.ndarray, reduce: str = "max",
+def predict_points(predictor: Predictor, points: np.ndarray, reduce: str | None = None,
                    seed: int = 0, batch_size: int = 16) -> np.ndarray:
-    """Per-point d for any number of (N, 3) points (already normalised).
-
-    The points are split at random into clouds of ``predictor.num_points`` (the last one
-    topped up with repeats), so every point is scored by the network directly.
-    """
-    n, size = len(points), int(predictor.num_points)
-    order = np.random.default_rng(seed).permutation(n)
-    num_clouds = -(-n // size)
-    pad = num_clouds * size - n
-    if pad:
-        order = np.concatenate([order, np.resize(order, pad)])
-    clouds = points[order].reshape(num_clouds, size, 3)
-    d = predictor.predict_batch(clouds.astype(np.float32), reduce=reduce,
-                                batch_size=batch_size)["d"].reshape(-1)
-    out = np.empty(n, dtype=np.float32)
-    out[order[:n]] = d[:n]
-    return out
+    """Per-point d for any number of (N, 3) points, as ``predict.py`` scores a point cloud
+    (:meth:`distinct.detector.Detector.predict`: covering clouds of the checkpoint's size,
+    raw scores averaged per point, then normalised over the shape)."""
+    return predictor.predict(np.asarray(points, dtype=np.float32), reduce=reduce, seed=seed,
+                             batch_size=batch_size).d
 
 
 def to_jsonable(value: Any) -> Any:

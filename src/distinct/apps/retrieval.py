@@ -174,7 +174,7 @@ class RetrievalIndex:
 
 
 def describe(predictor: Predictor, clouds: np.ndarray, threshold: float, normalize: bool = True,
-             reduce: str = "max", batch_size: int = 32, names: Sequence[str] | None = None,
+             reduce: str | None = None, batch_size: int = 32, names: Sequence[str] | None = None,
              d2_bins: int = 64, d2_pairs: int = 8192, seed: int = 0
              ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray]:
     """d, the three descriptors and the fallback mask of (S, N, 3) normalised clouds.
@@ -234,7 +234,7 @@ class Query:
 
 
 def make_query(query: str, index: RetrievalIndex, predictor_factory, cfg_retrieval,
-               reduce: str = "max", seed: int = 0) -> Query:
+               reduce: str | None = None, seed: int = 0) -> Query:
     """An index shape by name, else a shape file described like the index."""
     if query in index.names:
         i = index.names.index(query)

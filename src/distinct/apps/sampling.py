@@ -208,7 +208,7 @@ class Candidates:
 
 
 def load_candidates(source: str, predictor: Predictor, num_candidates: int,
-                    shape: str | None = None, reduce: str = "max", seed: int = 0
+                    shape: str | None = None, reduce: str | None = None, seed: int = 0
                     ) -> Candidates:
     """Candidates of a mesh/point file, or of one named shape of an HDF5 file or folder."""
     path = resolve_path(source)

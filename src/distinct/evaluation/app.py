@@ -25,7 +25,8 @@ from distinct.train import CONFIG_DIR
 log = logging.getLogger(__name__)
 
 # task keys the app builds objects from (the rest are passed to the task's run function)
-_BUILT = ("name", "run", "providers", "checkpoints", "detectors", "classifier", "collection",
+_BUILT = ("name", "run", "providers", "checkpoints", "detectors", "classifier",
+          "classifier_optional", "collection",
           "eval_collection", "reference_collection")
 
 
@@ -105,11 +106,14 @@ def evaluate(cfg: DictConfig) -> dict:
             from distinct.classifier import load_classifier
             from distinct.data.sources import _resolve
 
-            if not task.classifier:
+            if not task.classifier and task.get("classifier_optional"):
+                kwargs["classifier"] = None
+            elif not task.classifier:
                 raise ValueError(f"task={task.name}: needs the reference classifier: set "
                                  "classifier.ckpt=<path> (train it with `python train.py "
                                  "experiment=classifier data=modelnet10`)")
-            kwargs["classifier"] = load_classifier(_resolve(task.classifier), cfg.device)
+            else:
+                kwargs["classifier"] = load_classifier(_resolve(task.classifier), cfg.device)
         for key in ("collection", "eval_collection"):
             if task.get(key) is not None:
                 kwargs[key] = instantiate(task[key])

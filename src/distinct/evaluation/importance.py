@@ -23,7 +23,6 @@ import torch
 import torch.nn.functional as F
 
 from distinct.data.sources import _resolve as _absolute
-from distinct.distinctiveness import ensemble_distinctiveness, minmax_normalize, smooth_scores
 from distinct.evaluation.baselines import population_rarity, surface_variation
 from distinct.ops import farthest_point_sample, weighted_farthest_point_sample
 
@@ -62,41 +61,28 @@ class ImportanceProvider:
 
 
 class DistinctImportance(ImportanceProvider):
-    """Our detector: d of a ``train.py`` checkpoint (min-max normalised per shape).
-
-    ``d_rule`` (``geometric_contrast`` | ``network``; ``None``: the checkpoint's, see
-    :class:`~distinct.detector.Detector`) picks the d. For the network's read-out
-    ``passes`` / ``smooth_k`` > 1 average d over rotated views (and, for clouds larger than
-    the checkpoint's ``num_points``, fresh subsets) and over nearest neighbours
-    (:func:`~distinct.distinctiveness.ensemble_distinctiveness`); 1 / 1 is the paper's pass.
-    The geometric contrast is smoothed over ``smooth_k`` neighbours (``passes`` does not
-    apply: it does not depend on the sampling of the cloud beyond its points).
+    """Our detector: d of a ``train.py`` checkpoint, scored by
+    :class:`~distinct.detector.Detector` with the checkpoint's settings
+    (:class:`~distinct.scoring.ScoreSettings`); ``d_rule``, ``reduce``, ``passes`` and
+    ``smooth_k`` override them when not ``None`` (``d_rule``: ``rule`` names the downsampling
+    selection here).
     """
 
-    def __init__(self, ckpt: str | Path, name: str = "distinct", reduce: str = "max",
-                 batch_size: int = 16, device: str = "cpu", passes: int = 1,
-                 smooth_k: int = 1, d_rule: str | None = None) -> None:
+    def __init__(self, ckpt: str | Path, name: str = "distinct", reduce: str | None = None,
+                 batch_size: int = 16, device: str = "cpu", passes: int | None = None,
+                 smooth_k: int | None = None, d_rule: str | None = None) -> None:
         from distinct.detector import Detector
 
         self.name = name
-        self.reduce = reduce
         self.batch_size = int(batch_size)
-        self.passes, self.smooth_k = int(passes), int(smooth_k)
         self.detector = Detector.from_checkpoint(_absolute(ckpt), device=device)
-        self.d_rule = d_rule or self.detector.default_rule  # (``rule`` is the downsampling's)
-        self.detector.check_rule(self.d_rule)
+        self.settings = self.detector.scorer.resolve(rule=d_rule, reduce=reduce,
+                                                     passes=passes, smooth_k=smooth_k)
+        self.d_rule = self.settings.rule
 
     def score(self, points, labels, seed):
-        det = self.detector
-        if self.d_rule == "geometric_contrast":
-            raw = det.predict_batch(points, batch_size=self.batch_size, rule=self.d_rule)["raw"]
-            return minmax_normalize(smooth_scores(points, raw, self.smooth_k)).astype(np.float32)
-        if self.passes > 1 or self.smooth_k > 1:
-            return ensemble_distinctiveness(det.net, points, None, det.num_points, self.passes,
-                                            self.smooth_k, self.reduce, seed=seed,
-                                            batch_size=self.batch_size, device=det.device,
-                                            centroids=det.centroids)
-        return det.predict_batch(points, reduce=self.reduce, batch_size=self.batch_size)["d"]
+        return self.detector.predict_batch(points, batch_size=self.batch_size, seed=seed,
+                                           **self.settings.to_dict())["d"]
 
 
 class CurvatureImportance(ImportanceProvider):

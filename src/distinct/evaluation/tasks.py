@@ -323,18 +323,15 @@ def run_clusters(
     With ``eval_collection``, held-out shapes are assigned to the nearest centroid (cosine on
     g) and scored as well. Writes ``clusters.md``.
     """
-    import torch
-
-    from distinct.checkpointing import CheckpointError, read_checkpoint
+    from distinct.checkpointing import CheckpointError, read_checkpoint, read_clustering
     from distinct.data.sources import _resolve
     from distinct.detector import Detector
 
     path = _resolve(ckpt)
-    state = read_checkpoint(path).get("callbacks", {}).get("ReclusterCallback", {})
-    if "assignments" not in state:
-        raise CheckpointError(f"{path}: no final clusters (ReclusterCallback state) stored")
-    assignments = np.asarray(state["assignments"].numpy() if isinstance(
-        state["assignments"], torch.Tensor) else state["assignments"])
+    clustering = read_clustering(read_checkpoint(path))
+    if clustering is None or clustering.assignments is None:
+        raise CheckpointError(f"{path}: no final clustering stored")
+    assignments = clustering.assignments
     _require_labels(collection, "clusters")
     if len(assignments) != len(collection):
         raise ValueError(f"task=clusters: {path} has clusters of {len(assignments)} shapes but "
@@ -347,10 +344,8 @@ def run_clusters(
     if eval_collection is not None:
         _require_labels(eval_collection, "clusters")
         det = Detector.from_checkpoint(path, device=device)
-        if det.centroids is None:
-            raise CheckpointError(f"{path}: no centroids stored")
-        g = det.predict_batch(eval_collection.points, batch_size=batch_size)["g"]
-        nearest = np.argmax(g @ np.asarray(det.centroids).T, axis=1)
+        nearest = det.predict_batch(eval_collection.points, batch_size=batch_size,
+                                    rule="network")["clusters"]
         m = cluster_metrics(eval_collection.labels, nearest)
         rows.append(["held-out (nearest centroid)", len(nearest), *m.values()])
         summary.update({f"eval/{k}": v for k, v in m.items()})
@@ -363,3 +358,67 @@ def run_clusters(
         writer.add_text("clusters/table", table)
     log.info("\n%s", table)
     return summary
+
+
+# --------------------------------------------------------------------------- quality
+
+def run_quality(
+    collection: ShapeCollection,
+    providers: list[ImportanceProvider],
+    run_dir: Path,
+    writer=None,
+    classifier=None,
+    sizes: Sequence[int] = (512, 256, 128, 64, 32),
+    seeds: Sequence[int] = (0, 1, 2),
+    num_shapes: int | None = 100,
+    up_axis: int = 2,
+    seed: int = 0,
+    batch_size: int = 64,
+    device: str = "cpu",
+) -> dict[str, float]:
+    """One quality row per provider (:mod:`distinct.evaluation.quality`): seed and rotation
+    stability and peak fraction on ``num_shapes`` shapes, the AUROC against ground-truth
+    parts where the collection has them, and with a reference ``classifier`` the Table-1
+    accuracy at each n in ``sizes`` (:func:`run_downsample`, on the same shapes).
+
+    Writes ``quality.csv`` and ``quality.md``.
+    """
+    from distinct.evaluation.metrics import gt_auroc
+    from distinct.evaluation.quality import quality_row
+
+    shapes = _subset_shapes(collection, num_shapes, seed)
+    pools = collection.points[shapes]
+    labels = None if collection.labels is None else collection.labels[shapes]
+    masks = None if collection.gt_mask is None else np.asarray(collection.gt_mask)[shapes]
+    rows: list[dict] = []
+    for provider in providers:
+        t0 = time.perf_counter()
+        row, first, d = quality_row(lambda p, s, pr=provider: pr(p, labels, seed=s), pools,
+                                    up_axis, seed)
+        row = {"provider": provider.label(), **row}
+        if masks is not None:
+            row["gt_auroc"] = gt_auroc(d, np.take_along_axis(masks, first, axis=1))
+        row["time_s"] = round(time.perf_counter() - t0, 1)
+        rows.append(row)
+        log.info("%s: %s", provider.label(), {k: round(v, 3) if isinstance(v, float) else v
+                                              for k, v in row.items()})
+    if classifier is not None:
+        accuracy = run_downsample(ShapeCollection(points=pools, labels=labels,
+                                                  names=[collection.names[i] for i in shapes]),
+                                  providers, classifier, run_dir, writer, sizes, seeds,
+                                  batch_size=batch_size, device=device)
+        for row, provider in zip(rows, providers, strict=True):
+            row.update({f"acc_{n}": accuracy[f"{provider.name}/{n}"] for n in sizes})
+    write_csv(run_dir / "quality.csv", rows)
+    keys = [k for k in rows[0] if k != "provider"]
+    text = (f"d quality on {len(shapes)} shapes (seed {seed}; stability = mean per-shape "
+            "Spearman between two disjoint half-samplings / a random rotation about the up "
+            "axis; peak fraction = share of points with d > 0.5).\n\n"
+            + markdown_table(["provider", *keys],
+                             [[r["provider"], *(f"{r[k]:.3f}" for k in keys)] for r in rows])
+            + "\n")
+    (run_dir / "quality.md").write_text(text)
+    log.info("\n%s", text)
+    if writer is not None:
+        writer.add_text("quality/table", text)
+    return {f"{r['provider']}/{k}": r[k] for r in rows for k in keys}

@@ -1,0 +1,255 @@
+"""The one scoring path: a network, its final clustering and a rule -> per-point d.
+
+Every tool that reports a d (the training report, :class:`~distinct.detector.Detector` and
+``predict.py``, the ``distinct`` importance provider of ``evaluate.py``, the applications and
+the TensorBoard renders) calls :meth:`Scorer.score`, so one checkpoint gives one d:
+
+1. ``passes`` views of each shape are fed to the network: view ``t`` is rotated by
+   ``2 pi t / passes`` about ``up_axis`` and, when the shape's pool holds more points than
+   ``view_points``, is a fresh random subset of it;
+2. each view's raw score (the channel reduction ``reduce`` of the refined features) is
+   carried back to the scored points (3-NN inverse-distance interpolation) and the views are
+   averaged (``raw_network``); ``g`` is the renormalised mean of the views' shape features;
+3. ``rule="geometric_contrast"`` replaces the raw score by
+   :func:`~distinct.distinctiveness.geometric_contrast` against the clustered training clouds
+   of the checkpoint, each shape in the cluster whose centroid is nearest its ``g``;
+4. the raw score is averaged over each point's ``smooth_k`` nearest neighbours (``raw``) and
+   min-max normalised per shape (``d``).
+
+``passes=1, smooth_k=1, view_points=None`` with the ``network`` rule is the paper's single
+pass.
+"""
+
+from __future__ import annotations
+
+from contextlib import nullcontext
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+import torch
+
+from distinct.distinctiveness import (
+    D_RULES,
+    RULES,
+    geometric_contrast,
+    minmax_normalize,
+    nearest_centroid,
+    predict_distinctiveness,
+    rotation_about_axis,
+    smooth_scores,
+)
+from distinct.ops import three_nn_interpolate
+
+PRECISIONS = ("fp32", "bf16")
+
+
+@dataclass(frozen=True)
+class ScoreSettings:
+    """How d is computed from a network (see the module docstring).
+
+    Attributes:
+        rule: ``network`` (the refined features' read-out) or ``geometric_contrast``.
+        reduce: channel reduction of the network read-out (max | top3 | l2 | mean |
+            contrast).
+        passes: views averaged (rotations about ``up_axis``, fresh subsets of the pool).
+        smooth_k: neighbours each point's raw score is averaged over (1: none).
+        view_points: points per view fed to the network; ``None``: every point of the pool.
+        up_axis: the rotation axis of the views (the training augmentation's).
+    """
+
+    rule: str = "network"
+    reduce: str = "max"
+    passes: int = 1
+    smooth_k: int = 1
+    view_points: int | None = None
+    up_axis: int = 2
+
+    def __post_init__(self) -> None:
+        if self.rule not in D_RULES:
+            raise ValueError(f"rule={self.rule!r}: choose one of {', '.join(D_RULES)}")
+        if self.reduce not in RULES:
+            raise ValueError(f"reduce={self.reduce!r}: choose one of {', '.join(RULES)}")
+        if int(self.passes) < 1:
+            raise ValueError(f"passes={self.passes}: must be >= 1")
+        if int(self.smooth_k) < 1:
+            raise ValueError(f"smooth_k={self.smooth_k}: must be >= 1")
+        if self.view_points is not None and int(self.view_points) < 1:
+            raise ValueError(f"view_points={self.view_points}: must be >= 1 or null")
+        if self.up_axis not in (0, 1, 2):
+            raise ValueError(f"up_axis={self.up_axis}: must be 0, 1 or 2")
+
+    def to_dict(self) -> dict:
+        """Plain-type settings, as stored in a checkpoint."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, stored: dict | None) -> ScoreSettings:
+        """Settings from a checkpoint's (or config's) dict; unknown keys are ignored."""
+        stored = dict(stored or {})
+        known = {k: stored[k] for k in cls.__dataclass_fields__ if stored.get(k) is not None}
+        for key in ("passes", "smooth_k", "up_axis"):
+            if key in known:
+                known[key] = int(known[key])
+        if "view_points" in known:
+            known["view_points"] = int(known["view_points"])
+        return cls(**known)
+
+
+@dataclass
+class Clustering:
+    """The final clustering of a run: what the cluster-aware rules need.
+
+    Attributes:
+        centroids: (C, M) unit centroids; a new shape belongs to the nearest one.
+        assignments: (S,) cluster of every training shape (``None`` when not stored).
+        reference_points: (R, P, 3) the training clouds the geometric contrast compares
+            with (``None``: the rule is unavailable).
+        reference_clusters: (R,) their clusters.
+    """
+
+    centroids: np.ndarray
+    assignments: np.ndarray | None = None
+    reference_points: np.ndarray | None = None
+    reference_clusters: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def has_reference(self) -> bool:
+        return self.reference_points is not None and self.reference_clusters is not None
+
+
+class Scorer:
+    """A network in eval mode, its final clustering and the settings that turn it into d.
+
+    Args:
+        net: the :class:`~distinct.models.network.DistinctNet`.
+        settings: the default :class:`ScoreSettings` (overridable per call).
+        clustering: the final :class:`Clustering` (needed by ``geometric_contrast`` and by
+            ``reduce="contrast"``).
+        device: where the network runs.
+        precision: ``fp32`` (no autocast context, so a caller's own applies) or ``bf16``
+            (bfloat16 autocast).
+        batch_size: clouds per forward.
+    """
+
+    def __init__(self, net: torch.nn.Module, settings: ScoreSettings | None = None,
+                 clustering: Clustering | None = None, device: str | torch.device = "cpu",
+                 precision: str = "fp32", batch_size: int = 32) -> None:
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision={precision!r}: choose one of {', '.join(PRECISIONS)}")
+        self.net = net
+        self.settings = settings or ScoreSettings()
+        self.clustering = clustering
+        self.device = torch.device(device)
+        self.precision = precision
+        self.batch_size = int(batch_size)
+        self.check(self.settings)
+
+    def resolve(self, **overrides) -> ScoreSettings:
+        """The default settings with the non-``None`` ``overrides`` applied and checked."""
+        chosen = {k: v for k, v in overrides.items() if v is not None}
+        settings = replace(self.settings, **chosen) if chosen else self.settings
+        self.check(settings)
+        return settings
+
+    def check(self, settings: ScoreSettings) -> None:
+        """Raise ValueError unless ``settings`` can be used with this clustering."""
+        if settings.rule == "geometric_contrast" and (
+                self.clustering is None or not self.clustering.has_reference):
+            raise ValueError("rule=geometric_contrast needs a checkpoint that carries the "
+                             "clustered training clouds (train.py stores them when the final "
+                             "clustering has >= 2 populated clusters): use rule=network")
+        if settings.reduce == "contrast" and self.clustering is None:
+            raise ValueError("reduce=contrast needs the cluster centroids of the checkpoint")
+
+    def _forward(self, clouds: np.ndarray, reduce: str, keep_refined: bool) -> dict:
+        low = self.precision == "bf16"
+        centroids = None if self.clustering is None else self.clustering.centroids
+        with torch.autocast(self.device.type, dtype=torch.bfloat16) if low else nullcontext():
+            return predict_distinctiveness(self.net, clouds, reduce=reduce,
+                                           batch_size=self.batch_size, device=self.device,
+                                           centroids=centroids, keep_refined=keep_refined)
+
+    @torch.no_grad()
+    def score(self, points: np.ndarray, pools: np.ndarray | None = None, seed: int = 0,
+              clusters: np.ndarray | None = None, exclude: np.ndarray | None = None,
+              keep_refined: bool = False, **overrides) -> dict[str, np.ndarray]:
+        """d of (S, N, 3) clouds in the training frame.
+
+        Args:
+            points: the points to score.
+            pools: (S, P, 3) the points the views are drawn from (default: ``points``).
+            seed: seed of the views' subsets.
+            clusters: (S,) the shapes' clusters for the geometric contrast (default: the
+                centroid nearest each shape's g).
+            exclude: (S,) index into the reference of each shape's own copy (left out of
+                the contrast), or -1 / ``None``.
+            keep_refined: also return ``refined`` (S, N, M), the refined features of the
+                points themselves (unrotated).
+            overrides: :class:`ScoreSettings` fields for this call.
+
+        Returns:
+            ``d`` (S, N) in [0, 1], ``raw`` (S, N), ``g`` (S, M), ``raw_network`` (S, N) the
+            network read-out before smoothing, ``d_network`` the network rule's d, ``spatial_weights`` (S, N) with attention,
+            ``clusters`` (S,) when the clustering is known, ``refined`` on request.
+        """
+        settings = self.resolve(**overrides)
+        points = np.asarray(points, dtype=np.float32)
+        if points.ndim != 3 or points.shape[-1] != 3:
+            raise ValueError(f"points must be (S, N, 3), got {points.shape}")
+        source = points if pools is None else np.asarray(pools, dtype=np.float32)
+        if source.ndim != 3 or source.shape[0] != points.shape[0] or source.shape[-1] != 3:
+            raise ValueError(f"pools must be (S, P, 3) with S = {points.shape[0]}, got "
+                             f"{source.shape}")
+        view_points = min(int(settings.view_points or source.shape[1]), source.shape[1])
+        rng = np.random.default_rng(seed)
+        raw_sum = np.zeros(points.shape[:2], dtype=np.float64)
+        g_sum = 0.0
+        spatial_sum = None
+        result: dict[str, np.ndarray] = {}
+        for t in range(settings.passes):
+            if view_points < source.shape[1]:
+                idx = np.argsort(rng.random(source.shape[:2]), axis=1)[:, :view_points]
+                view = np.take_along_axis(source, idx[..., None], axis=1)
+            else:
+                view = source
+            rot = rotation_about_axis(2 * np.pi * t / settings.passes,
+                                      settings.up_axis).astype(np.float32)
+            refine = keep_refined and t == 0 and view is points
+            out = self._forward(view @ rot.T if t else view, settings.reduce, refine)
+            channels = [out["raw"]] + ([out["spatial_weights"]] if "spatial_weights" in out
+                                       else [])
+            if view is not points:  # carry the view's scores to the scored points
+                carried = three_nn_interpolate(torch.from_numpy(view),
+                                               torch.from_numpy(np.stack(channels, -1)),
+                                               torch.from_numpy(points)).numpy()
+                channels = [carried[..., c] for c in range(carried.shape[-1])]
+            raw_sum += channels[0]
+            if len(channels) > 1:
+                spatial_sum = channels[1] + (0 if spatial_sum is None else spatial_sum)
+            g_sum = g_sum + out["g"].astype(np.float64)
+            if refine:
+                result["refined"] = out["refined"]
+        if keep_refined and "refined" not in result:  # the views were subsets of a pool
+            result["refined"] = self._forward(points, settings.reduce, True)["refined"]
+        raw_network = (raw_sum / settings.passes).astype(np.float32)
+        norm = np.linalg.norm(g_sum, axis=-1, keepdims=True)
+        g = (g_sum / np.where(norm > 0, norm, 1)).astype(np.float32)
+        result.update(raw_network=raw_network, g=g)
+        if spatial_sum is not None:
+            result["spatial_weights"] = (spatial_sum / settings.passes).astype(np.float32)
+        if clusters is None and self.clustering is not None:
+            clusters = nearest_centroid(g, self.clustering.centroids)
+        if clusters is not None:
+            result["clusters"] = np.asarray(clusters, dtype=np.int64)
+        if settings.rule == "geometric_contrast":
+            c = self.clustering
+            raw = geometric_contrast(points, result["clusters"], c.reference_points,
+                                     c.reference_clusters, exclude)
+        else:
+            raw = raw_network
+        raw = smooth_scores(points, raw, settings.smooth_k).astype(np.float32)
+        result.update(raw=raw, d=minmax_normalize(raw).astype(np.float32))
+        result["d_network"] = result["d"] if settings.rule == "network" else minmax_normalize(
+            smooth_scores(points, raw_network, settings.smooth_k)).astype(np.float32)
+        return result
