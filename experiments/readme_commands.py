@@ -1,0 +1,223 @@
+"""Run README.md's commands at their default size; wall time and peak RSS per command.
+
+The commands are the ones ``tests/test_readme_commands.py`` runs at a tiny size (same
+parser: every ```bash line starting with ``python train.py|predict.py|evaluate.py|apps.py``,
+a ``distinct-*`` entry point or ``tensorboard``). Here they keep their own settings; only
+placeholders are filled in (``$CKPT`` and ``outputs/train/<run>/...`` = ``--checkpoint``,
+a classifier run's = ``--classifier``, a ModelNet10 run's = ``--modelnet-checkpoint``) and every run
+folder goes under ``--runs-dir`` (``~/.cache/distinct-runs/readme`` by default), not the repo.
+Each command runs under ``/usr/bin/time -v`` (peak RSS of the process tree's largest
+process; the resource module's children maximum where GNU time is missing).
+
+    python experiments/readme_commands.py --list
+    python experiments/readme_commands.py --checkpoint <last.ckpt> --only app=views
+    python experiments/readme_commands.py --checkpoint <last.ckpt> --all   # hours
+    python experiments/readme_commands.py ... --label "with embreex" --append
+
+Without ``--all``, commands that train for long (ModelNet10, the paper's setting, GPUs,
+DDP, SLURM, sweeps, other backbones: an hour or more on a 2-core CPU) are listed as skipped.
+Without ``--checkpoint`` the README's default ``python train.py`` runs first and its
+``last.ckpt`` is used. The table goes to ``docs/readme_commands.md`` (``--append``: a new
+section under the existing ones) with the machine: CPU model, ISA flags, cores, memory,
+load average and whether trimesh has Embree.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import resource
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+from test_readme_commands import Command, readme_commands  # noqa: E402
+
+SCRIPT_FILES = {"train": "train.py", "predict": "predict.py", "evaluate": "evaluate.py",
+                "apps": "apps.py"}
+# settings whose runs take an hour or more (or hardware) on a 2-core CPU: only with --all
+LONG = re.compile(r"data=(modelnet10|meshes|h5)|experiment=|trainer=(gpu|ddp|ddp_cpu)|"
+                  r"hydra/launcher|backbone=|loss=|cluster\.num_clusters|ckpt_path=|cpu_bf16|"
+                  r"task=downsample|task=clusters")
+
+
+def machine() -> dict:
+    """CPU model, the ISA flags that matter here, cores, memory, load, Embree."""
+    model, flags = platform.processor() or "unknown", set()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name") and model in ("unknown", "x86_64", ""):
+                model = line.split(":", 1)[1].strip()
+            if line.startswith("flags"):
+                flags = set(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    mem = None
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal:"):
+                mem = round(int(line.split()[1]) / 2**20, 1)
+    except OSError:
+        pass
+    try:
+        import trimesh.ray
+
+        embree = bool(getattr(trimesh.ray, "has_embree", False))
+    except ImportError:
+        embree = None
+    isa = [f for f in ("avx2", "avx512f", "avx512_bf16", "amx_tile", "amx_bf16") if f in flags]
+    return {"cpu": model, "isa": isa, "cores": os.cpu_count(), "memory_gb": mem,
+            "load_average": [round(x, 2) for x in os.getloadavg()], "embree": embree,
+            "python": platform.python_version()}
+
+
+def fill(cmd: Command, args, previous: dict) -> tuple[list[str], str | None]:
+    """argv of the command with placeholders filled, or (None-ish, why it cannot run)."""
+    line = " ".join(shlex.quote(a) for a in cmd.args if not a.startswith(("hydra.run.dir=",
+                                                                         "hydra.sweep.dir=")))
+    ckpt = r"(outputs/[^,}\s]*?|<[^>]*>)/checkpoints/last\.ckpt|<[^>]*\.ckpt>"
+    line = re.sub(ckpt, lambda m: "$CLS" if "classifier" in m[0] else
+                  "$MN" if "modelnet" in m[0] else "$CKPT", line)
+    subs = {r"\$CKPT": args.checkpoint,
+            r"\$CLS": args.classifier,
+            r"\$MN": args.modelnet_checkpoint,
+            r"outputs/apps/retrieval/[^,}\s]*?/index\.npz": previous.get("retrieval_index"),
+            r"/path/to/my/meshes": str(ROOT.parent / "shared/data/modelnet10/meshes"),
+            r"(?<![\w/])my_shape\.off": str(ROOT.parent / "shared/data/modelnet10/meshes/"
+                                            "chair/test/chair_0890.off")}
+    for pattern, value in subs.items():
+        if re.search(pattern, line):
+            if value is None:
+                return [], f"needs a value for {pattern}"
+            line = re.sub(pattern, lambda _m, v=value: v, line)
+    if re.search(r"[<>$]", line):
+        return [], "unknown placeholder"
+    return shlex.split(line), None
+
+
+def run_one(argv: list[str], env: dict, log: Path) -> dict:
+    """Run under GNU time; wall seconds, peak RSS (MB) and the exit code."""
+    gnu_time = shutil.which("time") if Path("/usr/bin/time").exists() else None
+    stats = log.with_suffix(".time")
+    full = ["/usr/bin/time", "-v", "-o", str(stats), *argv] if gnu_time else argv
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t0 = time.perf_counter()
+    with open(log, "w") as out:
+        proc = subprocess.run(full, cwd=ROOT, env={**os.environ, **env}, stdout=out,
+                              stderr=subprocess.STDOUT)
+    wall = time.perf_counter() - t0
+    rss = None
+    if gnu_time and stats.exists():
+        m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", stats.read_text())
+        rss = int(m[1]) / 1024 if m else None
+    if rss is None:  # the largest child so far: exact only when this one is the largest
+        after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        rss = after / 1024 if after > before else None
+    return {"wall_s": round(wall, 1), "peak_rss_mb": None if rss is None else round(rss),
+            "rc": proc.returncode}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--checkpoint", help="last.ckpt of a default run ($CKPT)")
+    ap.add_argument("--classifier", help="experiment=classifier last.ckpt ($CLS)")
+    ap.add_argument("--modelnet-checkpoint", help="a data=modelnet10 run's last.ckpt")
+    ap.add_argument("--only", nargs="*", default=[], help="substrings of the commands to run")
+    ap.add_argument("--all", action="store_true", help="also the long commands")
+    ap.add_argument("--list", action="store_true", help="print the commands and exit")
+    ap.add_argument("--runs-dir", type=Path, default=Path("~/.cache/distinct-runs/readme"))
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "readme_commands.md")
+    ap.add_argument("--label", default="", help="section title, e.g. 'without embreex'")
+    ap.add_argument("--append", action="store_true", help="add a section to --out")
+    args = ap.parse_args()
+    commands = readme_commands((ROOT / "README.md").read_text())
+    if args.list:
+        for c in commands:
+            print(c.line)
+        return
+    runs = args.runs_dir.expanduser()
+    stamp = datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+    runs = runs / stamp
+    runs.mkdir(parents=True, exist_ok=True)
+    info = machine()
+    previous: dict = {}
+    rows = []
+    for n, cmd in enumerate(commands):
+        wanted = not args.only or any(o in cmd.line for o in args.only)
+        default_train = cmd.script == "train" and not cmd.args
+        # without --checkpoint the default run comes first: the later commands use its ckpt
+        if not (wanted or (default_train and args.checkpoint is None)):
+            continue
+        row = {"command": cmd.line}
+        if cmd.script == "tensorboard":
+            row.update(status="not timed (a server); its --logdir is where the runs go")
+            rows.append(row)
+            continue
+        if LONG.search(cmd.line) and not args.all:
+            row.update(status="skipped (long; --all)")
+            rows.append(row)
+            continue
+        if cmd.env.get("LD_PRELOAD") and not Path(cmd.env["LD_PRELOAD"]).exists():
+            row.update(status=f"skipped ({cmd.env['LD_PRELOAD']} not installed)")
+            rows.append(row)
+            continue
+        argv, why = fill(cmd, args, previous)
+        if why:
+            row.update(status=f"skipped ({why})")
+            rows.append(row)
+            continue
+        run_dir = runs / f"{n:02d}_{cmd.script}"
+        multirun = "-m" in argv or "--multirun" in argv
+        argv = [*argv, f"hydra.{'sweep' if multirun else 'run'}.dir={run_dir}"]
+        script = [sys.executable, str(ROOT / SCRIPT_FILES[cmd.script])]
+        print(f"[{n:02d}] {cmd.line}", flush=True)
+        result = run_one([*script, *argv], cmd.env, runs / f"{n:02d}.log")
+        row.update(result, status="ok" if result["rc"] == 0 else f"failed (rc {result['rc']})")
+        rows.append(row)
+        print(f"     {row['status']}: {result['wall_s']} s, {result['peak_rss_mb']} MB", flush=True)
+        if default_train and result["rc"] == 0 and args.checkpoint is None:
+            args.checkpoint = str(run_dir / "checkpoints" / "last.ckpt")
+        if cmd.script == "apps" and "app=retrieval" in cmd.args and result["rc"] == 0:
+            previous["retrieval_index"] = str(run_dir / "index.npz")
+        if cmd.script == "apps" and "app=views" in cmd.args and result["rc"] == 0:
+            summary = json.loads((run_dir / "summary.json").read_text())
+            row["note"] = (f"ray_engine {summary.get('ray_engine')}, predict "
+                           f"{summary.get('predict_time_s')} s, views {summary.get('views_time_s')} s")
+    (runs / "results.json").write_text(json.dumps({"machine": info, "rows": rows}, indent=2))
+    write_markdown(args, info, rows, stamp)
+    print(f"results: {runs / 'results.json'}\ntable:   {args.out}")
+
+
+def write_markdown(args, info: dict, rows: list[dict], stamp: str) -> None:
+    title = f"## {args.label or 'run'} ({stamp})"
+    cpu = (f"{info['cpu']}, {info['cores']} cores, ISA {', '.join(info['isa']) or 'no AVX2'}, "
+           f"{info['memory_gb']} GB, load average at start {info['load_average']}, "
+           f"trimesh Embree: {info['embree']}, Python {info['python']}")
+    lines = [title, "", f"Machine: {cpu}.", f"Checkpoint: `{args.checkpoint}`.", "",
+             "| command | wall (s) | peak RSS (MB) | status | note |", "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| `{r['command']}` | {r.get('wall_s', '')} | {r.get('peak_rss_mb', '')} | "
+                     f"{r['status']} | {r.get('note', '')} |")
+    text = "\n".join(lines) + "\n"
+    out = args.out
+    if args.append and out.exists():
+        text = out.read_text().rstrip("\n") + "\n\n" + text
+    else:
+        text = ("# README commands at their default size\n\n"
+                "Written by `python experiments/readme_commands.py` (see its docstring).\n\n"
+                + text)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
