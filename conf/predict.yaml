@@ -3,6 +3,8 @@ ckpt: pretrained/modelnet10_pointcnn_c10.ckpt  # shipped ModelNet10 model (its c
                            # beside it); or any train.py checkpoint (last.ckpt)
 input: ???                 # a mesh / point-cloud / .h5 file, or a folder of them (recursive)
 out: null                  # null: the Hydra run dir, outputs/predict/<date_time>
+overwrite: false           # an out folder that already holds files (an earlier run's results)
+                           # is refused; true: write over same-named files (others are kept)
 task_name: predict
 device: null               # null: cuda when available, else cpu
 rule: null                 # geometric_contrast | network; null: the checkpoint's (train.py's

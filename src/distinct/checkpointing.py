@@ -3,7 +3,9 @@
 Lightning writes checkpoints through a :class:`CheckpointIO`; ours writes to a temporary
 file in the same folder, fsyncs it and renames it over the target (``os.replace`` is atomic
 on POSIX and Windows), so a process killed mid-write leaves the previous ``last.ckpt``
-intact. Loads always use ``torch.load(weights_only=True)``: a checkpoint cannot execute code.
+intact (its temporary is removed on the next save or resume there). Loads always use
+``torch.load(weights_only=True)``, and a network is rebuilt from a checkpoint's config only
+out of registered building blocks (:func:`build_network`), so a checkpoint cannot execute code.
 """
 
 from __future__ import annotations
@@ -58,6 +60,150 @@ def load_net_weights(net: torch.nn.Module, checkpoint: dict, path: str | Path) -
                               f"config ({err})") from err
 
 
+# The only callables a checkpoint's config may name: the project's own building blocks, by
+# their ``_target_`` as the configs spell it. A checkpoint is data from anywhere; Hydra's
+# ``instantiate`` would call whatever it names (``pathlib.Path.write_text``, ``shutil.copyfile``).
+BLOCK_ROLES = ("backbone", "attention", "classifier")
+_SPECIAL_KEYS = ("_target_", "_args_")
+_blocks: dict[str, dict[str, type]] | None = None
+
+
+def network_blocks() -> dict[str, dict[str, type]]:
+    """role -> {``_target_`` -> class} of every block a checkpoint may build."""
+    global _blocks
+    if _blocks is None:
+        from distinct.models import attention, backbones, classifier
+
+        roles = {"backbone": [getattr(backbones, n) for n in backbones.__all__
+                              if n.endswith("Backbone")],
+                 "attention": [attention.CBAMAttention, attention.NoAttention],
+                 "classifier": [classifier.PointNetClassifier]}
+        public = {"backbone": "distinct.models.backbones"}  # the configs' re-exported names
+        _blocks = {role: {} for role in BLOCK_ROLES}
+        for role, classes in roles.items():
+            for cls in classes:
+                _blocks[role][f"{cls.__module__}.{cls.__qualname__}"] = cls
+                if role in public:
+                    _blocks[role][f"{public[role]}.{cls.__qualname__}"] = cls
+    return _blocks
+
+
+def register_block(role: str, cls: type, target: str | None = None) -> None:
+    """Allow checkpoints to build ``cls`` as a ``role`` block (your own backbone, say);
+    ``target``: the ``_target_`` your configs give it (default ``module.QualName``)."""
+    if role not in BLOCK_ROLES:
+        raise ValueError(f"role={role!r}: choose one of {', '.join(BLOCK_ROLES)}")
+    network_blocks()[role][target or f"{cls.__module__}.{cls.__qualname__}"] = cls
+
+
+def _check_block_config(node: Any, where: str, allowed: dict[str, type]) -> None:
+    """Raise :class:`CheckpointError` unless every ``_target_`` below ``node`` is allowed and
+    every value is plain data (the whole tree is checked before anything is built)."""
+    if isinstance(node, dict):
+        for key in node:
+            if not isinstance(key, str):
+                raise CheckpointError(f"{where}: non-string key {key!r}")
+            if key.startswith("_") and key.endswith("_") and key not in _SPECIAL_KEYS:
+                raise CheckpointError(f"{where}.{key}: not allowed in a checkpoint's network "
+                                      "config")
+        if "_target_" in node:
+            target = node["_target_"]
+            if not isinstance(target, str) or target not in allowed:
+                names = sorted({cls.__qualname__ for cls in allowed.values()})
+                raise CheckpointError(f"{where}._target_={target!r} is not a registered "
+                                      f"network block (allowed: {', '.join(names)})")
+            all_blocks = {t: c for blocks in network_blocks().values() for t, c in blocks.items()}
+            allowed = all_blocks  # nested blocks: any registered one
+        elif "_args_" in node:
+            raise CheckpointError(f"{where}._args_ without a _target_")
+        for key, value in node.items():
+            if key != "_target_":
+                _check_block_config(value, f"{where}.{key}", allowed)
+    elif isinstance(node, list | tuple):
+        for i, value in enumerate(node):
+            _check_block_config(value, f"{where}[{i}]", allowed)
+    elif not isinstance(node, str | int | float | bool | type(None)):
+        raise CheckpointError(f"{where}: {type(node).__name__} is not plain config data")
+
+
+def _build(node: Any) -> Any:
+    if isinstance(node, list | tuple):
+        return [_build(v) for v in node]
+    if not isinstance(node, dict):
+        return node
+    kwargs = {k: _build(v) for k, v in node.items() if k not in _SPECIAL_KEYS}
+    if "_target_" not in node:
+        return kwargs
+    cls = next(blocks[node["_target_"]] for blocks in network_blocks().values()
+               if node["_target_"] in blocks)
+    return cls(*_build(node.get("_args_", [])), **kwargs)
+
+
+def build_block(config: Any, role: str, where: str | None = None) -> torch.nn.Module:
+    """The ``role`` block (:data:`BLOCK_ROLES`) a checkpoint's config describes.
+
+    Only registered classes (:func:`network_blocks`, :func:`register_block`) are built, with
+    plain values as arguments; any other ``_target_`` anywhere in the tree (``_args_``
+    included) raises :class:`CheckpointError` naming it before anything is called.
+    """
+    where = where or role
+    if not isinstance(config, dict) or "_target_" not in config:
+        raise CheckpointError(f"{where}: the stored network config has no _target_ "
+                              f"(got {type(config).__name__})")
+    _check_block_config(config, where, network_blocks()[role])
+    try:
+        return _build(config)
+    except (TypeError, ValueError) as err:  # wrong or missing arguments of a known block
+        raise CheckpointError(f"{where}: the stored config does not build a "
+                              f"{config['_target_']} ({err})") from err
+
+
+def build_network(config: dict, source: str | Path | None = None) -> torch.nn.Module:
+    """The :class:`~distinct.models.network.DistinctNet` of a ``train.py`` checkpoint's
+    config (``checkpoint["distinct"]["config"]``), from registered blocks only; errors
+    name ``source`` (the file)."""
+    from distinct.models.network import DistinctNet
+
+    where = f"{source}: config" if source else "config"
+    if not isinstance(config, dict):
+        raise CheckpointError(f"{where} is a {type(config).__name__}, not a mapping")
+    backbone = config.get("backbone")
+    attention = config.get("attention")
+    # both checked before either is built: a bad attention must not follow a built backbone
+    for node, role in ((backbone, "backbone"), (attention, "attention")):
+        if isinstance(node, dict):
+            _check_block_config(node, f"{where}.{role}", network_blocks()[role])
+    return DistinctNet(backbone=build_block(backbone, "backbone", f"{where}.backbone"),
+                       attention=build_block(attention, "attention", f"{where}.attention"))
+
+
+def _pid_alive(pid: int) -> bool:
+    if os.name == "nt":  # os.kill would terminate the process there: keep its files
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
+
+
+def remove_stale_temp_files(folder: str | Path) -> list[Path]:
+    """Delete ``.<name>.<pid>.tmp`` files (our atomic writes' temporaries) in ``folder``
+    whose writing process is gone; returns the removed paths."""
+    removed = []
+    folder = Path(folder)
+    if not folder.is_dir():
+        return removed
+    for tmp in folder.glob(".*.*.tmp"):
+        pid = tmp.name[:-len(".tmp")].rpartition(".")[2]
+        if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
+
+
 class AtomicCheckpointIO(TorchCheckpointIO):
     """``torch.save`` to ``.<name>.<pid>.tmp`` + fsync + rename; ``weights_only`` loads."""
 
@@ -78,8 +224,7 @@ class AtomicCheckpointIO(TorchCheckpointIO):
             os.replace(tmp, path)
         finally:
             tmp.unlink(missing_ok=True)  # only exists when the write failed
-        for stale in path.parent.glob(f".{path.name}.*.tmp"):  # left by a killed writer
-            stale.unlink(missing_ok=True)
+        remove_stale_temp_files(path.parent)  # of saves killed mid-write
 
     def load_checkpoint(self, path: str | Path, map_location: Callable | None = None,
                         weights_only: bool | None = None) -> dict[str, Any]:
@@ -87,14 +232,17 @@ class AtomicCheckpointIO(TorchCheckpointIO):
                                        weights_only=True)
 
 
-def check_resume_checkpoint(path: str | Path) -> Path:
+def check_resume_checkpoint(path: str | Path, run_config: dict | None = None) -> Path:
     """Fail early and clearly unless ``path`` is a complete distinct training checkpoint.
 
     Raises :class:`CheckpointError` for a missing file, a file that is not
-    a (safe) torch checkpoint, a checkpoint of another program, or one without the training
-    state (optimiser, loops, memory bank) needed to continue.
+    a (safe) torch checkpoint, a checkpoint of another program, one without the training
+    state (optimiser, loops, memory bank) needed to continue, or, given this run's
+    ``run_config`` (:func:`distinct.train.checkpoint_config`), one trained with another
+    network or ``data.num_points`` (the message names the option).
     """
     path = Path(path).expanduser()
+    remove_stale_temp_files(path.parent)  # the killed run's half-written saves
     checkpoint = read_checkpoint(path)
     missing = [k for k in RESUME_KEYS if k not in checkpoint]
     if "ReclusterCallback" not in checkpoint.get("callbacks", {}):
@@ -102,6 +250,14 @@ def check_resume_checkpoint(path: str | Path) -> Path:
     if missing:
         raise CheckpointError(f"ckpt_path={path}: cannot resume training from it, it lacks "
                               f"{', '.join(missing)}")
+    stored = checkpoint[CHECKPOINT_KEY].get("config") if isinstance(
+        checkpoint[CHECKPOINT_KEY], dict) else None
+    if run_config is not None and isinstance(stored, dict):
+        from distinct.config_schema import resume_mismatch
+
+        differs = resume_mismatch(stored, run_config)
+        if differs:
+            raise CheckpointError(f"ckpt_path={path}: {differs}")
     return path.resolve()
 
 

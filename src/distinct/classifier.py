@@ -17,7 +17,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
-from distinct.checkpointing import load_net_weights, read_checkpoint
+from distinct.checkpointing import build_block, load_net_weights, read_checkpoint
 from distinct.optim import lightning_optimizers
 
 CLASSIFIER_KEY = "distinct_classifier"
@@ -84,6 +84,10 @@ def load_classifier(path: str | Path, device: str | torch.device = "cpu") -> nn.
     """Rebuild the network of a classifier checkpoint, in eval mode on ``device``."""
     checkpoint = read_checkpoint(path, key=CLASSIFIER_KEY, kind="classifier",
                                  hint="train one with `python train.py experiment=classifier`")
-    net = instantiate(checkpoint[CLASSIFIER_KEY]["config"]["net"])
+    stored = checkpoint[CLASSIFIER_KEY]
+    config = stored.get("config") if isinstance(stored, dict) else None
+    # registered classifier classes only: a checkpoint cannot name what gets called
+    net = build_block((config or {}).get("net") if isinstance(config, dict) else None,
+                      "classifier", f"{path}: config.net")
     load_net_weights(net, checkpoint, path)
     return net.to(device).eval()

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from hydra.utils import instantiate
 
 from distinct.checkpointing import (
     CheckpointError,
+    build_network,
     load_net_weights,
     read_checkpoint,
     read_clustering,
@@ -28,7 +28,6 @@ from distinct.checkpointing import (
 from distinct.data.readers import InputError, InputShape, check_points, read_shapes
 from distinct.data.sources import sample_mesh_surface, unit_sphere_transform
 from distinct.distinctiveness import minmax_normalize
-from distinct.models.network import DistinctNet
 from distinct.module import CHECKPOINT_KEY
 from distinct.projection import project_to_vertices
 from distinct.runtime import check_bf16_speed
@@ -135,8 +134,7 @@ class Detector:
         clustering and d settings."""
         checkpoint = read_checkpoint(path)
         config = checkpoint[CHECKPOINT_KEY]["config"]
-        net = DistinctNet(backbone=instantiate(config["backbone"]),
-                          attention=instantiate(config["attention"]))
+        net = build_network(config, path)  # registered blocks only: it names no callable
         load_net_weights(net, checkpoint, path)
         device = device or ("cuda" if torch.cuda.is_available() else "cpu")
         return cls(net, num_points=config.get("num_points") or 1024,

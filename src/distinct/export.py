@@ -11,17 +11,22 @@ from __future__ import annotations
 
 import html
 import os
+import string
 from collections.abc import Sequence
 from pathlib import Path
 from urllib.parse import quote
 
 import numpy as np
 
+from distinct.data.sources import display_name
 from distinct.detector import Prediction
 from distinct.rendering import CMAP, render_point_views, resolve_up_axis, values_to_colors
 from distinct.viewer import write_shape_page
 
 OUTPUT_KINDS = ("npz", "txt", "ply", "png", "html")
+# printable ASCII a relative link may hold as is; everything else is percent-encoded
+_URL_SAFE = "".join(c for c in string.digits + string.ascii_letters + string.punctuation
+                    if c not in "%#?")
 
 
 def write_npz(pred: Prediction, path: Path) -> Path:
@@ -69,7 +74,7 @@ def write_png(pred: Prediction, path: Path, up: str = "z", dpi: int = 100,
     ``vertex_d``, a point cloud as points coloured by ``d``."""
     import matplotlib.pyplot as plt
 
-    title = f"{pred.name}  ({pred.reduce}, {pred.samplings}x{pred.num_points} pts)"
+    title = f"{display_name(pred.name)}  ({pred.reduce}, {pred.samplings}x{pred.num_points} pts)"
     if pred.is_mesh:
         fig = render_point_views(np.asarray(pred.mesh.vertices), pred.vertex_d, title=title,
                                  faces=np.asarray(pred.mesh.faces), up=up, max_faces=max_faces)
@@ -113,8 +118,14 @@ def write_prediction(pred: Prediction, out_dir: Path, kinds: Sequence[str] = OUT
 
 
 def _href(file_name: str) -> str:
-    # percent-encode the file's bytes (names from non-UTF-8 file names carry surrogates)
-    return html.escape(quote(os.fsencode(file_name)), quote=True)
+    """A file name in the same folder as a link: the name's exact bytes (``os.fsencode``;
+    a name that is not UTF-8 carries surrogates), attribute-escaped for HTML."""
+    return html.escape(quote(os.fsencode(file_name), safe=_URL_SAFE), quote=True)
+
+
+def _text(value: str, quote: bool = False) -> str:
+    # bytes that are not UTF-8 shown as \xXX (the page itself is UTF-8)
+    return html.escape(display_name(value), quote=quote)
 
 
 def write_gallery(out_dir: Path, entries: Sequence[tuple], checkpoint: str,
@@ -126,13 +137,13 @@ def write_gallery(out_dir: Path, entries: Sequence[tuple], checkpoint: str,
     pages = [e[2] if len(e) > 2 else None for e in entries]
     cards = []
     for (name, png, *_), page in zip(entries, pages, strict=True):
-        img = (f'<img src="{html.escape(png, quote=True)}" alt="{html.escape(name, quote=True)}"'
-               f' loading="lazy">' if png else f"<span>{html.escape(name)}</span>")
+        img = (f'<img src="{_href(png)}" alt="{_text(name, quote=True)}"'
+               f' loading="lazy">' if png else f"<span>{_text(name)}</span>")
         link = (f'<a href="{_href(page)}" target="viewer">{img}</a>' if page
-                else f'<a href="{html.escape(png, quote=True)}">{img}</a>' if png else img)
+                else f'<a href="{_href(png)}">{img}</a>' if png else img)
         more = f' · <a href="{_href(page)}" target="_blank">page</a>' if page else ""
-        more += f' · <a href="{html.escape(png, quote=True)}">png</a>' if page and png else ""
-        cards.append(f"<figure>{link}<figcaption>{html.escape(name)}{more}</figcaption>"
+        more += f' · <a href="{_href(png)}">png</a>' if page and png else ""
+        cards.append(f"<figure>{link}<figcaption>{_text(name)}{more}</figcaption>"
                      "</figure>")
     cards = "\n".join(cards)
     first = next((p for p in pages if p), None)
@@ -140,9 +151,9 @@ def write_gallery(out_dir: Path, entries: Sequence[tuple], checkpoint: str,
               if first else "")
     how = (" Click a shape to turn and zoom it in the 3-D view on the right (colour: d, raw"
            " score or curvature; the slider greys out d below it)." if first else "")
-    extra = "".join(f"<p>{html.escape(n)}</p>" for n in notes)
+    extra = "".join(f"<p>{_text(n)}</p>" for n in notes)
     page = f"""<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
+<html lang="en"><head><meta charset="utf-8"><title>{_text(title)}</title>
 <style>
 body {{ font-family: sans-serif; margin: 1em; }}
 figure {{ display: inline-block; margin: 0.4em; text-align: center; }}
@@ -152,8 +163,8 @@ body.with-viewer {{ margin-right: 52vw; }}
 iframe {{ position: fixed; top: 0; right: 0; width: 50vw; height: 100vh; border: 0;
           border-left: 1px solid #ddd; }}
 </style></head><body{' class="with-viewer"' if first else ""}>
-<h1>{html.escape(title)}</h1>
-<p>checkpoint: <code>{html.escape(checkpoint)}</code>; {len(entries)} shapes;
+<h1>{_text(title)}</h1>
+<p>checkpoint: <code>{_text(checkpoint)}</code>; {len(entries)} shapes;
 colour: distinctiveness, blue = 0 to red = 1 (most distinctive).{how}</p>
 {extra}
 {viewer}
@@ -161,5 +172,5 @@ colour: distinctiveness, blue = 0 to red = 1 (most distinctive).{how}</p>
 </body></html>
 """
     path = out_dir / "index.html"
-    path.write_text(page)
+    path.write_text(page, encoding="utf-8")
     return path

@@ -3,7 +3,13 @@
 
 Writes per shape ``<name>.npz``, ``<name>.txt``, ``<name>_colored.ply``, ``<name>.png``
 (see :mod:`distinct.export`), plus ``summary.json`` (settings, per-shape timings, skipped
-files) and, for a folder or a multi-shape file, an ``index.html`` gallery.
+files) and, for a folder or a multi-shape file, an ``index.html`` gallery. An ``out`` folder
+that already holds files is refused unless ``overwrite=true``.
+
+File names that are not UTF-8 keep their bytes: ``<name>`` is the input's own name (so
+outputs sit beside the right input), ``summary.json`` stores it with JSON ``\\udcXX``
+escapes (``os.fsencode(json.load(...)["shapes"][i]["source"])`` is the file's exact bytes),
+and the gallery and PNG titles show it with ``\\xXX`` escapes.
 """
 
 from __future__ import annotations
@@ -18,7 +24,9 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from distinct.config_schema import PREDICT_SCHEMA, validate_config
 from distinct.data.readers import InputError, find_inputs, read_shapes
+from distinct.data.sources import display_name
 from distinct.detector import PRECISIONS, Detector
 from distinct.distinctiveness import D_RULES, RULES
 from distinct.export import OUTPUT_KINDS, write_gallery, write_prediction
@@ -49,15 +57,32 @@ def _unique(name: str, taken: set[str]) -> str:
     return candidate
 
 
+class OutputExistsError(ValueError):
+    """``out=`` already holds files: another run's results would be overwritten."""
+
+
+def check_out_dir(out_dir: Path, overwrite: bool = False) -> None:
+    """Refuse an ``out`` folder that holds anything but Hydra's own files (``.hydra/``, the
+    job's ``.log``), i.e. an earlier run's results, unless ``overwrite``."""
+    if overwrite or not out_dir.is_dir():
+        return
+    held = sorted(p.name for p in out_dir.iterdir()
+                  if p.name != ".hydra" and not (p.is_file() and p.suffix == ".log"))
+    if held:
+        shown = ", ".join(display_name(n) for n in held[:3]) + (", ..." if len(held) > 3 else "")
+        raise OutputExistsError(f"out={display_name(out_dir)} already holds {len(held)} "
+                                f"files of another run ({shown}): choose another out, or pass "
+                                "overwrite=true to write over them")
+
+
 def _check_settings(cfg: DictConfig) -> None:
+    validate_config(cfg, PREDICT_SCHEMA)
     if cfg.reduce is not None and cfg.reduce not in RULES:
         raise ValueError(f"reduce={cfg.reduce!r}: choose one of {', '.join(RULES)}")
     if cfg.get("rule") not in (None, *D_RULES):
         raise ValueError(f"rule={cfg.rule!r}: choose one of {', '.join(D_RULES)}")
     if cfg.get("precision") not in (None, *PRECISIONS):
         raise ValueError(f"precision={cfg.precision!r}: choose one of {', '.join(PRECISIONS)}")
-    if int(cfg.predict.samplings) < 1:
-        raise ValueError(f"predict.samplings={cfg.predict.samplings}: must be >= 1")
     unknown = set(cfg.export.outputs) - set(OUTPUT_KINDS)
     if unknown:
         raise ValueError(f"export.outputs: unknown {sorted(unknown)}; choose from "
@@ -83,6 +108,7 @@ def run_prediction(cfg: DictConfig) -> dict:
     _check_settings(cfg)
     t_start = time.perf_counter()
     out_dir = Path(cfg.out if cfg.out else cfg.paths.output_dir).expanduser()
+    check_out_dir(out_dir, bool(cfg.get("overwrite", False)))
     files, names, is_folder = _input_files(Path(str(cfg.input)).expanduser())
     detector = Detector.from_checkpoint(resolve_checkpoint(cfg.ckpt), device=cfg.device,
                                         precision=str(cfg.get("precision") or "fp32"))
@@ -140,7 +166,8 @@ def run_prediction(cfg: DictConfig) -> dict:
     kinds = set(cfg.export.outputs)
     if (is_folder or len(shapes) > 1) and kinds & {"png", "html"}:
         notes = [f"settings: {OmegaConf.to_yaml(OmegaConf.create(settings)).strip()}"]
-        notes += [f"skipped {s['source']}: {s['reason']}" for s in skipped]
+        notes += [f"skipped {display_name(s['source'])}: {display_name(s['reason'])}"
+                  for s in skipped]
         write_gallery(out_dir, [(s["name"], f"{s['name']}.png" if "png" in kinds else None,
                                  f"{s['name']}.html" if "html" in kinds else None)
                                 for s in shapes],

@@ -6,6 +6,7 @@ import json
 import logging
 import math
 import os
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -23,6 +24,7 @@ from distinct.checkpointing import (
     attach_final_clustering,
     check_resume_checkpoint,
 )
+from distinct.config_schema import TRAIN_SCHEMA, validate_config
 from distinct.distinctiveness import select_reference
 from distinct.models.network import DistinctNet
 from distinct.module import DistinctModule, NonFiniteLossError
@@ -96,12 +98,17 @@ def instantiate_data(cfg: DictConfig):
 
 
 def write_skipped_inputs(datamodule, run_dir: Path) -> int:
-    """List every input file that was skipped in ``skipped_inputs.txt``; returns the count."""
+    """List every input file that was skipped in ``skipped_inputs.txt``; returns the count.
+
+    One ``<path>\t<reason>`` line each, the path as the file system's bytes (a name that is
+    not UTF-8 stays byte-exact: read the list back with ``errors="surrogateescape"``).
+    """
     skipped = [item for col in (datamodule.train_collection, datamodule.eval_collection)
                if col is not None for item in col.skipped]
     if skipped:
         (run_dir / "skipped_inputs.txt").write_text(
-            "".join(f"{p}\t{why}\n" for p, why in skipped))
+            "".join(f"{p}\t{' '.join(why.split())}\n" for p, why in skipped),
+            encoding="utf-8", errors="surrogateescape")
         log.warning("skipped %d unusable input files, listed in %s", len(skipped),
                     run_dir / "skipped_inputs.txt")
     return len(skipped)
@@ -154,6 +161,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
     )
     from distinct.evaluation.report import final_report
 
+    validate_config(cfg, TRAIN_SCHEMA)  # types and ranges, before any work
     t0 = time.perf_counter()
     from distinct.runtime import check_bf16_speed, keep_freed_memory
 
@@ -167,7 +175,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
         ScoreSettings.from_dict(OmegaConf.to_container(cfg.scoring, resolve=True))
     except ValueError as err:
         raise ValueError(f"scoring.{err}") from None
-    ckpt_path = check_resume_checkpoint(cfg.ckpt_path) if cfg.get("ckpt_path") else None
+    ckpt_path = (check_resume_checkpoint(cfg.ckpt_path, checkpoint_config(cfg))
+                 if cfg.get("ckpt_path") else None)
     datamodule = instantiate_data(cfg)
     train_set = datamodule.train_collection
     num_skipped = write_skipped_inputs(datamodule, run_dir)
@@ -247,8 +256,17 @@ def train(cfg: DictConfig) -> dict[str, float]:
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="train")
 def main(cfg: DictConfig) -> float | None:
-    """Hydra app; returns ``cfg.optimized_metric`` for sweepers (Optuna)."""
-    metrics = train(cfg)
+    """Hydra app; returns ``cfg.optimized_metric`` for sweepers (Optuna). A bad setting,
+    checkpoint or data path ends with one ``error:`` line."""
+    from distinct.checkpointing import CheckpointError
+    from distinct.config_schema import ConfigError
+    from distinct.data.sources import ShapeLoadError
+
+    try:
+        metrics = train(cfg)
+    except (ConfigError, CheckpointError, ShapeLoadError, FileNotFoundError) as err:
+        print(f"error: {type(err).__name__}: {' '.join(str(err).split())}", file=sys.stderr)
+        raise SystemExit(1) from None
     name = cfg.get("optimized_metric")
     return metrics.get(name) if name else None
 

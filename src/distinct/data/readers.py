@@ -18,7 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
-from distinct.data.sources import MESH_EXTENSIONS, load_h5, load_triangle_mesh
+from distinct.data.sources import (
+    MESH_EXTENSIONS,
+    display_name,
+    load_h5,
+    load_triangle_mesh,
+    load_with_trimesh,
+)
 
 TEXT_EXTENSIONS = (".xyz", ".txt", ".pts")
 ARRAY_EXTENSIONS = (".npy", ".npz")
@@ -53,13 +59,28 @@ class InputShape:
         return self.mesh is not None
 
 
+# fewer distinct points than this span no volume: no regions to tell apart
+MIN_DISTINCT_POINTS = 4
+
+
 def check_points(points: object, where: str) -> np.ndarray:
     """A finite, non-empty (N, >=3) array -> (N, 3) float64 (extra columns, e.g. the authors'
-    ``d``, are dropped); anything else raises :class:`InputError` naming ``where``."""
+    ``d``, are dropped); anything else raises :class:`InputError` naming ``where``.
+
+    A ``(3, N)`` array with ``N > 3`` is coordinates stored as rows (channels first, as
+    PyTorch keeps clouds): it is transposed, with a warning, rather than read as 3 points.
+    Fewer than :data:`MIN_DISTINCT_POINTS` distinct points (2 points, 500 copies of one)
+    warn: they have no regions to tell apart, so their d carries no information.
+    """
     try:
         arr = np.array(points, dtype=np.float64)  # a copy: never a view of a mapped file
     except (TypeError, ValueError) as err:
         raise InputError(f"{where}: points are not numeric ({err})") from err
+    if arr.ndim == 2 and arr.shape[0] == 3 and arr.shape[1] > 3:
+        warnings.warn(f"{display_name(where)}: a (3, {arr.shape[1]}) array is read as "
+                      f"{arr.shape[1]} points stored as columns (x, y, z rows); save clouds "
+                      "as (N, 3)", stacklevel=2)
+        arr = np.ascontiguousarray(arr.T)
     if arr.ndim != 2 or arr.shape[1] < 3:
         raise InputError(f"{where}: need an (N, 3) point array (x y z [more columns]), "
                          f"got shape {arr.shape}")
@@ -68,7 +89,23 @@ def check_points(points: object, where: str) -> np.ndarray:
     arr = arr[:, :3]
     if not np.isfinite(arr).all():
         raise InputError(f"{where}: points contain NaN or inf")
+    distinct = count_distinct(arr, MIN_DISTINCT_POINTS)
+    if distinct < MIN_DISTINCT_POINTS:
+        warnings.warn(f"{display_name(where)}: only {distinct} distinct point(s) of "
+                      f"{len(arr)}: too few for a shape, its d (0 or 1 per point) means nothing",
+                      stacklevel=2)
     return np.ascontiguousarray(arr)
+
+
+def count_distinct(points: np.ndarray, limit: int) -> int:
+    """The number of distinct rows of ``points``, counted up to ``limit`` (O(N * limit),
+    where sorting all rows would cost O(N log N) on a million-point scan)."""
+    remaining = points
+    found = 0
+    while len(remaining) and found < limit:
+        remaining = remaining[(remaining != remaining[0]).any(axis=1)]
+        found += 1
+    return found
 
 
 def find_inputs(folder: str | Path) -> list[Path]:
@@ -191,7 +228,7 @@ def _read_mesh_or_ply_cloud(path: Path, name: str) -> InputShape:
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            loaded = trimesh.load(path, process=False)
+            loaded = load_with_trimesh(path, process=False)
         if isinstance(loaded, trimesh.PointCloud):
             return InputShape(name=name, points=check_points(loaded.vertices, str(path)),
                               source=str(path))

@@ -70,6 +70,35 @@ class ShapeCollection:
         return self.labels is not None and bool((self.labels >= 0).all())
 
 
+def display_name(text: str | Path) -> str:
+    """``text`` (a path or a name made of one) as printable UTF-8: the bytes of a file name
+    that are not UTF-8 appear as ``\\xff`` escapes (Python keeps them as surrogates, which
+    UTF-8 files, HTML, matplotlib and TensorBoard reject). For display only: the file itself
+    is ``os.fsencode(path)``, so keep the path for opening it."""
+    text = str(text)
+    try:
+        return os.fsencode(text).decode("utf-8", "backslashreplace")
+    except UnicodeError:  # a surrogate that no file name byte maps to
+        return text.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
+def load_with_trimesh(path: str | Path, **kwargs):
+    """``trimesh.load`` of a file whose name may hold bytes that are not UTF-8: trimesh
+    encodes a path string as UTF-8 and fails there, so such a file is opened here and passed
+    as a stream (with a resolver for its folder: an OBJ's material, a glTF's buffers)."""
+    import trimesh
+
+    path = Path(path)
+    try:
+        str(path).encode("utf-8")
+    except UnicodeEncodeError:
+        with open(path, "rb") as f:
+            return trimesh.load(f, file_type=path.suffix.lower().lstrip("."),
+                                resolver=trimesh.resolvers.FilePathResolver(path.parent),
+                                **kwargs)
+    return trimesh.load(path, **kwargs)
+
+
 def unit_sphere_transform(points: np.ndarray) -> tuple[np.ndarray, float]:
     """``(centre, scale)`` such that ``(points - centre) / scale`` lies in the unit sphere.
 
@@ -166,7 +195,7 @@ def load_triangle_mesh(path: str | Path):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            mesh = trimesh.load(path, force="mesh", process=False)
+            mesh = load_with_trimesh(path, force="mesh", process=False)
     finally:
         trimesh_log.setLevel(level)
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
@@ -233,7 +262,9 @@ def load_mesh_folder(
     path (e.g. ``train``). Samples are cached in ``cache_dir`` keyed by the file's content,
     pool size and seed, so a second run does not resample. Unreadable, empty, zero-area or
     NaN meshes are skipped with a warning and listed in ``collection.skipped``
-    (``strict=True`` raises instead).
+    (``strict=True`` raises instead). File names need not be UTF-8: ``sources`` and
+    ``skipped`` hold the exact paths, ``names`` and ``class_names`` printable forms
+    (:func:`display_name`).
     """
     root = _resolve(root)
     if not root.exists():
@@ -271,20 +302,26 @@ def load_mesh_folder(
         except Exception as err:  # noqa: BLE001 - any broken file is skipped, not fatal
             reason = str(err) if isinstance(err, ShapeLoadError) else f"{type(err).__name__}: {err}"
             if strict:
-                raise ShapeLoadError(f"cannot use mesh {path}: {reason} "
+                raise ShapeLoadError(f"cannot use mesh {display_name(path)}: {reason} "
                                      "(data.strict=false skips such files)") from err
-            warnings.warn(f"skipping mesh {path}: {reason}", stacklevel=2)
+            warnings.warn(f"skipping mesh {display_name(path)}: {display_name(reason)}",
+                          stacklevel=2)
             skipped.append((str(path), reason))
             continue
-        rel = path.relative_to(root).parts
+        # names and classes are labels (TensorBoard, renders, .npz): printable; sources keep
+        # the exact file name (os.fsencode(source) is the file's bytes)
+        rel = [display_name(part) for part in path.relative_to(root).parts]
         clouds.append(pts)
         names.append(str(Path(*rel).with_suffix("")).replace("/", "__"))
         classes.append(rel[0] if len(rel) > 1 else None)
         sources.append(str(path))
     if not clouds:
-        raise ShapeLoadError(f"data.root: none of the {len(files)} mesh files under {root} is usable")
+        raise ShapeLoadError(f"data.root: none of the {len(files)} mesh files under "
+                             f"{display_name(root)} is usable (first problem: "
+                             f"{display_name(skipped[0][0])}: {display_name(skipped[0][1])})")
     if skipped:
-        log.warning("skipped %d of %d mesh files under %s", len(skipped), len(files), root)
+        log.warning("skipped %d of %d mesh files under %s", len(skipped), len(files),
+                    display_name(root))
     class_names = sorted({c for c in classes if c is not None})
     labels = None
     if class_names:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+import sys
 import time
 from pathlib import Path
 
@@ -63,11 +64,15 @@ def distinct_config(cfg: DictConfig, label: str, ckpt: str | DictConfig) -> Dict
 
 
 def build_provider(node: DictConfig) -> ImportanceProvider:
-    """Instantiate one provider config with a clear error on a missing key."""
+    """Instantiate one provider config with a clear error on a missing key, a bad
+    checkpoint or a bad setting (the provider's own message, without Hydra's wrapper)."""
     try:
         return instantiate(node)
     except (MissingMandatoryValue, InstantiationException) as err:
-        raise ValueError(f"importance {node.get('name', '?')}: {err}") from err
+        cause = err
+        while isinstance(cause, InstantiationException) and cause.__cause__ is not None:
+            cause = cause.__cause__
+        raise ValueError(f"importance {node.get('name', '?')}: {cause}") from err
 
 
 def build_providers(cfg: DictConfig, names: list[str] | None,
@@ -130,8 +135,13 @@ def evaluate(cfg: DictConfig) -> dict:
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="evaluate")
 def main(cfg: DictConfig) -> None:
-    """Hydra app of ``evaluate.py`` / ``distinct-evaluate``."""
-    evaluate(cfg)
+    """Hydra app of ``evaluate.py`` / ``distinct-evaluate``; a bad checkpoint, input or
+    setting ends with one ``error:`` line, as ``predict.py``."""
+    try:
+        evaluate(cfg)
+    except (ValueError, FileNotFoundError) as err:  # CheckpointError, InputError, settings
+        print(f"error: {' '.join(str(err).split())}", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 if __name__ == "__main__":
