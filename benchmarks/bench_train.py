@@ -65,8 +65,8 @@ from omegaconf import OmegaConf
 
 from distinct import ops
 from distinct.losses import JointLoss
+from distinct.models import layers
 from distinct.models.attention import CBAMAttention
-from distinct.models.backbones import pointnet
 from distinct.models.network import DistinctNet
 from distinct.module import DistinctModule
 from distinct.runtime import keep_freed_memory
@@ -99,12 +99,12 @@ def naive_for(name: str) -> torch.nn.Module | None:
 @contextlib.contextmanager
 def unfused_layers():
     """Run PointNet++ pooled last layers unfused (Linear, BN + ReLU, amax as before)."""
-    fusable = pointnet._fusable
-    pointnet._fusable = lambda *args: False
+    fusable = layers.fusable
+    layers.fusable = lambda *args: False
     try:
         yield
     finally:
-        pointnet._fusable = fusable
+        layers.fusable = fusable
 
 
 @contextlib.contextmanager
@@ -119,11 +119,11 @@ def glibc_malloc():
 @contextlib.contextmanager
 def unfolded():
     """Eval layers with a separate BatchNorm pass (the inference before the folding)."""
-    fold, pointnet.FOLD_BATCHNORM_IN_EVAL = pointnet.FOLD_BATCHNORM_IN_EVAL, False
+    fold, layers.FOLD_BATCHNORM_IN_EVAL = layers.FOLD_BATCHNORM_IN_EVAL, False
     try:
         yield
     finally:
-        pointnet.FOLD_BATCHNORM_IN_EVAL = fold
+        layers.FOLD_BATCHNORM_IN_EVAL = fold
 
 
 @contextlib.contextmanager

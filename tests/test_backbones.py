@@ -226,7 +226,7 @@ def test_first_layer_decomposition_matches_concat_formulation():
 
 @pytest.mark.parametrize("training", [True, False])
 def test_fused_bn_relu_max_matches_reference(training):
-    from distinct.models.backbones.pointnet import bn_act, bn_relu_max
+    from distinct.models.layers import bn_act, bn_relu_max
 
     torch.manual_seed(5)
     y = torch.randn(3, 5, 6, 4, dtype=torch.float64)
@@ -262,7 +262,7 @@ def test_fused_linear_bn_relu_max_matches_unfused_layers(training):
     gradient among the copies, whose sum is unchanged."""
     import torch.nn.functional as F
 
-    from distinct.models.backbones.pointnet import bn_act, linear_bn_relu_max
+    from distinct.models.layers import bn_act, linear_bn_relu_max
 
     torch.manual_seed(6)
     x = torch.randn(2, 4, 9, 5, dtype=torch.float64).relu()
@@ -305,7 +305,7 @@ def test_max_with_index_matches_torch_max(dtype):
     """The channels-last max_pool2d path (float32 / bf16) and the fallback give torch.max's
     values and first-maximum indices, ties and all-negative channels included; the arg-min
     of mixed-sign BatchNorm channels likewise."""
-    from distinct.models.backbones.pointnet import _select_extremes, max_with_index
+    from distinct.models.layers import max_with_index, select_extremes
 
     torch.manual_seed(7)
     y = torch.randn(37, 11, 19).to(dtype)
@@ -318,21 +318,21 @@ def test_max_with_index_matches_torch_max(dtype):
         assert torch.equal(val, ref_val) and torch.equal(idx, ref_idx)
         assert idx.dtype == torch.int64 and val.shape == (37, 19)
     pos = torch.rand(19) > 0.5
-    sel, arg = _select_extremes(y, 1, pos, with_index=True)
+    sel, arg = select_extremes(y, 1, pos, with_index=True)
     lo_val, lo_idx = y.min(1)
     hi_val, hi_idx = y.max(1)
     assert torch.equal(sel, torch.where(pos, hi_val, lo_val))
     assert torch.equal(arg, torch.where(pos, hi_idx, lo_idx))
     for flag in (True, False):
-        sel, arg = _select_extremes(y, 1, torch.full((19,), flag), with_index=True)
+        sel, arg = select_extremes(y, 1, torch.full((19,), flag), with_index=True)
         want = y.max(1) if flag else y.min(1)
         assert torch.equal(sel, want[0]) and torch.equal(arg, want[1])
 
 
 def _unfused(monkeypatch):
-    from distinct.models.backbones import pointnet
+    from distinct.models import layers
 
-    monkeypatch.setattr(pointnet, "_fusable", lambda *args: False)
+    monkeypatch.setattr(layers, "fusable", lambda *args: False)
 
 
 @pytest.mark.parametrize("name", ["pointnet2", "pointnet2_lite", "pointnet2_local",
@@ -681,7 +681,7 @@ def test_dgcnn_errors():
 
 def test_fold_batchnorm_matches_eval_batchnorm_by_hand():
     """x W'^T + b == BN_eval(x W^T) for hand-set statistics, affine and not."""
-    from distinct.models.backbones.pointnet import fold_batchnorm
+    from distinct.models.layers import fold_batchnorm
 
     w = torch.tensor([[1.0, 2.0], [-1.0, 0.5], [0.0, 3.0]])
     x = torch.tensor([[1.0, -1.0], [2.0, 0.5]])
@@ -707,7 +707,7 @@ def test_fold_batchnorm_matches_eval_batchnorm_by_hand():
 def test_eval_batchnorm_folding_equals_plain_layers(name, monkeypatch):
     """Eval mode folds every BatchNorm (and takes the pool before bias + ReLU): same outputs
     as the plain layers with trained running statistics, and same input gradients."""
-    from distinct.models.backbones import pointnet
+    from distinct.models import layers
 
     torch.manual_seed(3)
     m = _from_yaml(name).double().train()
@@ -721,7 +721,7 @@ def test_eval_batchnorm_folding_equals_plain_layers(name, monkeypatch):
     with torch.no_grad():
         folded_nograd = m(x)
     with monkeypatch.context() as mp:
-        mp.setattr(pointnet, "FOLD_BATCHNORM_IN_EVAL", False)
+        mp.setattr(layers, "FOLD_BATCHNORM_IN_EVAL", False)
         xr = x.clone().requires_grad_(True)
         ref = m(xr)
         ref.square().sum().backward()
@@ -798,7 +798,7 @@ def test_linear_relu_matches_linear_then_relu():
     leading shape, non-contiguous input) and falls back to autograd-able ops under grad."""
     import torch.nn.functional as F
 
-    from distinct.models.backbones.pointnet import linear_relu
+    from distinct.models.layers import linear_relu
 
     g = torch.Generator().manual_seed(0)
     w, b = torch.randn(5, 4, generator=g), torch.randn(5, generator=g)

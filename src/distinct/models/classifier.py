@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
-from distinct.models.backbones.pointnet import SharedMLP
+from distinct.models.layers import SharedMLP
 
 
 class PointNetClassifier(nn.Module):

@@ -1,8 +1,10 @@
 """Per-point feature backbones: ``forward(xyz (B, N, 3)) -> (B, N, out_channels)``."""
 
+from distinct.models.layers import HEADS, PointHead, SharedMLP
+
 from .dgcnn import DGCNNBackbone, EdgeConv
 from .pointcnn import InterpolationDecoder, PointCNNBackbone, XConv
-from .pointnet import HEADS, PointHead, PointNetBackbone, SharedMLP
+from .pointnet import PointNetBackbone
 from .pointnet2 import (
     FeaturePropagation,
     GlobalSetAbstraction,

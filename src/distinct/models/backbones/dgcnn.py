@@ -22,9 +22,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from distinct.models.layers import PointHead, int_list
 from distinct.ops import gather_points, knn
-
-from .pointnet import PointHead, _int_list
 
 __all__ = ["DGCNNBackbone", "EdgeConv", "bn_leaky_relu", "feature_knn"]
 
@@ -56,7 +55,7 @@ class EdgeConv(nn.Module):
     def __init__(self, in_channels: int, channels: Sequence[int], bn_momentum: float = 0.1,
                  negative_slope: float = 0.2) -> None:
         super().__init__()
-        chans = _int_list(channels, "channels")
+        chans = int_list(channels, "channels")
         self.in_channels, self.out_channels = int(in_channels), chans[-1]
         self.negative_slope = float(negative_slope)
         dims = [2 * self.in_channels, *chans]
@@ -101,7 +100,7 @@ class DGCNNBackbone(nn.Module):
         cat = sum(e.out_channels for e in self.edge_convs)
         self.embed = nn.Linear(cat, int(emb_channels), bias=False)
         self.embed_bn = nn.BatchNorm1d(int(emb_channels), momentum=bn_momentum)
-        seg = _int_list(seg_mlp, "seg_mlp")
+        seg = int_list(seg_mlp, "seg_mlp")
         dims = [int(emb_channels) + cat, *seg]
         self.seg_linears = nn.ModuleList(nn.Linear(a, b, bias=False) for a, b in zip(dims[:-1], dims[1:], strict=True))
         self.seg_bns = nn.ModuleList(nn.BatchNorm1d(c, momentum=bn_momentum) for c in seg)

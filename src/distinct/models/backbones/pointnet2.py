@@ -17,7 +17,7 @@ Architecture (Qi et al. 2017), channels-last "Linear layout" throughout:
   3-NN inverse-distance interpolation of the coarser features (broadcast
   from the global level), concat with the skip features of the finer level
   (the input xyz at level 0), shared MLP.
-* A final per-point :class:`~distinct.models.backbones.pointnet.PointHead`.
+* A final per-point :class:`~distinct.models.layers.PointHead`.
 
 Efficiency (same function and parameters as the textbook layers):
 
@@ -29,9 +29,9 @@ Efficiency (same function and parameters as the textbook layers):
   interpolation (interpolation is linear, so they commute) and adds the skip
   projection, so the concat is never materialised either;
 * the last layer of every pooled MLP fuses Linear + BatchNorm + ReLU + max-pool
-  (:func:`~distinct.models.backbones.pointnet.linear_bn_relu_max`): only the arg-max
+  (:func:`~distinct.models.layers.linear_bn_relu_max`): only the arg-max
   neighbour per channel is kept, the ``(B, S, K, C)`` pre-activation is neither saved for
-  backward nor its gradient written (:func:`~distinct.models.backbones.pointnet.bn_relu_max`
+  backward nor its gradient written (:func:`~distinct.models.layers.bn_relu_max`
   when that layer is the MLP's first, or under autocast).
 """
 
@@ -43,6 +43,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from distinct.models.layers import PointHead, SharedMLP
 from distinct.ops import (
     FPS_STARTS,
     ball_query_from_knn,
@@ -51,8 +52,6 @@ from distinct.ops import (
     knn_in_radius,
     three_nn_interpolate,
 )
-
-from .pointnet import PointHead, SharedMLP
 
 __all__ = [
     "FeaturePropagation",
