@@ -38,6 +38,7 @@ def test_every_group_has_the_expected_options():
     assert {"spectral", "spectral_rbf", "kmeans", "agglomerative"} <= set(options("cluster"))
     assert {"cpu", "gpu", "ddp", "default"} <= set(options("trainer"))
     assert {"code"} <= set(options("bn_schedule"))
+    assert {"geometric_contrast", "paper", "network_contrast"} <= set(options("scoring"))
     assert {"tensorboard", "csv"} <= set(options("logger"))
     assert {"paper", "wo_atten", "wo_cont", "center_cont", "hier_b", "weak_sup",
             "classifier"} <= set(options("experiment"))
@@ -81,6 +82,7 @@ def test_data_options_train(tmp_path, name, monkeypatch, request):
     *[("loss", x) for x in options("loss")],
     *[("cluster", c) for c in options("cluster")],
     *[("logger", lg) for lg in options("logger")],
+    *[("scoring", s) for s in options("scoring")],
     ("bn_schedule", "code"),
     ("trainer", "cpu"),
     ("trainer", "cpu_bf16"),

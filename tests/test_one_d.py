@@ -17,12 +17,13 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
 from distinct.apps.io import predict_points
+from distinct.config import CONFIG_DIR
 from distinct.data.sources import unit_sphere_transform
 from distinct.detector import Detector
 from distinct.evaluation.importance import DistinctImportance
 from distinct.evaluation.metrics import gt_auroc
 from distinct.predict import run_prediction
-from distinct.train import CONFIG_DIR, train
+from distinct.train import train
 
 
 @pytest.fixture(scope="module")

@@ -274,7 +274,7 @@ def test_reduce_and_bad_arguments(detector, tmp_path):
     # the reduction belongs to the network's read-out; the geometric contrast ignores it
     np.testing.assert_array_equal(detector.predict(cloud, reduce="mean").d,
                                   detector.predict(cloud, reduce="max").d)
-    with pytest.raises(ValueError, match="reduce must be one of"):
+    with pytest.raises(ValueError, match="reduce='median': choose one of"):
         detector.predict(cloud, reduce="median")
     with h5py.File(tmp_path / "two.h5", "w") as f:
         f["data"] = np.stack([cloud, cloud]).astype(np.float32)

@@ -17,7 +17,7 @@ from lightning.pytorch.loggers import TensorBoardLogger
 from distinct.clustering import cluster_sizes, unit_centroids
 from distinct.distinctiveness import predict_distinctiveness
 from distinct.evaluation.metrics import cluster_metrics
-from distinct.scoring import Scorer, ScoreSettings
+from distinct.scoring import Clustering, Scorer, ScoreSettings
 
 log = logging.getLogger(__name__)
 
@@ -319,8 +319,12 @@ class DistinctivenessRenderCallback(Callback):
         # spread over the collection so several types appear
         idx = np.linspace(0, len(ds) - 1, n).round().astype(int)
         points = np.stack([ds[int(i)]["points"].numpy() for i in idx])
-        # the network rule as it stands (the final clustering does not exist yet)
-        res = Scorer(pl_module.net, ScoreSettings(reduce=self.reduce),
+        # the network rule with this epoch's clusters (the final clustering does not exist yet)
+        recluster = next((c for c in trainer.callbacks if isinstance(c, ReclusterCallback)
+                          and c.centroids is not None), None)
+        clustering = None if recluster is None else Clustering(centroids=recluster.centroids)
+        reduce = self.reduce if clustering is not None or self.reduce != "contrast" else "max"
+        res = Scorer(pl_module.net, ScoreSettings(reduce=reduce), clustering,
                      device=pl_module.device).score(points)
         for k, i in enumerate(idx):
             fig = render_point_views(points[k], res["d"][k], title=ds.collection.names[i])

@@ -24,13 +24,13 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from distinct.config import CONFIG_DIR, PROJECT_DIR
 from distinct.config_schema import PREDICT_SCHEMA, validate_config
 from distinct.data.readers import InputError, find_inputs, read_shapes
 from distinct.data.sources import display_name
 from distinct.detector import PRECISIONS, Detector
 from distinct.distinctiveness import D_RULES, RULES
 from distinct.export import OUTPUT_KINDS, write_gallery, write_prediction
-from distinct.train import CONFIG_DIR
 
 log = logging.getLogger(__name__)
 
@@ -95,7 +95,7 @@ def resolve_checkpoint(path: str | Path) -> Path:
     ``predict.py`` is launched from elsewhere)."""
     path = Path(str(path)).expanduser()
     if not path.is_absolute() and not path.exists():
-        in_project = Path(CONFIG_DIR).parent / path
+        in_project = PROJECT_DIR / path
         if in_project.exists():
             return in_project
     return path

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import sys
 import time
 from dataclasses import replace
@@ -24,6 +23,7 @@ from distinct.checkpointing import (
     attach_final_clustering,
     check_resume_checkpoint,
 )
+from distinct.config import CONFIG_DIR
 from distinct.config_schema import TRAIN_SCHEMA, validate_config
 from distinct.distinctiveness import select_reference
 from distinct.models.network import DistinctNet
@@ -32,9 +32,6 @@ from distinct.scoring import Clustering, Scorer, ScoreSettings
 
 log = logging.getLogger(__name__)
 
-CONFIG_DIR = os.environ.get(
-    "DISTINCT_CONFIG_DIR", str(Path(__file__).resolve().parents[2] / "conf")
-)
 
 
 def count_parameters(module: torch.nn.Module) -> int:

@@ -13,7 +13,7 @@ from hydra.utils import get_method
 from omegaconf import DictConfig
 
 from distinct.apps.io import Predictor, resolve_path
-from distinct.train import CONFIG_DIR
+from distinct.config import CONFIG_DIR
 
 log = logging.getLogger(__name__)
 

@@ -20,8 +20,8 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue
 
+from distinct.config import CONFIG_DIR
 from distinct.evaluation.importance import ImportanceProvider
-from distinct.train import CONFIG_DIR
 
 log = logging.getLogger(__name__)
 

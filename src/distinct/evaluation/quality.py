@@ -85,3 +85,13 @@ def quality_row(score: ScoreFn, pools: np.ndarray, up_axis: int = 2, seed: int =
                                                           reference=d_a).mean()),
            "peak_fraction": peak_fraction(d_a)}
     return row, halves[0], d_a
+
+
+def mesh_seed_stability(predict: Callable[[object, int], np.ndarray], meshes: list,
+                        seeds: tuple[int, int] = (0, 1000)) -> np.ndarray:
+    """(M,) Spearman of the per-vertex d of each mesh between two predictions that sample
+    its surface with different seeds (``predict(mesh, seed) -> (V,)``, e.g.
+    ``lambda m, s: detector.predict(m, seed=s).vertex_d``): what a user sees when running
+    ``predict.py`` twice with another ``predict.seed``."""
+    return np.array([rowwise_spearman(predict(m, seeds[0])[None], predict(m, seeds[1])[None])[0]
+                     for m in meshes])

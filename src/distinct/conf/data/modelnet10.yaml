@@ -1,4 +1,7 @@
 # ModelNet10 point clouds (PointNet HDF5 layout). Paths are relative to where you launch.
+defaults:
+  - override /scoring@_global_.scoring: network_contrast  # real shapes: the measured best d (docs/RESULTS.md)
+  - _self_
 _target_: distinct.data.datamodule.ShapeDataModule
 name: modelnet10
 path: ../shared/data/modelnet10/train.h5

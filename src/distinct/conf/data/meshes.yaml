@@ -1,4 +1,7 @@
 # A folder of meshes (OFF/OBJ/PLY/STL/GLB), any depth: python train.py data=meshes data.root=...
+defaults:
+  - override /scoring@_global_.scoring: network_contrast  # real shapes: the measured best d (docs/RESULTS.md)
+  - _self_
 _target_: distinct.data.datamodule.ShapeDataModule
 name: meshes
 root: ???

@@ -1,6 +1,9 @@
 # distinct: unsupervised distinctive-region detection. `python train.py --help` lists groups.
 defaults:
   - _self_
+  - scoring: geometric_contrast  # d of the report (metrics.json, distinctiveness*.npz),
+                           # stored in last.ckpt so predict.py, evaluate.py and the apps score
+                           # the same; real-data configs override it (conf/scoring/)
   - data: airplanes
   - backbone: pointcnn          # the paper's network (X-Conv encoder + interpolation decoder)
   - attention: cbam
@@ -30,18 +33,6 @@ scheduler:                 # x0.7 every 200k samples (staircase), floored at 1e-
   decay_samples: 200000
   decay_rate: 0.7
   min_lr: 1.0e-5
-
-scoring:                   # d of the report (metrics.json, distinctiveness*.npz), stored in
-                           # last.ckpt so predict.py, evaluate.py and the apps score the same
-  rule: geometric_contrast # geometric_contrast: distance to the other clusters' shapes minus
-                           # to the own cluster's (aligned data; docs/core-findings.md) |
-                           # network: the paper's read-out of F_r (reported either way)
-  reduce: max              # network read-out, channel reduction: max | top3 | l2 | mean
-  passes: 8                # mean over 8 views (rotated about up_axis, fresh subsets of the pool)
-  smooth_k: 16             # ... then over each point's 16 nearest neighbours; passes=1
-                           # smooth_k=1: the paper's single pass (reported as gt_auroc_single)
-  view_points: ${data.num_points}  # points per view (null: the whole pool)
-  up_axis: 2
 
 report:
   contrast_reference_shapes: 64  # training pools the contrast compares with, balanced over clusters
