@@ -37,6 +37,20 @@ def machine() -> str:
     return f"{model} ({isa}, {torch.get_num_threads()} threads)"
 
 
+def report(rows: list[dict], row: dict) -> None:
+    rows.append(row)
+    print(" | ".join(str(v) for v in row.values()), flush=True)
+
+
+def write_rows(path: str | None, rows: list[dict]) -> None:
+    """The table as CSV with the machine on every row (nothing when ``path`` is None)."""
+    if path and rows:
+        with open(path, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=[*rows[0], "machine"])
+            w.writeheader()
+            w.writerows([{**r, "machine": machine()} for r in rows])
+
+
 def batch_statistics(det: Detector):
     """Score with every BatchNorm normalising by the batch's own statistics (its running
     statistics set aside for the call)."""
@@ -171,13 +185,8 @@ def main() -> None:
             score(halves, 0), score(halves[..., [0, 2, 1]], 0)).mean())
         row = {"variant": name, **{k: round(v, 4) for k, v in row.items()},
                "time_s": round(time.perf_counter() - t0, 1)}
-        rows.append(row)
-        print(" | ".join(str(v) for v in row.values()), flush=True)
-    if args.csv:
-        with open(args.csv, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=[*rows[0], "machine"])
-            w.writeheader()
-            w.writerows([{**r, "machine": machine()} for r in rows])
+        report(rows, row)
+    write_rows(args.csv, rows)
 
 
 MESH_VARIANTS = {
@@ -221,13 +230,8 @@ def mesh_table(args) -> None:
                "vertex_peak_fraction": round(float(np.mean([peak_fraction(d[None])
                                                               for d in kept])), 4),
                "time_s": round(time.perf_counter() - t0, 1)}
-        rows.append(row)
-        print(" | ".join(str(v) for v in row.values()), flush=True)
-    if args.mesh_csv:
-        with open(args.mesh_csv, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=[*rows[0], "machine"])
-            w.writeheader()
-            w.writerows([{**r, "machine": machine()} for r in rows])
+        report(rows, row)
+    write_rows(args.mesh_csv, rows)
 
 
 if __name__ == "__main__":
