@@ -118,7 +118,10 @@ def run_prediction(cfg: DictConfig) -> dict:
                     samplings=int(cfg.predict.samplings),
                     num_points=int(cfg.predict.num_points or detector.num_points),
                     seed=int(cfg.predict.seed), batch_size=int(cfg.predict.batch_size),
-                    neighbors=int(cfg.projection.neighbors), radius=cfg.projection.radius)
+                    neighbors=int(cfg.projection.neighbors), radius=cfg.projection.radius,
+                    **{k: cfg.predict.get(k) for k in ("passes", "smooth_k")
+                       if cfg.predict.get(k) is not None})
+    detector.scorer.resolve(**{k: v for k, v in settings.items() if k in ("passes", "smooth_k")})
     log.info("checkpoint %s (%s); %d input file(s); %s", cfg.ckpt,
              detector.config.get("data_name", "?"), len(files), settings)
     shapes, skipped, taken = [], [], set()

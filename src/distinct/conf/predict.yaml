@@ -18,6 +18,8 @@ progress: true             # progress bar over the input files
 predict:
   num_points: null         # points per cloud fed to the network; null: the checkpoint's
   samplings: 1             # K: score K samplings and average d per vertex / input point
+  passes: null             # rotated views per cloud; null: the checkpoint's (scoring.passes)
+  smooth_k: null           # neighbours d is averaged over; null: the checkpoint's
   seed: 0                  # mesh sampling / cloud subset seed (pass k uses seed + k)
   batch_size: 32
 
