@@ -158,3 +158,39 @@ def test_checkpoint_entries_take_provider_keys(tmp_path):
     assert distinct_config(cfg, "plain", "b.ckpt").passes is None  # the checkpoint's
     with pytest.raises(ValueError, match="task.checkpoints.bad.*pases"):
         distinct_config(cfg, "bad", {"ckpt": "a.ckpt", "pases": 8})
+
+
+class TwoChannelNet(CoordinateNet):
+    """refined = (relu(x), relu(-x)): shapes lean to one of two centroids by their x."""
+
+    def forward(self, xyz):
+        x = xyz[..., 0]
+        refined = torch.stack([x.clamp(min=0), (-x).clamp(min=0)], -1)
+        return {"refined": refined, "g": torch.nn.functional.normalize(refined.mean(1), dim=-1)}
+
+
+def test_cluster_contrast_matches_the_direct_rule_and_groups_share_a_cluster():
+    from distinct.distinctiveness import contrast_distinctiveness
+
+    rng = np.random.default_rng(6)
+    pts = rng.normal(size=(4, 50, 3)).astype(np.float32)
+    pts[:2, :, 0] += 0.5  # these lean to cluster 0, the others to cluster 1
+    pts[2:, :, 0] -= 0.5
+    centroids = np.eye(2, dtype=np.float32)
+    scorer = Scorer(TwoChannelNet(None), ScoreSettings(reduce="contrast"),
+                    Clustering(centroids=centroids))
+    out = scorer.score(pts)
+    refined = TwoChannelNet(None)(torch.from_numpy(pts))["refined"]
+    want = contrast_distinctiveness(refined, torch.from_numpy(centroids)).numpy()
+    np.testing.assert_allclose(out["raw"], want, atol=1e-5)
+    np.testing.assert_array_equal(out["clusters"], [0, 0, 1, 1])
+    # one group: every cloud is scored toward the cluster of the group's mean g (here 0,
+    # since the first two clouds lean further), so the last two turn around
+    pts[2:, :, 0] += 0.3
+    grouped = scorer.score(pts, groups=np.zeros(4, int))
+    assert len(set(grouped["clusters"].tolist())) == 1
+    q = int(grouped["clusters"][0])
+    direction = centroids[q] - centroids[1 - q]
+    np.testing.assert_allclose(grouped["raw"], np.einsum(
+        "bnm,m->bn", TwoChannelNet(None)(torch.from_numpy(pts))["refined"].numpy(),
+        direction), atol=1e-5)

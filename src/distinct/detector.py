@@ -171,11 +171,12 @@ class Detector:
     def predict_batch(self, points: np.ndarray, reduce: str | None = None,
                       batch_size: int | None = None, keep_refined: bool = False,
                       rule: str | None = None, seed: int = 0, pools: np.ndarray | None = None,
-                      **overrides) -> dict[str, np.ndarray]:
+                      groups: np.ndarray | None = None, **overrides) -> dict[str, np.ndarray]:
         """Score (B, N, 3) clouds (or one (N, 3) cloud), in the training frame, with the
         checkpoint's settings (``rule``, ``reduce`` and other
         :class:`~distinct.scoring.ScoreSettings` fields override them); ``pools`` (B, P, 3)
-        are the points the views are drawn from (default: ``points``).
+        are the points the views are drawn from (default: ``points``); clouds with the same
+        ``groups`` id are one shape and share its cluster.
 
         Returns what :meth:`~distinct.scoring.Scorer.score` returns: ``d`` (B, N), ``raw``,
         ``g`` (B, M), ``d_network`` / ``raw_network``, ``clusters`` when the checkpoint has
@@ -193,7 +194,7 @@ class Detector:
         out = self.scorer.score(points, pools=None if pools is None else
                                 np.asarray(pools, np.float32).reshape(len(points), -1, 3),
                                 seed=seed, keep_refined=keep_refined, rule=rule, reduce=reduce,
-                                **overrides)
+                                groups=groups, **overrides)
         return {k: v[0] for k, v in out.items()} if single else out
 
     @property
@@ -276,7 +277,7 @@ class Detector:
             samples.append(pts)
             clouds.append((pts - centre) / scale)
             scales.append(scale)
-        out = self.predict_batch(np.stack(clouds), **run)
+        out = self.predict_batch(np.stack(clouds), groups=np.zeros(samplings, int), **run)
         vertices = np.asarray(item.mesh.vertices, dtype=np.float64)
         vertex_raw = np.mean([
             project_to_vertices(samples[k], out["raw"][k], vertices, neighbors=neighbors,
@@ -298,7 +299,7 @@ class Detector:
         rng = np.random.default_rng(seed)
         idx = np.concatenate([cover_indices(len(points), num_points, rng)
                               for _ in range(samplings)])
-        out = self.predict_batch(unit[idx], **run)
+        out = self.predict_batch(unit[idx], groups=np.zeros(len(idx), int), **run)
         flat = idx.reshape(-1)
         count = np.bincount(flat, minlength=len(points))
         raw = np.bincount(flat, weights=out["raw"].reshape(-1), minlength=len(points)) / count

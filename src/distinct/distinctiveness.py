@@ -43,29 +43,36 @@ REDUCERS: dict[str, Callable[[Tensor], Tensor]] = {
 }
 
 
-def contrast_distinctiveness(refined: Tensor, centroids: Tensor) -> Tensor:
+def contrast_directions(centroids: Tensor) -> Tensor:
+    """(C, M) direction of each cluster q: its centroid minus the mean of the others."""
+    if centroids.ndim != 2 or centroids.shape[0] < 2:
+        raise ValueError(f"centroids must be (C >= 2, M), got {tuple(centroids.shape)}")
+    c = centroids.shape[0]
+    others = (centroids.sum(0, keepdim=True) - centroids) / (c - 1)
+    return centroids - others
+
+
+def contrast_distinctiveness(refined: Tensor, centroids: Tensor,
+                             clusters: Tensor | None = None) -> Tensor:
     """Each point's contribution to its shape's cluster margin (a class-activation map).
 
     With g = normalize(mean_i f_i), the logit of cluster c is ``c . g``, i.e. the mean over
     points of ``c . f_i`` up to a per-shape scale. The shape's cluster q is the centroid
-    nearest to g; the score of point i is ``f_i . (c_q - mean_{c != q} c)``: how much the
-    point pulls its shape toward its own type and away from the others.
+    nearest to g (or ``clusters``); the score of point i is ``f_i . (c_q - mean_{c != q} c)``:
+    how much the point pulls its shape toward its own type and away from the others.
 
     Args:
         refined: (B, N, M) refined per-point features.
         centroids: (C, M) unit cluster centroids, C >= 2.
+        clusters: (B,) the shapes' clusters (default: nearest centroid of each g).
     Returns:
         (B, N) raw scores.
     """
-    if centroids.ndim != 2 or centroids.shape[0] < 2:
-        raise ValueError(f"centroids must be (C >= 2, M), got {tuple(centroids.shape)}")
-    centroids = centroids.to(refined)
-    g = F.normalize(refined.mean(dim=-2), dim=-1)  # (B, M)
-    q = (g @ centroids.t()).argmax(dim=-1)  # (B,)
-    c = centroids.shape[0]
-    others = (centroids.sum(0, keepdim=True) - centroids[q]) / (c - 1)  # (B, M)
-    direction = centroids[q] - others
-    return torch.einsum("bnm,bm->bn", refined, direction)
+    directions = contrast_directions(centroids.to(refined))
+    if clusters is None:
+        g = F.normalize(refined.mean(dim=-2), dim=-1)  # (B, M)
+        clusters = (g @ centroids.to(refined).t()).argmax(dim=-1)  # (B,)
+    return torch.einsum("bnm,bm->bn", refined, directions[clusters.to(refined.device)])
 
 
 RULES = (*REDUCERS, "contrast")
@@ -107,18 +114,22 @@ def predict_distinctiveness(
     device: str | torch.device = "cpu",
     centroids: np.ndarray | Tensor | None = None,
     keep_refined: bool = False,
+    per_cluster: bool = False,
 ) -> dict[str, np.ndarray]:
     """Run ``net`` in eval mode over (S, N, 3) clouds.
 
     ``centroids`` (C, M) are needed by ``reduce="contrast"`` only. ``keep_refined`` also
-    returns the refined per-point features ``refined`` (S, N, M).
+    returns the refined per-point features ``refined`` (S, N, M); ``per_cluster`` (with
+    centroids) also the contrast score of every point toward every cluster,
+    ``raw_per_cluster`` (S, N, C), so a caller can pick one cluster per shape.
 
     Returns ``d`` (S, N) normalised, ``raw`` (S, N), ``g`` (S, M) and, when the network has
     attention, ``spatial_weights`` (S, N).
     """
     was_training = net.training
     net.eval()
-    out: dict[str, list[np.ndarray]] = {"raw": [], "g": [], "spatial_weights": [], "refined": []}
+    out: dict[str, list[np.ndarray]] = {"raw": [], "g": [], "spatial_weights": [], "refined": [],
+                                        "raw_per_cluster": []}
     for start in range(0, len(points), batch_size):
         chunk = torch.as_tensor(points[start : start + batch_size], dtype=torch.float32)
         res = net(chunk.to(device))
@@ -126,6 +137,9 @@ def predict_distinctiveness(
         # .float(): under bf16 autocast the outputs are bfloat16, which numpy lacks
         refined = res["refined"].float()
         out["raw"].append(raw_distinctiveness(refined, reduce, cent).cpu().numpy())
+        if per_cluster and cent is not None:
+            out["raw_per_cluster"].append(
+                (refined @ contrast_directions(cent.to(refined)).t()).cpu().numpy())
         out["g"].append(res["g"].float().cpu().numpy())
         if keep_refined:
             out["refined"].append(refined.cpu().numpy())

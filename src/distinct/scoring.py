@@ -162,36 +162,43 @@ class Scorer:
         if settings.reduce == "contrast" and self.clustering is None:
             raise ValueError("reduce=contrast needs the cluster centroids of the checkpoint")
 
-    def _forward(self, clouds: np.ndarray, reduce: str, keep_refined: bool) -> dict:
+    def _forward(self, clouds: np.ndarray, reduce: str, keep_refined: bool,
+                 per_cluster: bool = False) -> dict:
         low = self.precision == "bf16"
         centroids = None if self.clustering is None else self.clustering.centroids
         with torch.autocast(self.device.type, dtype=torch.bfloat16) if low else nullcontext():
             return predict_distinctiveness(self.net, clouds, reduce=reduce,
                                            batch_size=self.batch_size, device=self.device,
-                                           centroids=centroids, keep_refined=keep_refined)
+                                           centroids=centroids, keep_refined=keep_refined,
+                                           per_cluster=per_cluster)
 
     @torch.no_grad()
     def score(self, points: np.ndarray, pools: np.ndarray | None = None, seed: int = 0,
               clusters: np.ndarray | None = None, exclude: np.ndarray | None = None,
-              keep_refined: bool = False, **overrides) -> dict[str, np.ndarray]:
+              keep_refined: bool = False, groups: np.ndarray | None = None,
+              **overrides) -> dict[str, np.ndarray]:
         """d of (S, N, 3) clouds in the training frame.
 
         Args:
             points: the points to score.
             pools: (S, P, 3) the points the views are drawn from (default: ``points``).
             seed: seed of the views' subsets.
-            clusters: (S,) the shapes' clusters for the geometric contrast (default: the
-                centroid nearest each shape's g).
+            clusters: (S,) the shapes' clusters (default: the centroid nearest each shape's
+                g, the mean over its views); the geometric contrast and ``reduce=contrast``
+                score toward them.
             exclude: (S,) index into the reference of each shape's own copy (left out of
                 the contrast), or -1 / ``None``.
             keep_refined: also return ``refined`` (S, N, M), the refined features of the
                 points themselves (unrotated).
+            groups: (S,) clouds with the same id are one shape (e.g. several samplings of a
+                mesh): they share the cluster of their mean g.
             overrides: :class:`ScoreSettings` fields for this call.
 
         Returns:
             ``d`` (S, N) in [0, 1], ``raw`` (S, N), ``g`` (S, M), ``raw_network`` (S, N) the
-            network read-out before smoothing, ``d_network`` the network rule's d, ``spatial_weights`` (S, N) with attention,
-            ``clusters`` (S,) when the clustering is known, ``refined`` on request.
+            network read-out before smoothing, ``d_network`` the network rule's d,
+            ``spatial_weights`` (S, N) with attention, ``clusters`` (S,) when the clustering
+            is known, ``refined`` on request.
         """
         settings = self.resolve(**overrides)
         points = np.asarray(points, dtype=np.float32)
@@ -202,10 +209,13 @@ class Scorer:
             raise ValueError(f"pools must be (S, P, 3) with S = {points.shape[0]}, got "
                              f"{source.shape}")
         view_points = min(int(settings.view_points or source.shape[1]), source.shape[1])
+        # reduce=contrast: the score toward every cluster, so that each shape is scored toward
+        # one cluster over all its views (a per-view choice flips near a cluster boundary)
+        per_cluster = settings.reduce == "contrast" and self.clustering is not None
         rng = np.random.default_rng(seed)
-        raw_sum = np.zeros(points.shape[:2], dtype=np.float64)
+        channel_sum = 0.0
         g_sum = 0.0
-        spatial_sum = None
+        has_spatial = False
         result: dict[str, np.ndarray] = {}
         for t in range(settings.passes):
             if view_points < source.shape[1]:
@@ -216,32 +226,46 @@ class Scorer:
             rot = rotation_about_axis(2 * np.pi * t / settings.passes,
                                       settings.up_axis).astype(np.float32)
             refine = keep_refined and t == 0 and view is points
-            out = self._forward(view @ rot.T if t else view, settings.reduce, refine)
-            channels = [out["raw"]] + ([out["spatial_weights"]] if "spatial_weights" in out
-                                       else [])
+            out = self._forward(view @ rot.T if t else view, settings.reduce, refine,
+                                per_cluster)
+            # channels: raw, [spatial weights], [score toward each cluster]
+            has_spatial = "spatial_weights" in out
+            channels = np.concatenate(
+                [out["raw"][..., None]]
+                + ([out["spatial_weights"][..., None]] if "spatial_weights" in out else [])
+                + ([out["raw_per_cluster"]] if per_cluster else []), axis=-1)
             if view is not points:  # carry the view's scores to the scored points
-                carried = three_nn_interpolate(torch.from_numpy(view),
-                                               torch.from_numpy(np.stack(channels, -1)),
-                                               torch.from_numpy(points)).numpy()
-                channels = [carried[..., c] for c in range(carried.shape[-1])]
-            raw_sum += channels[0]
-            if len(channels) > 1:
-                spatial_sum = channels[1] + (0 if spatial_sum is None else spatial_sum)
+                channels = three_nn_interpolate(torch.from_numpy(view),
+                                                torch.from_numpy(channels),
+                                                torch.from_numpy(points)).numpy()
+            channel_sum = channel_sum + channels.astype(np.float64)
             g_sum = g_sum + out["g"].astype(np.float64)
             if refine:
                 result["refined"] = out["refined"]
         if keep_refined and "refined" not in result:  # the views were subsets of a pool
             result["refined"] = self._forward(points, settings.reduce, True)["refined"]
-        raw_network = (raw_sum / settings.passes).astype(np.float32)
+        channels = channel_sum / settings.passes
+        if groups is not None:  # one shape feature per group
+            groups = np.asarray(groups).reshape(-1)
+            _, inverse = np.unique(groups, return_inverse=True)
+            g_sum = np.stack([g_sum[inverse == k].sum(0) for k in range(inverse.max() + 1)]
+                             )[inverse]
         norm = np.linalg.norm(g_sum, axis=-1, keepdims=True)
         g = (g_sum / np.where(norm > 0, norm, 1)).astype(np.float32)
-        result.update(raw_network=raw_network, g=g)
-        if spatial_sum is not None:
-            result["spatial_weights"] = (spatial_sum / settings.passes).astype(np.float32)
+        result["g"] = g
+        if has_spatial:
+            result["spatial_weights"] = channels[..., 1].astype(np.float32)
         if clusters is None and self.clustering is not None:
             clusters = nearest_centroid(g, self.clustering.centroids)
         if clusters is not None:
             result["clusters"] = np.asarray(clusters, dtype=np.int64)
+        if per_cluster:
+            toward = channels[..., channels.shape[-1] - len(self.clustering.centroids):]
+            raw_network = np.take_along_axis(toward, result["clusters"][:, None, None],
+                                             axis=-1)[..., 0].astype(np.float32)
+        else:
+            raw_network = channels[..., 0].astype(np.float32)
+        result["raw_network"] = raw_network
         if settings.rule == "geometric_contrast":
             c = self.clustering
             raw = geometric_contrast(points, result["clusters"], c.reference_points,
