@@ -13,12 +13,13 @@ outputs/acceptance/summary.csv.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from distinct.outputs import write_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 COLUMNS = ["d_rule", "gt_auroc", "gt_auroc_geometric_contrast", "gt_auroc_network",
@@ -56,10 +57,7 @@ def main() -> None:
             print(" ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}"
                            for k, v in row.items()), flush=True)
     out_root.mkdir(parents=True, exist_ok=True)
-    with open(out_root / "summary.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_csv(out_root / "summary.csv", rows)
     print(f"summary: {out_root / 'summary.csv'}")
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "distinct"
-LOWER = ["checkpointing.py", "config.py", "distinctiveness.py", "ops.py", "scoring.py",
+LOWER = ["checkpointing.py", "config.py", "distinctiveness.py", "ops.py", "outputs.py", "scoring.py",
          "projection.py", "runtime.py", "data", "models"]
 HIGHER = ("distinct.detector", "distinct.train", "distinct.predict", "distinct.evaluation",
           "distinct.apps", "distinct.callbacks", "distinct.export", "distinct.viewer")

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from distinct.data.sources import normalize_unit_sphere
 from distinct.data.synthetic import (
     AIRPLANE_PARTS,
     FAMILIES,
@@ -17,7 +18,6 @@ from distinct.data.synthetic import (
     make_mug,
     make_synthetic_set,
     make_table,
-    normalize_unit_sphere,
     sample_part_points,
     shared_part_frame,
     write_mesh_folder,

@@ -12,8 +12,9 @@ import hydra
 from hydra.utils import get_method
 from omegaconf import DictConfig
 
-from distinct.apps.io import Predictor, resolve_path
+from distinct.apps.io import Predictor
 from distinct.config import CONFIG_DIR
+from distinct.data.sources import resolve_path
 
 log = logging.getLogger(__name__)
 

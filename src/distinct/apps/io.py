@@ -1,4 +1,5 @@
-"""Inputs and outputs shared by the applications: shapes in, JSON/CSV/PLY/PNG out.
+"""Inputs and outputs shared by the applications: shapes in, PLY/PNG out (JSON/CSV:
+:mod:`distinct.outputs`).
 
 Input handling is deliberately thin (h5 and mesh folders go through
 :mod:`distinct.data.sources`; single files through trimesh / numpy) so it can be switched to
@@ -7,8 +8,6 @@ shared readers without touching the applications.
 
 from __future__ import annotations
 
-import csv
-import json
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,16 +15,17 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from distinct.data.readers import H5_EXTENSIONS, TEXT_EXTENSIONS
 from distinct.data.sources import (
     MESH_EXTENSIONS,
     ShapeCollection,
     load_h5,
     load_mesh_folder,
     normalize_unit_sphere,
+    resolve_path,
 )
 
-H5_EXTENSIONS = (".h5", ".hdf5")
-POINT_EXTENSIONS = (".npy", ".xyz", ".txt", ".pts")
+POINT_EXTENSIONS = (".npy", *TEXT_EXTENSIONS)
 
 
 class Predictor(Protocol):
@@ -39,16 +39,6 @@ class Predictor(Protocol):
 
     def predict(self, shape: np.ndarray, reduce: str | None = None, seed: int = 0,
                 batch_size: int = 32) -> Any: ...
-
-
-def resolve_path(path: str | Path) -> Path:
-    """A user path, relative to where the command was launched (also inside Hydra)."""
-    try:
-        from hydra.utils import to_absolute_path
-
-        return Path(to_absolute_path(str(path)))
-    except (ImportError, ValueError):
-        return Path(path).expanduser().resolve()
 
 
 def read_shape_points(path: str | Path, num_points: int, seed: int = 0) -> np.ndarray:
@@ -145,38 +135,6 @@ def predict_points(predictor: Predictor, points: np.ndarray, reduce: str | None 
     raw scores averaged per point, then normalised over the shape)."""
     return predictor.predict(np.asarray(points, dtype=np.float32), reduce=reduce, seed=seed,
                              batch_size=batch_size).d
-
-
-def to_jsonable(value: Any) -> Any:
-    """numpy scalars/arrays and paths to plain JSON types (NaN -> null)."""
-    if isinstance(value, dict):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [to_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return to_jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        return to_jsonable(value.item())
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    if isinstance(value, Path):
-        return str(value)
-    return value
-
-
-def write_json(path: Path, data: Any) -> Path:
-    """Pretty JSON, numpy-safe."""
-    path.write_text(json.dumps(to_jsonable(data), indent=2) + "\n")
-    return path
-
-
-def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> Path:
-    """One row per dict (the keys of the first row are the header)."""
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else [])
-        writer.writeheader()
-        writer.writerows([to_jsonable(r) for r in rows])
-    return path
 
 
 def write_point_ply(path: Path, points: np.ndarray, values: np.ndarray) -> Path:

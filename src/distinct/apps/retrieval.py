@@ -31,12 +31,10 @@ from distinct.apps.io import (
     fit_points,
     load_shapes,
     read_shape_points,
-    resolve_path,
     save_image_row,
-    write_csv,
-    write_json,
 )
-from distinct.data.sources import ShapeCollection, normalize_unit_sphere
+from distinct.data.sources import ShapeCollection, normalize_unit_sphere, resolve_path
+from distinct.outputs import to_jsonable, write_csv, write_json
 
 log = logging.getLogger(__name__)
 
@@ -321,7 +319,7 @@ def run(cfg: DictConfig, predictor: Predictor | None = None) -> dict:
                 for r, (i, dd) in enumerate(zip(order, dist, strict=True), start=1)]
         write_json(out_dir / "ranking.json", {"query": query.name, "descriptor": rc.descriptor,
                                               "threshold": index.threshold, "results": rows})
-        write_csv(out_dir / "ranking.csv", rows)
+        write_csv(out_dir / "ranking.csv", [to_jsonable(r) for r in rows])
         if rc.render:
             render_strip(query, index, order, dist, out_dir / "strip.png")
         summary["query"] = query.name

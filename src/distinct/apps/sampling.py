@@ -27,11 +27,11 @@ from distinct.apps.io import (
     load_shapes,
     predict_points,
     read_shape_points,
-    resolve_path,
     save_image_row,
-    write_json,
     write_point_ply,
 )
+from distinct.data.sources import resolve_path
+from distinct.outputs import write_json
 
 log = logging.getLogger(__name__)
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from distinct.apps.io import resolve_path
+from distinct.data.sources import resolve_path
 
 DEFAULT_OBJECTS = ("synthetic_mix/chair", "synthetic_mix/table", "synthetic_mix/lamp",
                    "airplanes/four_engine", "synthetic_mix/mug", "airplanes/tail_engine")

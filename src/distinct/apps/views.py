@@ -28,10 +28,11 @@ import trimesh
 from omegaconf import DictConfig
 from scipy.spatial import cKDTree
 
-from distinct.apps.io import Predictor, write_json, write_point_ply
+from distinct.apps.io import Predictor, write_point_ply
 from distinct.apps.scenes import Scene, build_synthetic_scene, load_scene
 from distinct.data.sources import normalize_unit_sphere
 from distinct.distinctiveness import minmax_normalize
+from distinct.outputs import write_json
 
 log = logging.getLogger(__name__)
 

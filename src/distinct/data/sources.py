@@ -111,12 +111,22 @@ def unit_sphere_transform(points: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def normalize_unit_sphere(points: np.ndarray) -> np.ndarray:
-    """Centre on the mean and scale so the farthest point has norm 1."""
-    centre, scale = unit_sphere_transform(points)
-    return (points - centre) / scale
+    """Centre on the mean and scale so the largest norm is 1 (PointNet ModelNet h5 convention).
+
+    Works on (P, 3) or batched (..., P, 3) arrays (each cloud independently); keeps float dtypes.
+    """
+    pts = np.asarray(points)
+    if not np.issubdtype(pts.dtype, np.floating):
+        pts = pts.astype(np.float32)
+    work = pts.astype(np.float64)
+    work = work - work.mean(axis=-2, keepdims=True)
+    scale = np.linalg.norm(work, axis=-1).max(axis=-1)[..., None, None]
+    work = work / np.where(scale > 0, scale, 1.0)
+    return work.astype(pts.dtype)
 
 
-def _resolve(path: str | Path) -> Path:
+def resolve_path(path: str | Path) -> Path:
+    """A user path, relative to where the command was launched (also inside Hydra)."""
     try:  # inside a Hydra app relative paths are relative to where the user launched it
         from hydra.utils import to_absolute_path
 
@@ -136,7 +146,7 @@ def load_h5(
     ``max_shapes`` keeps an evenly spaced subset (files are often sorted by class, so the
     first N shapes would be one or two classes only).
     """
-    path = _resolve(path)
+    path = resolve_path(path)
     if not path.is_file():
         raise FileNotFoundError(f"data.path: HDF5 file not found: {path}")
     try:
@@ -146,7 +156,7 @@ def load_h5(
     except Exception as err:  # noqa: BLE001 - h5py raises OSError/KeyError/TypeError/... on junk
         raise ShapeLoadError(f"{path}: not a readable point-cloud HDF5 file "
                              f"({type(err).__name__}: {err})") from err
-    names_file = _resolve(class_names_file) if class_names_file else path.parent / "shape_names.txt"
+    names_file = resolve_path(class_names_file) if class_names_file else path.parent / "shape_names.txt"
     class_names = names_file.read_text().split() if names_file.is_file() else []
     return ShapeCollection(points=points, names=names, labels=labels, class_names=class_names,
                            sources=[str(path)] * len(points))
@@ -266,7 +276,7 @@ def load_mesh_folder(
     ``skipped`` hold the exact paths, ``names`` and ``class_names`` printable forms
     (:func:`display_name`).
     """
-    root = _resolve(root)
+    root = resolve_path(root)
     if not root.exists():
         raise FileNotFoundError(f"data.root: folder not found: {root}")
     files = sorted(

@@ -109,7 +109,7 @@ def evaluate(cfg: DictConfig) -> dict:
             kwargs[role] = build_provider(distinct_config(cfg, role, task[role]))
         if "classifier" in task:
             from distinct.classifier import load_classifier
-            from distinct.data.sources import _resolve
+            from distinct.data.sources import resolve_path
 
             if not task.classifier and task.get("classifier_optional"):
                 kwargs["classifier"] = None
@@ -118,7 +118,7 @@ def evaluate(cfg: DictConfig) -> dict:
                                  "classifier.ckpt=<path> (train it with `python train.py "
                                  "experiment=classifier data=modelnet10`)")
             else:
-                kwargs["classifier"] = load_classifier(_resolve(task.classifier), cfg.device)
+                kwargs["classifier"] = load_classifier(resolve_path(task.classifier), cfg.device)
         for key in ("collection", "eval_collection"):
             if task.get(key) is not None:
                 kwargs[key] = instantiate(task[key])

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from distinct.data.sources import _resolve as _absolute
+from distinct.data.sources import resolve_path
 from distinct.evaluation.baselines import population_rarity, surface_variation
 from distinct.ops import farthest_point_sample, weighted_farthest_point_sample
 
@@ -75,7 +75,7 @@ class DistinctImportance(ImportanceProvider):
 
         self.name = name
         self.batch_size = int(batch_size)
-        self.detector = Detector.from_checkpoint(_absolute(ckpt), device=device)
+        self.detector = Detector.from_checkpoint(resolve_path(ckpt), device=device)
         self.settings = self.detector.scorer.resolve(rule=d_rule, reduce=reduce,
                                                      passes=passes, smooth_k=smooth_k)
         self.d_rule = self.settings.rule
@@ -211,7 +211,7 @@ class _ClassifierProvider(ImportanceProvider):
         self.name = name
         self.batch_size = int(batch_size)
         self.device = torch.device(device)
-        self.net = load_classifier(_absolute(classifier), self.device)
+        self.net = load_classifier(resolve_path(classifier), self.device)
 
     def _batches(self, points, labels):
         for s in range(0, len(points), self.batch_size):

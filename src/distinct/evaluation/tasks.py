@@ -6,7 +6,6 @@ plots to ``<task>.png`` and scalars/figures/tables to TensorBoard (``run_dir/ten
 
 from __future__ import annotations
 
-import csv
 import logging
 import time
 from collections.abc import Sequence
@@ -25,16 +24,9 @@ from distinct.evaluation.downsample import classify, downsample_accuracy  # noqa
 from distinct.evaluation.importance import ImportanceProvider  # noqa: E402
 from distinct.evaluation.keypoints import detector_fne_fpe  # noqa: E402
 from distinct.evaluation.metrics import cluster_metrics, per_shape_auroc  # noqa: E402
+from distinct.outputs import write_csv  # noqa: E402
 
 log = logging.getLogger(__name__)
-
-
-def write_csv(path: Path, rows: list[dict]) -> None:
-    """Rows of dicts (same keys) to a CSV file."""
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def markdown_table(header: Sequence[str], rows: list[Sequence[str]]) -> str:
@@ -324,10 +316,10 @@ def run_clusters(
     g) and scored as well. Writes ``clusters.md``.
     """
     from distinct.checkpointing import CheckpointError, read_checkpoint, read_clustering
-    from distinct.data.sources import _resolve
+    from distinct.data.sources import resolve_path
     from distinct.detector import Detector
 
-    path = _resolve(ckpt)
+    path = resolve_path(ckpt)
     clustering = read_clustering(read_checkpoint(path))
     if clustering is None or clustering.assignments is None:
         raise CheckpointError(f"{path}: no final clustering stored")

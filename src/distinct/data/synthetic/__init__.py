@@ -49,7 +49,7 @@ the part of its face; the mask is "the point's part is in the shape's distinctiv
 from __future__ import annotations
 
 from .airplanes import AIRPLANE_PARTS, AIRPLANE_VARIANTS, make_airplane
-from .frames import FRAMES, normalize_unit_sphere, sample_part_points, shared_part_frame
+from .frames import FRAMES, sample_part_points, shared_part_frame
 from .furniture import (
     CHAIR_PARTS,
     LAMP_PARTS,
@@ -83,7 +83,6 @@ __all__ = [
     "make_mug",
     "make_synthetic_set",
     "make_table",
-    "normalize_unit_sphere",
     "sample_part_points",
     "shared_part_frame",
     "write_mesh_folder",

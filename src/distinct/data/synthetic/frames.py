@@ -7,7 +7,7 @@ import numpy as np
 
 from .primitives import PartMesh
 
-__all__ = ["FRAMES", "normalize_unit_sphere", "sample_part_points", "shared_part_frame"]
+__all__ = ["FRAMES", "sample_part_points", "shared_part_frame"]
 
 
 def sample_part_points(part_mesh: PartMesh, num_points: int,
@@ -65,18 +65,3 @@ def shared_part_frame(part_mesh: PartMesh) -> tuple[np.ndarray, float]:
     verts = np.asarray(mesh.vertices, dtype=np.float64)[np.unique(np.asarray(mesh.faces)[keep])]
     scale = float(np.linalg.norm(verts - centre, axis=1).max())
     return centre, (scale if scale > 0 else 1.0)
-
-
-def normalize_unit_sphere(points: np.ndarray) -> np.ndarray:
-    """Centre on the mean and scale so the largest norm is 1 (PointNet ModelNet h5 convention).
-
-    Works on (P, 3) or batched (..., P, 3) arrays (each cloud independently); keeps float dtypes.
-    """
-    pts = np.asarray(points)
-    if not np.issubdtype(pts.dtype, np.floating):
-        pts = pts.astype(np.float32)
-    work = pts.astype(np.float64)
-    work = work - work.mean(axis=-2, keepdims=True)
-    scale = np.linalg.norm(work, axis=-1).max(axis=-1)[..., None, None]
-    work = work / np.where(scale > 0, scale, 1.0)
-    return work.astype(pts.dtype)

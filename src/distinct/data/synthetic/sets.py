@@ -10,8 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
+from distinct.data.sources import normalize_unit_sphere
+
 from .airplanes import AIRPLANE_PARTS, make_airplane
-from .frames import FRAMES, normalize_unit_sphere, sample_part_points, shared_part_frame
+from .frames import FRAMES, sample_part_points, shared_part_frame
 from .furniture import MIX_CLASS_PARTS, make_chair, make_lamp, make_mug, make_table
 from .primitives import PartMesh
 
