@@ -160,6 +160,8 @@ def main() -> None:
         "reduce=contrast (CAM)": network(reduce="contrast"),
         "CAM smooth_k=64": network(reduce="contrast", smooth_k=64),
         "CAM passes=8 smooth_k=64": network(reduce="contrast", passes=8, smooth_k=64),
+        "CAM soft (T=0.07) passes=8 smooth_k=64": network(reduce="contrast", passes=8,
+                                                          smooth_k=64, temperature=0.07),
         "spatial attention": lambda p, s: det.predict_batch(
             p, seed=s, rule="network", passes=1, smooth_k=1)["spatial_weights"],
         "features smoothed k=16, max": feature_smoothed(det, 16),
@@ -197,6 +199,11 @@ MESH_VARIANTS = {
                                                   smooth_k=64, samplings=4),
     "CAM passes=1 smooth_k=64, 8 samplings": dict(rule="network", reduce="contrast", passes=1,
                                                   smooth_k=64, samplings=8),
+    "CAM soft (T=0.07) passes=8 smooth_k=64, 1 sampling": dict(
+        rule="network", reduce="contrast", passes=8, smooth_k=64, temperature=0.07),
+    "CAM soft (T=0.07) passes=1 smooth_k=64, 8 samplings": dict(
+        rule="network", reduce="contrast", passes=1, smooth_k=64, temperature=0.07,
+        samplings=8),
     "max passes=1 smooth_k=64, 8 samplings": dict(rule="network", reduce="max", passes=1,
                                                   smooth_k=64, samplings=8),
 }

@@ -194,3 +194,21 @@ def test_cluster_contrast_matches_the_direct_rule_and_groups_share_a_cluster():
     np.testing.assert_allclose(grouped["raw"], np.einsum(
         "bnm,m->bn", TwoChannelNet(None)(torch.from_numpy(pts))["refined"].numpy(),
         direction), atol=1e-5)
+
+
+def test_soft_cluster_contrast_blends_the_directions_by_the_cluster_softmax():
+    rng = np.random.default_rng(7)
+    pts = rng.normal(size=(3, 40, 3)).astype(np.float32)
+    centroids = np.eye(2, dtype=np.float32)
+    net = TwoChannelNet(None)
+    out = Scorer(net, ScoreSettings(reduce="contrast", temperature=0.5),
+                 Clustering(centroids=centroids)).score(pts)
+    refined = net(torch.from_numpy(pts))["refined"].numpy()
+    g = refined.mean(1) / np.linalg.norm(refined.mean(1), axis=1, keepdims=True)
+    p = np.exp(g @ centroids.T / 0.5)
+    p /= p.sum(1, keepdims=True)
+    directions = np.array([[1.0, -1.0], [-1.0, 1.0]])  # each centroid minus the other
+    want = np.einsum("bnm,bm->bn", refined, p @ directions)
+    np.testing.assert_allclose(out["raw"], want, atol=1e-5)
+    with pytest.raises(ValueError, match="temperature"):
+        ScoreSettings(temperature=-1)

@@ -98,8 +98,10 @@ class ScoringSchema:
     smooth_k: int = allowed(1)
     view_points: int | None = allowed(1)
     up_axis: int = allowed(0, 2)
+    temperature: float = allowed(0)
     contrast_reference_shapes: int = allowed(1)
     curvature_k: int = allowed(1)
+    quality_shapes: int = allowed(0)
 
 
 @dataclass

@@ -55,6 +55,10 @@ class ScoreSettings:
         smooth_k: neighbours each point's raw score is averaged over (1: none).
         view_points: points per view fed to the network; ``None``: every point of the pool.
         up_axis: the rotation axis of the views (the training augmentation's).
+        temperature: ``reduce=contrast`` only: 0 scores each shape toward its nearest
+            centroid; > 0 toward every cluster, weighted by the cluster softmax of its g at
+            this temperature (the training loss's is 0.07), so a shape between two clusters
+            gets a blend instead of a map that flips with the sampling.
     """
 
     rule: str = "network"
@@ -63,6 +67,7 @@ class ScoreSettings:
     smooth_k: int = 1
     view_points: int | None = None
     up_axis: int = 2
+    temperature: float = 0.0
 
     def __post_init__(self) -> None:
         if self.rule not in D_RULES:
@@ -77,6 +82,8 @@ class ScoreSettings:
             raise ValueError(f"view_points={self.view_points}: must be >= 1 or null")
         if self.up_axis not in (0, 1, 2):
             raise ValueError(f"up_axis={self.up_axis}: must be 0, 1 or 2")
+        if not float(self.temperature) >= 0:
+            raise ValueError(f"temperature={self.temperature}: must be >= 0")
 
     def to_dict(self) -> dict:
         """Plain-type settings, as stored in a checkpoint."""
@@ -92,6 +99,8 @@ class ScoreSettings:
                 known[key] = int(known[key])
         if "view_points" in known:
             known["view_points"] = int(known["view_points"])
+        if "temperature" in known:
+            known["temperature"] = float(known["temperature"])
         return cls(**known)
 
 
@@ -261,8 +270,14 @@ class Scorer:
             result["clusters"] = np.asarray(clusters, dtype=np.int64)
         if per_cluster:
             toward = channels[..., channels.shape[-1] - len(self.clustering.centroids):]
-            raw_network = np.take_along_axis(toward, result["clusters"][:, None, None],
-                                             axis=-1)[..., 0].astype(np.float32)
+            if settings.temperature > 0:
+                logits = g @ self.clustering.centroids.T / settings.temperature
+                weights = np.exp(logits - logits.max(axis=1, keepdims=True))
+                weights /= weights.sum(axis=1, keepdims=True)
+                raw_network = np.einsum("snc,sc->sn", toward, weights).astype(np.float32)
+            else:
+                raw_network = np.take_along_axis(toward, result["clusters"][:, None, None],
+                                                 axis=-1)[..., 0].astype(np.float32)
         else:
             raw_network = channels[..., 0].astype(np.float32)
         result["raw_network"] = raw_network

@@ -7,3 +7,4 @@ passes: 8                  # views averaged (rotated about up_axis, fresh subset
 smooth_k: 16               # neighbours each point's score is averaged over
 view_points: ${data.num_points}  # points per view (null: the whole pool)
 up_axis: 2
+temperature: 0.0

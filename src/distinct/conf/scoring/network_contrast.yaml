@@ -9,3 +9,4 @@ passes: 8
 smooth_k: 64
 view_points: ${data.num_points}
 up_axis: 2
+temperature: 0.07          # toward each cluster by the model's cluster softmax (0: the nearest)

@@ -6,3 +6,4 @@ passes: 1
 smooth_k: 1
 view_points: null
 up_axis: 2
+temperature: 0.0
