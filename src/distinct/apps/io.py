@@ -24,6 +24,7 @@ from distinct.data.sources import (
     normalize_unit_sphere,
     resolve_path,
 )
+from distinct.data.triplets import random_subset
 
 POINT_EXTENSIONS = (".npy", *TEXT_EXTENSIONS)
 
@@ -82,14 +83,9 @@ def read_shape_points(path: str | Path, num_points: int, seed: int = 0) -> np.nd
 
 
 def fit_points(points: np.ndarray, num_points: int, seed: int = 0) -> np.ndarray:
-    """Exactly ``num_points`` points: a random subset, or all plus random repeats."""
-    rng = np.random.default_rng(seed)
-    n = len(points)
-    if n >= num_points:
-        idx = rng.choice(n, size=num_points, replace=False)
-    else:
-        idx = np.concatenate([np.arange(n), rng.choice(n, size=num_points - n, replace=True)])
-    return points[np.sort(idx)]
+    """Exactly ``num_points`` points in file order: a random subset, or all plus random
+    repeats (:func:`~distinct.data.triplets.random_subset`)."""
+    return points[np.sort(random_subset(len(points), num_points, np.random.default_rng(seed)))]
 
 
 def load_point_folder(root: Path, pool_size: int = 2048, seed: int = 0,
