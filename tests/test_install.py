@@ -3,6 +3,7 @@ any folder, without the source tree."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import venv
@@ -30,16 +31,17 @@ def installed(tmp_path_factory) -> Path:
 
 
 def test_console_scripts_work_without_the_source_tree(installed, tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # no source tree
     where = subprocess.run([str(installed / "python"), "-c",
                             "import distinct, pathlib; print(pathlib.Path(distinct.__file__))"],
-                           capture_output=True, text=True, cwd=tmp_path, check=True)
+                           capture_output=True, text=True, cwd=tmp_path, check=True, env=env)
     package = Path(where.stdout.strip()).parent
     assert not package.is_relative_to(ROOT), package  # the installed copy, not src/
     assert (package / "conf" / "train.yaml").is_file() and (package / "py.typed").is_file()
 
     run = subprocess.run([str(installed / "distinct-train"), *TINY, *TINY_SYNTHETIC,
                           "hydra.run.dir=run"], capture_output=True, text=True, cwd=tmp_path,
-                         timeout=900)
+                         timeout=900, env=env)
     assert run.returncode == 0, run.stderr[-3000:]
     ckpt = tmp_path / "run" / "checkpoints" / "last.ckpt"
     assert ckpt.is_file() and (tmp_path / "run" / "metrics.json").is_file()
@@ -48,6 +50,6 @@ def test_console_scripts_work_without_the_source_tree(installed, tmp_path):
     pred = subprocess.run([str(installed / "distinct-predict"), f"ckpt={ckpt}",
                            "input=cloud.npy", "out=pred", "progress=false",
                            "export.outputs=[npz]"], capture_output=True, text=True,
-                          cwd=tmp_path, timeout=600)
+                          cwd=tmp_path, timeout=600, env=env)
     assert pred.returncode == 0, pred.stderr[-3000:]
     assert (tmp_path / "pred" / "cloud.npz").is_file()
