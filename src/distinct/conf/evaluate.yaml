@@ -12,6 +12,7 @@ classifier:
                             # outputs/classifier/<run>/checkpoints/last.ckpt
 paths:
   output_dir: ${hydra:runtime.output_dir}
+  data_dir: ${oc.env:DISTINCT_DATA_DIR,../shared/data}  # datasets; relative to where you launch
 
 hydra:
   run:

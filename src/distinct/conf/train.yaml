@@ -55,6 +55,7 @@ keep_freed_memory: true    # glibc malloc keeps freed activations (no mmap + pag
 
 paths:
   output_dir: ${hydra:runtime.output_dir}
+  data_dir: ${oc.env:DISTINCT_DATA_DIR,../shared/data}  # datasets; relative to where you launch
 
 hydra:
   run:

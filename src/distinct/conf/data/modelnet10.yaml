@@ -4,8 +4,8 @@ defaults:
   - _self_
 _target_: distinct.data.datamodule.ShapeDataModule
 name: modelnet10
-path: ../shared/data/modelnet10/train.h5
-eval_path: ../shared/data/modelnet10/test.h5
+path: ${paths.data_dir}/modelnet10/train.h5
+eval_path: ${paths.data_dir}/modelnet10/test.h5
 max_shapes: null           # e.g. 500 for a quick run
 num_points: 1024
 batch_size: 16

@@ -6,7 +6,7 @@ classifier: ${classifier.ckpt}
 classifier_optional: true    # without one, no Table-1 columns
 collection:                 # the test clouds (2,048 points: two halves of 1,024)
   _target_: distinct.data.sources.load_h5
-  path: ../shared/data/modelnet10/test.h5
+  path: ${paths.data_dir}/modelnet10/test.h5
   max_shapes: null
 providers: [curvature, random]   # names in conf/importance/
 checkpoints: null           # {label: path or {ckpt: path, passes: 8, ...}}: distinct rows
