@@ -140,7 +140,8 @@ def main() -> None:
     det = Detector.from_checkpoint(args.checkpoint, device="cpu")
 
     def network(**settings):
-        base = dict(rule="network", passes=1, smooth_k=1, view_points=None, reduce="max")
+        base = dict(rule="network", passes=1, smooth_k=1, view_points=None, reduce="max",
+                    temperature=0.0)
         base.update(settings)
         return lambda p, s: det.predict_batch(p, seed=s, **base)["d"]
 
@@ -192,13 +193,14 @@ def main() -> None:
 
 
 MESH_VARIANTS = {
-    "paper single pass, 1 sampling": dict(rule="network", reduce="max", passes=1, smooth_k=1),
+    "paper single pass, 1 sampling": dict(rule="network", reduce="max", passes=1, smooth_k=1,
+                                          view_points=None),
     "CAM passes=8 smooth_k=64, 1 sampling": dict(rule="network", reduce="contrast", passes=8,
-                                                 smooth_k=64),
+                                                 smooth_k=64, temperature=0.0),
     "CAM passes=2 smooth_k=64, 4 samplings": dict(rule="network", reduce="contrast", passes=2,
-                                                  smooth_k=64, samplings=4),
+                                                  smooth_k=64, samplings=4, temperature=0.0),
     "CAM passes=1 smooth_k=64, 8 samplings": dict(rule="network", reduce="contrast", passes=1,
-                                                  smooth_k=64, samplings=8),
+                                                  smooth_k=64, samplings=8, temperature=0.0),
     "CAM soft (T=0.07) passes=8 smooth_k=64, 1 sampling": dict(
         rule="network", reduce="contrast", passes=8, smooth_k=64, temperature=0.07),
     "CAM soft (T=0.07) passes=1 smooth_k=64, 8 samplings": dict(

@@ -274,13 +274,16 @@ def test_distinct_provider_follows_the_checkpoint_rule(tiny_checkpoints):
     assert default.d_rule == "geometric_contrast"  # train.py stored its clustered clouds
     assert default.rule == "proportional"  # the downsampling selection is a separate setting
     det = default.detector
-    ref, ref_clusters, ref_centroids = det.reference
-    clusters = np.argmax(det.predict_batch(points)["g"] @ ref_centroids.T, axis=1)
+    ref = det.clustering.reference_points
+    ref_clusters = det.clustering.reference_clusters
+    # the cluster of each cloud: the centroid nearest its g, the mean over the views
+    clusters = np.argmax(det.predict_batch(points, seed=0)["g"] @ det.centroids.T, axis=1)
     want = minmax_normalize(smooth_scores(points, geometric_contrast(points, clusters, ref,
                                                                      ref_clusters), 4))
     np.testing.assert_allclose(default(points, seed=0), want, rtol=1e-5, atol=1e-6)
     network = DistinctImportance(tiny_checkpoints["distinct"], d_rule="network")
-    np.testing.assert_allclose(network(points, seed=0), det.predict_batch(points)["d"],
+    np.testing.assert_allclose(network(points, seed=0),
+                               det.predict_batch(points, rule="network", seed=0)["d"],
                                rtol=1e-6)
     with pytest.raises(ValueError, match="choose one of"):
         DistinctImportance(tiny_checkpoints["distinct"], d_rule="median")
