@@ -143,7 +143,8 @@ def tiny_overrides(script: str, overrides: list[str]) -> list[str]:
                                "task.seeds=[0]"],
                 "gt": ["task.collection.num_shapes=6", "task.num_points=128"],
                 "fne_fpe": ["task.num_shapes=4", "task.num_points=256"],
-                "clusters": ["task.collection.max_shapes=24", "task.eval_collection.max_shapes=8"]}
+                "clusters": ["task.collection.max_shapes=24", "task.eval_collection.max_shapes=8"],
+                "quality": ["task.collection.max_shapes=4", "task.num_shapes=4"]}
         if opts.get("task") not in tiny:
             raise Uncovered(f"no tiny size for task={opts.get('task')}")
         return tiny[opts["task"]]

@@ -144,7 +144,16 @@ class Detector:
 
     @property
     def precision(self) -> str:
+        """``fp32`` or ``bf16`` (settable)."""
         return self.scorer.precision
+
+    @precision.setter
+    def precision(self, value: str) -> None:
+        if value not in PRECISIONS:
+            raise ValueError(f"precision={value!r}: choose one of {', '.join(PRECISIONS)}")
+        if value == "bf16":
+            check_bf16_speed(self.device, "precision=bf16")
+        self.scorer.precision = value
 
     @property
     def settings(self) -> ScoreSettings:

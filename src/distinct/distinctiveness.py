@@ -136,10 +136,10 @@ def predict_distinctiveness(
         cent = None if centroids is None else torch.as_tensor(centroids, device=res["g"].device)
         # .float(): under bf16 autocast the outputs are bfloat16, which numpy lacks
         refined = res["refined"].float()
-        out["raw"].append(raw_distinctiveness(refined, reduce, cent).cpu().numpy())
+        out["raw"].append(raw_distinctiveness(refined, reduce, cent).float().cpu().numpy())
         if per_cluster and cent is not None:
             out["raw_per_cluster"].append(
-                (refined @ contrast_directions(cent.to(refined)).t()).cpu().numpy())
+                (refined @ contrast_directions(cent.to(refined)).t()).float().cpu().numpy())
         out["g"].append(res["g"].float().cpu().numpy())
         if keep_refined:
             out["refined"].append(refined.cpu().numpy())
