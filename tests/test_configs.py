@@ -177,6 +177,13 @@ def test_last_checkpoint_is_written_every_epoch(tmp_path, monkeypatch):
     assert seen == [False, True]
 
 
+def test_keep_only_last_false_keeps_every_epoch(tmp_path):
+    train(compose_config([*TINY, *TINY_SYNTHETIC, "trainer.max_epochs=2",
+                          "keep_only_last=false"], tmp_path))
+    names = sorted(p.name for p in (tmp_path / "checkpoints").glob("*.ckpt"))
+    assert names == ["epoch000.ckpt", "epoch001.ckpt", "last.ckpt"]
+
+
 def test_resume_from_last_checkpoint(tmp_path):
     first = tmp_path / "first"
     cfg = compose_config([*TINY, *TINY_SYNTHETIC], first)

@@ -50,6 +50,7 @@ separate_passes: false     # true: one forward per cloud type (anchor, positive,
                            # pass over their concat (shared statistics); quality and speed of
                            # both: docs/RESULTS.md, docs/performance.md
 checkpoint_every_n_epochs: 1
+keep_only_last: true       # false: also keep checkpoints/epoch<NNN>.ckpt of every checkpointed epoch
 keep_freed_memory: true    # glibc malloc keeps freed activations (no mmap + page faults per
                            # step): faster CPU steps; distinct.runtime.keep_freed_memory
 
