@@ -7,8 +7,8 @@ file. Each is translated, not rewritten: its own overrides are kept, placeholder
 (``$CKPT``, ``<run>``, ``/path/to/my/meshes``) become files made here, the shared ModelNet10
 paths become small copies, and size settings are appended so a run takes seconds. Runs are
 in-process (Hydra compose + the script's function); a multirun is expanded by Hydra's own
-sweeper parser, every job composed, the first and the last run. Commands that need hardware or services this machine lacks (GPUs, SLURM,
-tcmalloc) are composed with their overrides (every group and key is checked) and say which
+sweeper parser, every job composed, the first and the last run. Commands that need
+hardware or services the test host lacks (GPUs, SLURM, tcmalloc) are composed with their overrides (every group and key is checked) and say which
 test runs them otherwise. A command this file cannot translate fails its test: extend the
 translation. ``experiments/readme_commands.py`` runs the same commands at full size.
 """
@@ -325,7 +325,7 @@ def test_readme_lists_the_commands_this_file_covers():
 
 
 def skip_reason(cmd: Command, overrides: list[str]) -> str | None:
-    """Why this machine cannot run ``cmd`` (it is composed instead), or None."""
+    """Why the test host cannot run ``cmd`` (it is composed instead), or None."""
     opts = dict(split_override(o) for o in overrides if "=" in o)
     launcher = opts.get("hydra/launcher")
     if launcher:

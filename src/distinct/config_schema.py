@@ -91,14 +91,18 @@ class OptimSchema:
 
 @dataclass
 class ScoringSchema:
-    """The d settings of the report (``scoring`` / ``report``; ``evaluate`` holds both in
-    older configs)."""
+    """The d settings (``scoring``; their choices are checked by
+    :class:`distinct.scoring.ScoreSettings`)."""
 
     passes: int = allowed(1)
     smooth_k: int = allowed(1)
     view_points: int | None = allowed(1)
     up_axis: int = allowed(0, 2)
     temperature: float = allowed(0)
+
+
+@dataclass
+class ReportSchema:
     contrast_reference_shapes: int = allowed(1)
     curvature_k: int = allowed(1)
     quality_shapes: int = allowed(0)
@@ -117,8 +121,7 @@ class TrainTopSchema:
 
 TRAIN_SCHEMA: dict[str, type] = {"": TrainTopSchema, "data": DataSchema, "loss": LossSchema,
                                  "optim": OptimSchema, "scoring": ScoringSchema,
-                                 "report": ScoringSchema, "evaluate": ScoringSchema,
-                                 "render": RenderSchema}
+                                 "report": ReportSchema, "render": RenderSchema}
 
 
 # ---------------------------------------------------------------------------- predict.py
@@ -126,6 +129,8 @@ TRAIN_SCHEMA: dict[str, type] = {"": TrainTopSchema, "data": DataSchema, "loss":
 class PredictSchema:
     num_points: int | None = allowed(1)
     samplings: int = allowed(1)
+    passes: int | None = allowed(1)
+    smooth_k: int | None = allowed(1)
     seed: int = allowed(0)
     batch_size: int = allowed(1)
 

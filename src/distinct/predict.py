@@ -113,15 +113,16 @@ def run_prediction(cfg: DictConfig) -> dict:
     detector = Detector.from_checkpoint(resolve_checkpoint(cfg.ckpt), device=cfg.device,
                                         precision=str(cfg.get("precision") or "fp32"))
     out_dir.mkdir(parents=True, exist_ok=True)
+    # view settings that override the checkpoint's, checked before any file is read
+    views = {k: cfg.predict[k] for k in ("passes", "smooth_k") if cfg.predict.get(k) is not None}
+    detector.scorer.resolve(**views)
     settings = dict(reduce=cfg.reduce or detector.default_reduce,
                     rule=cfg.get("rule") or detector.default_rule,
                     samplings=int(cfg.predict.samplings),
                     num_points=int(cfg.predict.num_points or detector.num_points),
                     seed=int(cfg.predict.seed), batch_size=int(cfg.predict.batch_size),
                     neighbors=int(cfg.projection.neighbors), radius=cfg.projection.radius,
-                    **{k: cfg.predict.get(k) for k in ("passes", "smooth_k")
-                       if cfg.predict.get(k) is not None})
-    detector.scorer.resolve(**{k: v for k, v in settings.items() if k in ("passes", "smooth_k")})
+                    **views)
     log.info("checkpoint %s (%s); %d input file(s); %s", cfg.ckpt,
              detector.config.get("data_name", "?"), len(files), settings)
     shapes, skipped, taken = [], [], set()

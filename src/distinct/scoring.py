@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 import torch
+from scipy.special import softmax
 
 from distinct.distinctiveness import (
     D_RULES,
@@ -185,7 +186,7 @@ class Scorer:
     def score(self, points: np.ndarray, pools: np.ndarray | None = None, seed: int = 0,
               clusters: np.ndarray | None = None, exclude: np.ndarray | None = None,
               keep_refined: bool = False, groups: np.ndarray | None = None,
-              **overrides) -> dict[str, np.ndarray]:
+              all_rules: bool = False, **overrides) -> dict[str, np.ndarray]:
         """d of (S, N, 3) clouds in the training frame.
 
         Args:
@@ -201,11 +202,14 @@ class Scorer:
                 points themselves (unrotated).
             groups: (S,) clouds with the same id are one shape (e.g. several samplings of a
                 mesh): they share the cluster of their mean g.
+            all_rules: also the geometric contrast's d when the settings' rule is the
+                network's (from the same views).
             overrides: :class:`ScoreSettings` fields for this call.
 
         Returns:
             ``d`` (S, N) in [0, 1], ``raw`` (S, N), ``g`` (S, M), ``raw_network`` (S, N) the
-            network read-out before smoothing, ``d_network`` the network rule's d,
+            network read-out before smoothing, ``d_<rule>`` of the settings' rule, of the
+            network rule and (``all_rules``) of the geometric contrast,
             ``spatial_weights`` (S, N) with attention, ``clusters`` (S,) when the clustering
             is known, ``refined`` on request.
         """
@@ -255,10 +259,10 @@ class Scorer:
             result["refined"] = self._forward(points, settings.reduce, True)["refined"]
         channels = channel_sum / settings.passes
         if groups is not None:  # one shape feature per group
-            groups = np.asarray(groups).reshape(-1)
-            _, inverse = np.unique(groups, return_inverse=True)
-            g_sum = np.stack([g_sum[inverse == k].sum(0) for k in range(inverse.max() + 1)]
-                             )[inverse]
+            _, inverse = np.unique(np.asarray(groups).reshape(-1), return_inverse=True)
+            per_group = np.zeros((inverse.max() + 1, g_sum.shape[-1]))
+            np.add.at(per_group, inverse, g_sum)
+            g_sum = per_group[inverse]
         norm = np.linalg.norm(g_sum, axis=-1, keepdims=True)
         g = (g_sum / np.where(norm > 0, norm, 1)).astype(np.float32)
         result["g"] = g
@@ -271,9 +275,8 @@ class Scorer:
         if per_cluster:
             toward = channels[..., channels.shape[-1] - len(self.clustering.centroids):]
             if settings.temperature > 0:
-                logits = g @ self.clustering.centroids.T / settings.temperature
-                weights = np.exp(logits - logits.max(axis=1, keepdims=True))
-                weights /= weights.sum(axis=1, keepdims=True)
+                weights = softmax(g @ self.clustering.centroids.T / settings.temperature,
+                                  axis=1)
                 raw_network = np.einsum("snc,sc->sn", toward, weights).astype(np.float32)
             else:
                 raw_network = np.take_along_axis(toward, result["clusters"][:, None, None],
@@ -281,14 +284,19 @@ class Scorer:
         else:
             raw_network = channels[..., 0].astype(np.float32)
         result["raw_network"] = raw_network
-        if settings.rule == "geometric_contrast":
-            c = self.clustering
-            raw = geometric_contrast(points, result["clusters"], c.reference_points,
-                                     c.reference_clusters, exclude)
-        else:
-            raw = raw_network
-        raw = smooth_scores(points, raw, settings.smooth_k).astype(np.float32)
-        result.update(raw=raw, d=minmax_normalize(raw).astype(np.float32))
-        result["d_network"] = result["d"] if settings.rule == "network" else minmax_normalize(
-            smooth_scores(points, raw_network, settings.smooth_k)).astype(np.float32)
+        # the settings' rule, and the other rules that need no further network pass
+        rules = [settings.rule] + [r for r in D_RULES if r != settings.rule and (
+            r == "network" or (all_rules and self.clustering is not None
+                               and self.clustering.has_reference))]
+        for rule in rules:
+            if rule == "geometric_contrast":
+                c = self.clustering
+                raw = geometric_contrast(points, result["clusters"], c.reference_points,
+                                         c.reference_clusters, exclude)
+            else:
+                raw = raw_network
+            raw = smooth_scores(points, raw, settings.smooth_k).astype(np.float32)
+            result[f"d_{rule}"] = minmax_normalize(raw).astype(np.float32)
+            if rule == settings.rule:
+                result.update(raw=raw, d=result[f"d_{rule}"])
         return result

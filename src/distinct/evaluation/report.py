@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -52,20 +51,12 @@ def distinctiveness_report(
     weights, PCA surface variation (k = ``curvature_k``), random scores and population
     rarity on the same points.
     """
-    settings = scorer.settings
-    res = scorer.score(points, pools, clusters=clusters, exclude=exclude)
-    res[f"d_{settings.rule}"] = res["d"]
+    # with masks, every rule the checkpoint allows is scored, for comparison
+    res = scorer.score(points, pools, clusters=clusters, exclude=exclude,
+                       all_rules=masks is not None)
     metrics: dict[str, float] = {}
     if masks is None:
         return metrics, res
-    for other in D_RULES:  # the other rule, for comparison, where it can be computed
-        if f"d_{other}" not in res:
-            try:
-                scorer.check(replace(settings, rule=other))
-            except ValueError:
-                continue
-            res[f"d_{other}"] = scorer.score(points, pools, clusters=res.get("clusters"),
-                                             exclude=exclude, rule=other)["d"]
     single = scorer.score(points, rule="network", passes=1, smooth_k=1, view_points=None,
                           keep_refined=True)
     res["d_single"] = single["d"]

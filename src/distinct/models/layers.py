@@ -108,9 +108,8 @@ def linear_relu(x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
 
     Without autograd on the CPU (float32 / bfloat16) this is one oneDNN GEMM with the bias
     and ReLU in its epilogue (``torch.ops.mkldnn._linear_pointwise``, what Inductor emits),
-    so the ``(..., C_out)`` output is written once instead of three times: 2.1x faster than
-    ``linear`` + ReLU for a bf16 ``(262144, 64) x (64, 128)`` layer on this CPU, 1.15x in
-    float32. Elsewhere, or if that op is missing, ``F.linear`` + ReLU.
+    so the ``(..., C_out)`` output is written once instead of three times (measured in
+    docs/performance.md). Elsewhere, or if that op is missing, ``F.linear`` + ReLU.
     """
     if (_ONEDNN_LINEAR_RELU[0] and not torch.is_grad_enabled() and x.device.type == "cpu"
             and x.dtype == weight.dtype == bias.dtype
