@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> None:
     machine("epoch")
     L.seed_everything(cfg.seed, workers=True)
     datamodule = instantiate(cfg.data)
-    recluster = instantiate(cfg.cluster)
+    recluster = instantiate(cfg.callbacks.recluster)
     module = build_module(cfg)
     events: list = []
     trainer = instantiate(

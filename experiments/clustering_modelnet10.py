@@ -35,7 +35,7 @@ def methods() -> dict[str, object]:
     """name -> the clustering function of each conf/cluster/*.yaml (partial)."""
     out = {}
     for path in sorted((ROOT / "conf" / "cluster").glob("*.yaml")):
-        out[path.stem] = instantiate(OmegaConf.load(path).method)
+        out[path.stem] = instantiate(OmegaConf.load(path))
     return out
 
 

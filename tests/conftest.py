@@ -23,7 +23,7 @@ TINY = [
     "trainer.limit_train_batches=1",
     "trainer.enable_progress_bar=false",
     "trainer.enable_model_summary=false",
-    "render.every_n_epochs=0",
+    "callbacks.render.every_n_epochs=0",
 ]
 TINY_SYNTHETIC = ["data.num_shapes=8", "data.num_eval_shapes=4", "data.pool_size=256"]
 

@@ -10,10 +10,12 @@ import pytest
 import torch
 
 from distinct.callbacks import ReclusterCallback
-from distinct.clustering import kmeans
+from distinct.clustering import agglomerative, kmeans
 from distinct.data.augment import NoAugmentation
 from distinct.data.datamodule import ShapeDataModule
 from distinct.data.sources import load_synthetic
+from distinct.descriptors import occupancy_embedding
+from distinct.evaluation.metrics import hungarian_accuracy
 from distinct.losses import JointLoss
 from distinct.models.attention import CBAMAttention
 from distinct.models.backbones import PointNetBackbone
@@ -42,14 +44,16 @@ class Recorder(L.Callback):
         })
 
 
-def make(tmp_path, epochs=2, init_bank="random", precision="32-true"):
+def make(tmp_path, epochs=2, init_bank="random", precision="32-true", num_clusters=3,
+         **recluster_kwargs):
     col = load_synthetic("airplanes", num_shapes=12, pool_size=256, seed=0)
     dm = ShapeDataModule(col, num_points=128, batch_size=4, augmentation=NoAugmentation())
     net = DistinctNet(PointNetBackbone(out_channels=16, local_mlp=[16], global_mlp=[32],
                                        seg_mlp=[32]), CBAMAttention(16))
     module = DistinctModule(net, JointLoss(), functools.partial(torch.optim.Adam, lr=1e-3))
-    rc = ReclusterCallback(num_clusters=3, method=functools.partial(kmeans, n_init=2),
-                           init_bank=init_bank)
+    rc = ReclusterCallback(num_clusters=num_clusters,
+                           method=functools.partial(kmeans, n_init=2), init_bank=init_bank,
+                           **recluster_kwargs)
     rec = Recorder(rc)
     trainer = L.Trainer(max_epochs=epochs, logger=False, enable_checkpointing=False,
                         enable_progress_bar=False, enable_model_summary=False,
@@ -86,6 +90,36 @@ def test_network_initialised_bank(tmp_path):
     expected = initial(torch.from_numpy(dm.bank_set.all_points()))["g"].detach().numpy()
     trainer.fit(module, datamodule=dm)
     assert np.allclose(rec.seen[0]["bank"], expected, atol=1e-4)
+
+
+def test_descriptor_first_clustering_is_held_then_the_bank_takes_over(tmp_path):
+    """init_bank=descriptor: the first clusters are the descriptor's (here the two airplane
+    types, which its occupancy grids separate), trained for hold_epochs with orthonormal
+    centroids; then the bank of g is clustered as usual."""
+    descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
+    trainer, module, dm, rc, rec = make(tmp_path, epochs=3, init_bank="descriptor",
+                                        num_clusters=2, descriptor=descriptor,
+                                        descriptor_method=agglomerative, hold_epochs=2)
+    trainer.fit(module, datamodule=dm)
+    labels = dm.train_collection.labels
+    first = [s for s in rec.seen if s["epoch"] == 0][0]
+    held = [s for s in rec.seen if s["epoch"] == 1][0]
+    after = [s for s in rec.seen if s["epoch"] == 2][0]
+    assert hungarian_accuracy(labels, first["callback_assign"]) == 1.0
+    assert rc.first_clustering["first_clustering_nmi"] == pytest.approx(1.0)
+    np.testing.assert_allclose(first["centroids"] @ first["centroids"].T, np.eye(2), atol=1e-5)
+    assert np.array_equal(held["callback_assign"], first["callback_assign"])  # held
+    assert np.array_equal(held["centroids"], first["centroids"])
+    expected = functools.partial(kmeans, n_init=2)(after["bank"], 2, seed=0)  # epoch 1 g
+    assert np.array_equal(after["callback_assign"], expected)
+    sep = rc.separation()
+    assert sep["cluster_sizes"] == np.bincount(rc.assignments, minlength=2).tolist()
+    assert -1.0 <= sep["cluster_silhouette"] <= 1.0 and 0.0 <= sep["cluster_stability"] <= 1.0
+
+
+def test_descriptor_init_needs_a_descriptor():
+    with pytest.raises(ValueError, match="callbacks.recluster.descriptor"):
+        ReclusterCallback(2, kmeans, init_bank="descriptor")
 
 
 @pytest.mark.parametrize("precision", ["32-true", "bf16-mixed"])

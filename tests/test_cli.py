@@ -11,7 +11,7 @@ from conftest import ROOT
 
 FAST = ["data.num_shapes=24", "data.num_eval_shapes=6", "data.num_points=256",
         "data.pool_size=512", "data.batch_size=8", "trainer.max_epochs=2",
-        "trainer.enable_progress_bar=false", "render.every_n_epochs=1"]
+        "trainer.enable_progress_bar=false", "callbacks.render.every_n_epochs=1"]
 
 
 def run(args, tmp_path):
@@ -84,7 +84,7 @@ def test_unknown_key_is_hydras_error(tmp_path):
 def test_optuna_search_runs_and_reports_best(tmp_path):
     tiny = ["data.num_shapes=8", "data.num_eval_shapes=4", "data.num_points=128",
             "data.pool_size=256", "data.batch_size=4", "trainer.max_epochs=1",
-            "trainer.enable_progress_bar=false", "render.every_n_epochs=0"]
+            "trainer.enable_progress_bar=false", "callbacks.render.every_n_epochs=0"]
     proc = run(["hparams_search=optuna", "hydra.sweeper.n_trials=2", *tiny,
                 "hydra.sweep.dir=outputs/optuna"], tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -104,7 +104,7 @@ def test_experiment_contents(tmp_path):
     paper = compose_config(["experiment=paper"], tmp_path)
     assert paper.data.num_points == 2048 and paper.data.batch_size == 50
     assert paper.trainer.max_epochs == 200 and paper.optim.lr == 0.01
-    assert paper.cluster.method._target_.endswith("spectral_rbf")
+    assert paper.cluster._target_.endswith("spectral_rbf")
     assert paper.data.augmentation.rotation == "so3"
     hb = compose_config(["experiment=hier_b"], tmp_path)
     assert hb.attention._target_.endswith("NoAttention")
@@ -131,22 +131,22 @@ def test_hparams_search_composes(tmp_path):
 def test_user_keys_reach_their_objects(tmp_path):
     cfg = compose_config(["seed=5", "data.num_points=256", "loss.alpha=0.5", "loss.tau=0.1",
                           "loss.margin=1.5", "optim.lr=0.002", "optim.weight_decay=1e-4",
-                          "cluster.num_clusters=3", "trainer.max_epochs=7"], tmp_path)
+                          "data.num_clusters=3", "trainer.max_epochs=7"], tmp_path)
     loss = instantiate(cfg.loss)
     assert (loss.alpha, loss.tau, loss.margin) == (0.5, 0.1, 1.5)
-    assert instantiate(cfg.cluster).num_clusters == 3
+    assert instantiate(cfg.callbacks.recluster).num_clusters == 3
     opt = instantiate(cfg.optim)
     assert opt.keywords == {"lr": 0.002, "weight_decay": 1e-4}
     assert cfg.data.train.seed == 5 and cfg.trainer.max_epochs == 7
 
 
 def test_bad_num_clusters_fails_before_training(tmp_path):
-    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "cluster.num_clusters=50"], tmp_path)
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "data.num_clusters=50"], tmp_path)
     with pytest.raises(ValueError, match="num_clusters=50 is larger than the number of"):
         train(cfg)
     assert not (tmp_path / "checkpoints").exists()
-    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "cluster.num_clusters=1"], tmp_path)
-    with pytest.raises(ValueError, match="num_clusters must be >= 2"):
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "data.num_clusters=1"], tmp_path)
+    with pytest.raises(ValueError, match="data.num_clusters=1: must be null or an integer >= 2"):
         train(cfg)
 
 
@@ -179,7 +179,7 @@ def test_last_checkpoint_is_written_every_epoch(tmp_path, monkeypatch):
 
 def test_keep_only_last_false_keeps_every_epoch(tmp_path):
     train(compose_config([*TINY, *TINY_SYNTHETIC, "trainer.max_epochs=2",
-                          "keep_only_last=false"], tmp_path))
+                          "callbacks.checkpoint.keep_all=true"], tmp_path))
     names = sorted(p.name for p in (tmp_path / "checkpoints").glob("*.ckpt"))
     assert names == ["epoch000.ckpt", "epoch001.ckpt", "last.ckpt"]
 

@@ -23,7 +23,7 @@ from distinct.distinctiveness import predict_distinctiveness
 DDP_TINY = ["data.num_shapes=13", "data.num_eval_shapes=4", "data.num_points=128",
             "data.pool_size=256", "data.batch_size=4", "trainer.max_epochs=2",
             "trainer.enable_progress_bar=false", "trainer.enable_model_summary=false",
-            "render.every_n_epochs=0", "logger=csv", "seed=3"]
+            "callbacks.render.every_n_epochs=0", "logger=csv", "seed=3"]
 
 
 def test_shard_indices_cover_every_shape_once():
@@ -59,7 +59,7 @@ def test_ranks_split_the_anchors_but_draw_negatives_from_everything():
 def test_ddp_cpu_two_ranks_agree_with_one_process(tmp_path):
     proc = subprocess.run(
         [sys.executable, str(ROOT / "train.py"), "trainer=ddp_cpu", *DDP_TINY,
-         "+cluster.dump_rank_state=true", "hydra.run.dir=outputs/ddp"],
+         "+callbacks.recluster.dump_rank_state=true", "hydra.run.dir=outputs/ddp"],
         cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     run_dir = tmp_path / "outputs" / "ddp"
@@ -70,7 +70,7 @@ def test_ddp_cpu_two_ranks_agree_with_one_process(tmp_path):
             return {k: f[k] for k in f.files}
 
     cfg = compose_config(DDP_TINY, tmp_path / "single")
-    recluster = instantiate(cfg.cluster)
+    recluster = instantiate(cfg.callbacks.recluster)
     tags = ("epoch0", "epoch1", "final")
     states = {tag: (state(0, tag), state(1, tag)) for tag in tags}
     for tag, (r0, r1) in states.items():

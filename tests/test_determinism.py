@@ -11,7 +11,7 @@ from conftest import ROOT
 RUN = ["data.num_shapes=8", "data.num_eval_shapes=4", "data.num_points=128",
        "data.pool_size=256", "data.batch_size=4", "trainer.max_epochs=2",
        "trainer.enable_progress_bar=false", "trainer.enable_model_summary=false",
-       "render.every_n_epochs=0", "logger=csv", "trainer.deterministic=true"]
+       "callbacks.render.every_n_epochs=0", "logger=csv", "trainer.deterministic=true"]
 
 
 def metrics_of(tmp_path, name, *extra):

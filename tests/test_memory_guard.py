@@ -24,7 +24,7 @@ BANK = np.random.default_rng(0).normal(size=(600, 8))
 @pytest.mark.parametrize("method, kwargs, fix", [
     (clustering.spectral_rbf, {}, "cluster=spectral "),
     (clustering.agglomerative, {}, "cluster=spectral or cluster=kmeans"),
-    (clustering.spectral_knn, {"eigen_solver": "dense"}, "cluster.method.eigen_solver=arpack"),
+    (clustering.spectral_knn, {"eigen_solver": "dense"}, "cluster.eigen_solver=arpack"),
 ])
 def test_dense_clustering_checks_its_n_by_n_matrix(method, kwargs, fix):
     # 600 x 600 float64 copies need ~8 MB: refused under a 1 MB limit, run under 1 GB

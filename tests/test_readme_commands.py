@@ -224,7 +224,7 @@ class Runner:
     def checkpoint(self, kind: str) -> str:
         return self.train_checkpoint({
             "synthetic": "",
-            "modelnet10": "data=modelnet10 cluster.num_clusters=10",
+            "modelnet10": "data=modelnet10 data.num_clusters=10",
             "classifier": "experiment=classifier data=modelnet10"}[kind])
 
     def mesh_folder(self) -> str:

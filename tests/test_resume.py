@@ -17,7 +17,7 @@ from distinct.checkpointing import AtomicCheckpointIO
 RUN = ["data.num_shapes=12", "data.num_eval_shapes=4", "data.num_points=128",
        "data.pool_size=256", "data.batch_size=4", "trainer.max_epochs=4",
        "trainer.enable_progress_bar=false", "trainer.enable_model_summary=false",
-       "render.every_n_epochs=0", "logger=csv", "seed=11", "trainer.deterministic=true"]
+       "callbacks.render.every_n_epochs=0", "logger=csv", "seed=11", "trainer.deterministic=true"]
 
 # train.py whose third epoch (index 2) blocks in its second step until it is SIGKILLed
 BLOCK_IN_EPOCH_3 = """

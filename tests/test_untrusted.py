@@ -236,6 +236,10 @@ def test_hydra_run_folder_counts_as_empty(tmp_path):
     ("loss.alpha=-1", "loss.alpha=-1: must be a number >= 0"),
     ("loss.dropout=1", r"loss.dropout=1: must be a number in \[0, 1\)"),
     ("optim.lr=0", "optim.lr=0: must be a number > 0"),
+    ("callbacks.recluster.hold_epochs=-1",
+     "callbacks.recluster.hold_epochs=-1: must be an integer >= 0"),
+    ("callbacks.checkpoint.every_n_epochs=0",
+     "callbacks.checkpoint.every_n_epochs=0: must be an integer >= 1"),
 ])
 def test_bad_values_fail_before_any_work(tmp_path, override, message):
     cfg = compose_config([*TINY, *TINY_SYNTHETIC, override], tmp_path)
@@ -245,7 +249,8 @@ def test_bad_values_fail_before_any_work(tmp_path, override, message):
 
 
 def test_every_config_option_passes_the_schema(tmp_path):
-    for group in ("data", "backbone", "attention", "loss", "cluster", "trainer", "experiment"):
+    for group in ("data", "backbone", "attention", "loss", "cluster", "callbacks", "trainer",
+                  "experiment"):
         for option in sorted(p.stem for p in (CONF / group).glob("*.yaml")):
             validate_config(compose_config([f"{group}={option}"], tmp_path), TRAIN_SCHEMA)
     validate_config(predict_cfg("input=x"), PREDICT_SCHEMA)

@@ -11,15 +11,21 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 import torch
-from lightning.pytorch.callbacks import Callback
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 from lightning.pytorch.loggers import TensorBoardLogger
 
-from distinct.clustering import cluster_sizes, unit_centroids
+from distinct.clustering import bank_silhouette, cluster_sizes, unit_centroids
 from distinct.distinctiveness import predict_distinctiveness
 from distinct.evaluation.metrics import cluster_metrics
 from distinct.scoring import Clustering, Scorer, ScoreSettings
 
 log = logging.getLogger(__name__)
+
+
+SEPARATED = 0.25
+"""Silhouette of the final bank clustering from which a run counts as clustered."""
+STABLE = 0.9
+"""NMI between the last two clusterings from which a run counts as clustered."""
 
 
 def _tensorboard(trainer: L.Trainer):
@@ -59,8 +65,15 @@ class ReclusterCallback(Callback):
         num_clusters: C.
         method: a clustering function from :mod:`distinct.clustering` (partial).
         every_n_epochs: re-clustering period.
-        init_bank: ``"random"`` (random unit vectors, the authors' code) or ``"network"`` (g of
-            the untrained network, which already separates gross geometry).
+        init_bank: where the first clustering comes from: ``"descriptor"`` (``descriptor``
+            embeds the training pools without any training, ``descriptor_method`` clusters
+            them, :mod:`distinct.descriptors`), ``"random"`` (random unit vectors, the
+            authors' code) or ``"network"`` (g of the untrained network).
+        descriptor: ``descriptor(points (S, P, 3), seed=...) -> (S, D)`` for
+            ``init_bank="descriptor"``.
+        descriptor_method: the clustering of the descriptor (default: ``method``).
+        hold_epochs: with ``init_bank="descriptor"``, epochs the descriptor's clusters are
+            trained before the bank of g is clustered (the network first learns them).
         bank_batch_size: clouds per forward pass during the bank refresh.
         embedding_every_n_epochs: period of the bank PCA image in TensorBoard (0 = never).
         seed: seeds the random bank and the clustering.
@@ -69,7 +82,7 @@ class ReclusterCallback(Callback):
             ``rank<r>_final.npz`` at the end: shows that DDP ranks agree.
     """
 
-    INIT_BANKS = ("random", "network")
+    INIT_BANKS = ("descriptor", "random", "network")
 
     def __init__(
         self,
@@ -77,13 +90,25 @@ class ReclusterCallback(Callback):
         method: Callable[..., np.ndarray],
         every_n_epochs: int = 1,
         init_bank: str = "random",
+        descriptor: Callable[..., np.ndarray] | None = None,
+        descriptor_method: Callable[..., np.ndarray] | None = None,
+        hold_epochs: int = 0,
         bank_batch_size: int = 64,
         embedding_every_n_epochs: int = 5,
         seed: int = 0,
         dump_rank_state: bool = False,
     ) -> None:
         if init_bank not in self.INIT_BANKS:
-            raise ValueError(f"cluster.init_bank must be one of {self.INIT_BANKS}, got {init_bank!r}")
+            raise ValueError(f"callbacks.recluster.init_bank must be one of {self.INIT_BANKS}, "
+                             f"got {init_bank!r}")
+        if init_bank == "descriptor" and descriptor is None:
+            raise ValueError("callbacks.recluster.init_bank=descriptor needs "
+                             "callbacks.recluster.descriptor")
+        self.descriptor = descriptor
+        self.descriptor_method = descriptor_method or method
+        self.hold_epochs = max(0, int(hold_epochs)) if init_bank == "descriptor" else 0
+        self.first_clustering: dict[str, float] = {}
+        self.previous_assignments: np.ndarray | None = None
         self.num_clusters = int(num_clusters)
         self.method = method
         self.every_n_epochs = max(1, int(every_n_epochs))
@@ -101,9 +126,9 @@ class ReclusterCallback(Callback):
     def check_num_clusters(self, num_shapes: int) -> None:
         """Clear error before training when C is impossible for the data."""
         if self.num_clusters < 2:
-            raise ValueError(f"cluster.num_clusters must be >= 2, got {self.num_clusters}")
+            raise ValueError(f"data.num_clusters must be >= 2, got {self.num_clusters}")
         if self.num_clusters > num_shapes:
-            raise ValueError(f"cluster.num_clusters={self.num_clusters} is larger than the "
+            raise ValueError(f"data.num_clusters={self.num_clusters} is larger than the "
                              f"number of training shapes ({num_shapes})")
 
     @torch.no_grad()
@@ -151,9 +176,38 @@ class ReclusterCallback(Callback):
             result = (assignments, unit_centroids(self.bank, assignments, self.num_clusters))
         if _distributed(trainer):
             result = trainer.strategy.broadcast(result, src=0)
+        self.previous_assignments = self.assignments
         self.assignments, self.centroids = result
         if pl_module is not None:
             pl_module.set_clusters(self.centroids, self.assignments)
+
+    def cluster_descriptor(self, collection, feature_dim: int,
+                           trainer: L.Trainer | None = None) -> None:
+        """First clusters from the training-free descriptor of the training pools.
+
+        The centroids the cluster loss pulls each cluster's g towards are orthonormal random
+        directions of the g space (as the means of a random bank are, nearly); the bank
+        holds the descriptor until the first refresh replaces it with g.
+        """
+        result = None
+        if not _distributed(trainer) or trainer.is_global_zero:
+            embedding = self.descriptor(collection.points, seed=self.seed)
+            assignments = np.asarray(self.descriptor_method(embedding, self.num_clusters,
+                                                            seed=self.seed), dtype=np.int64)
+            rng = np.random.default_rng(self.seed)
+            basis = rng.normal(size=(feature_dim, max(feature_dim, self.num_clusters)))
+            q, _ = np.linalg.qr(basis) if feature_dim >= self.num_clusters else (basis, None)
+            centroids = q[:, : self.num_clusters].T
+            centroids /= np.linalg.norm(centroids, axis=1, keepdims=True)
+            result = (embedding.astype(np.float32), assignments, centroids.astype(np.float32))
+        if _distributed(trainer):
+            result = trainer.strategy.broadcast(result, src=0)
+        self.bank, self.assignments, self.centroids = result
+        self.first_clustering = {k.replace("cluster/", "first_clustering_"): v
+                                 for k, v in self.metrics(collection.labels).items()}
+        log.info("first clustering (training-free descriptor): %s",
+                 ", ".join(f"{k.removeprefix('first_clustering_')} {v:.3f}"
+                           for k, v in self.first_clustering.items()))
 
     def _dump(self, trainer: L.Trainer, tag: str) -> None:
         if not self.dump_rank_state:
@@ -173,13 +227,33 @@ class ReclusterCallback(Callback):
                         cluster_metrics(labels, self.assignments).items()})
         return out
 
+    def separation(self) -> dict:
+        """Whether the clusters are real, without labels: ``cluster_sizes``, the bank's
+        cosine ``cluster_silhouette``, ``cluster_stability`` (NMI between this clustering
+        and the one before it: clusters that still move have not converged) and
+        ``clustered`` (silhouette >= :data:`SEPARATED`, stability >= :data:`STABLE`, no
+        empty cluster)."""
+        from sklearn.metrics import normalized_mutual_info_score
+
+        sizes = cluster_sizes(self.assignments, self.num_clusters)
+        sil = bank_silhouette(self.bank, self.assignments, seed=self.seed)
+        stability = (float("nan") if self.previous_assignments is None else float(
+            normalized_mutual_info_score(self.previous_assignments, self.assignments)))
+        return {"cluster_sizes": sizes.tolist(), "cluster_silhouette": sil,
+                "cluster_stability": stability,
+                "clustered": bool(sil >= SEPARATED and stability >= STABLE
+                                  and (sizes > 0).all())}
+
     # ---------------------------------------------------------------- hooks
     def on_fit_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         dm = trainer.datamodule
         self.check_num_clusters(dm.num_shapes)
         dm.with_negative = "negative" in pl_module.clouds
         if self.bank is None:  # fresh run (a resumed one restored its bank)
-            if self.init_bank == "network":
+            if self.init_bank == "descriptor":
+                self.cluster_descriptor(dm.train_collection, pl_module.net.feature_dim,
+                                        trainer)
+            elif self.init_bank == "network":
                 self.bank = self.compute_bank(trainer, pl_module)
             else:
                 rng = np.random.default_rng(self.seed)
@@ -195,7 +269,9 @@ class ReclusterCallback(Callback):
     def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         dm = trainer.datamodule
         dm.train_set.set_epoch(trainer.current_epoch)
-        if self.assignments is None or trainer.current_epoch % self.every_n_epochs == 0:
+        held = trainer.current_epoch < self.hold_epochs and self.assignments is not None
+        if self.assignments is None or (not held and
+                                        trainer.current_epoch % self.every_n_epochs == 0):
             self.recluster(pl_module, trainer)
             dm.train_set.set_assignments(self.assignments)
         metrics = self.metrics(dm.train_collection.labels)
@@ -244,11 +320,23 @@ class ReclusterCallback(Callback):
         def as_np(t):
             return (None if t is None else t.cpu().numpy())
         if state_dict.get("num_clusters", self.num_clusters) != self.num_clusters:
-            raise ValueError(f"checkpoint was trained with cluster.num_clusters="
+            raise ValueError(f"checkpoint was trained with data.num_clusters="
                              f"{state_dict['num_clusters']}, config asks {self.num_clusters}")
         self.bank = as_np(state_dict["bank"])
         self.assignments = as_np(state_dict["assignments"])
         self.centroids = as_np(state_dict["centroids"])
+
+
+def run_checkpoint(dirpath: str | Path, every_n_epochs: int = 1,
+                   keep_all: bool = False) -> ModelCheckpoint:
+    """The run's checkpointing: ``last.ckpt`` (re)written at the end of every
+    ``every_n_epochs``-th epoch, so a killed run resumes from it, and when training ends;
+    never on an exception, so a NaN state cannot overwrite the last good one.
+    ``keep_all``: also keep ``epoch<NNN>.ckpt`` of every checkpointed epoch."""
+    return ModelCheckpoint(dirpath=dirpath, filename="epoch{epoch:03d}" if keep_all else "last",
+                           auto_insert_metric_name=False, enable_version_counter=False,
+                           save_top_k=-1 if keep_all else 1, save_last=True,
+                           every_n_epochs=int(every_n_epochs))
 
 
 class RNGStateCallback(Callback):

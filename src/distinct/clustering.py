@@ -26,10 +26,10 @@ def _check(bank: np.ndarray, num_clusters: int) -> np.ndarray:
     if bank.ndim != 2:
         raise ValueError(f"the memory bank must be (num_shapes, dim), got shape {bank.shape}")
     if num_clusters < 2:
-        raise ValueError(f"cluster.num_clusters must be >= 2, got {num_clusters}")
+        raise ValueError(f"data.num_clusters must be >= 2, got {num_clusters}")
     if num_clusters > len(bank):
         raise ValueError(
-            f"cluster.num_clusters={num_clusters} is larger than the number of shapes "
+            f"data.num_clusters={num_clusters} is larger than the number of shapes "
             f"({len(bank)})"
         )
     if not np.isfinite(bank).all():
@@ -169,7 +169,7 @@ def knn_affinity(bank: np.ndarray, n_neighbors: int,
     linear in S either way.
     """
     if neighbor_search not in NEIGHBOR_SEARCHES:
-        raise ValueError(f"cluster.method.neighbor_search must be one of {NEIGHBOR_SEARCHES}, "
+        raise ValueError(f"cluster.neighbor_search must be one of {NEIGHBOR_SEARCHES}, "
                          f"got {neighbor_search!r}")
     num = len(bank)
     if neighbor_search == "auto":
@@ -203,15 +203,15 @@ def spectral_knn(
     bank = _check(bank, num_clusters)
     if eigen_solver not in SPECTRAL_SOLVERS:
         raise ValueError(
-            f"cluster.method.eigen_solver must be one of {SPECTRAL_SOLVERS}, got {eigen_solver!r}"
+            f"cluster.eigen_solver must be one of {SPECTRAL_SOLVERS}, got {eigen_solver!r}"
         )
     if eigen_solver == "auto":
         eigen_solver = choose_eigen_solver(len(bank), num_clusters)
     if eigen_solver == "amg" and not _has_module("pyamg"):
-        raise ValueError("cluster.method.eigen_solver=amg needs pyamg: pip install 'distinct[amg]'")
+        raise ValueError("cluster.eigen_solver=amg needs pyamg: pip install 'distinct[amg]'")
     if eigen_solver == "dense":
-        check_dense(len(bank), DENSE_SPECTRAL_COPIES, "cluster.method.eigen_solver=dense",
-                    "use cluster.method.eigen_solver=arpack (sparse affinity)",
+        check_dense(len(bank), DENSE_SPECTRAL_COPIES, "cluster.eigen_solver=dense",
+                    "use cluster.eigen_solver=arpack (sparse affinity)",
                     memory_limit_gb)
     n_neighbors = max(1, min(n_neighbors, len(bank) - 1))
     affinity = knn_affinity(bank, n_neighbors, neighbor_search)
@@ -266,13 +266,13 @@ def kmeans(
     """
     bank = _check(bank, num_clusters)
     if backend not in KMEANS_BACKENDS:
-        raise ValueError(f"cluster.method.backend must be one of {KMEANS_BACKENDS}, got {backend!r}")
+        raise ValueError(f"cluster.backend must be one of {KMEANS_BACKENDS}, got {backend!r}")
     use_faiss = backend == "faiss" or (
         backend == "auto" and len(bank) >= FAISS_MIN_SHAPES and _has_module("faiss")
     )
     if use_faiss:
         if not _has_module("faiss"):
-            raise ValueError("cluster.method.backend=faiss needs faiss: pip install faiss-cpu")
+            raise ValueError("cluster.backend=faiss needs faiss: pip install faiss-cpu")
         import faiss
 
         x = np.ascontiguousarray(bank, dtype=np.float32)
@@ -330,3 +330,19 @@ def unit_centroids(bank: np.ndarray, labels: np.ndarray, num_clusters: int) -> n
 def cluster_sizes(labels: np.ndarray, num_clusters: int) -> np.ndarray:
     """Number of shapes in each cluster, (C,) int64."""
     return np.bincount(np.asarray(labels), minlength=num_clusters).astype(np.int64)
+
+
+def bank_silhouette(bank: np.ndarray, labels: np.ndarray, seed: int = 0,
+                    max_shapes: int = 5000) -> float:
+    """Mean cosine silhouette of a clustering of the bank (on at most ``max_shapes`` shapes,
+    drawn with ``seed``); -1 when it is undefined (fewer than two populated clusters, or
+    every shape its own cluster)."""
+    labels = np.asarray(labels)
+    if not 2 <= len(np.unique(labels)) < len(labels):
+        return -1.0
+    from sklearn.metrics import silhouette_score
+
+    sample = min(len(labels), int(max_shapes))
+    return float(silhouette_score(np.asarray(bank, dtype=np.float64), labels, metric="cosine",
+                                  sample_size=sample if sample < len(labels) else None,
+                                  random_state=seed))

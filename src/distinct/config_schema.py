@@ -115,13 +115,23 @@ class RenderSchema:
 
 
 @dataclass
-class TrainTopSchema:
-    checkpoint_every_n_epochs: int = allowed(1)
+class CheckpointSchema:
+    every_n_epochs: int = allowed(1)
 
 
-TRAIN_SCHEMA: dict[str, type] = {"": TrainTopSchema, "data": DataSchema, "loss": LossSchema,
+@dataclass
+class ReclusterSchema:
+    every_n_epochs: int = allowed(1)
+    hold_epochs: int = allowed(0)
+    bank_batch_size: int = allowed(1)
+    embedding_every_n_epochs: int = allowed(0)
+
+
+TRAIN_SCHEMA: dict[str, type] = {"data": DataSchema, "loss": LossSchema,
                                  "optim": OptimSchema, "scoring": ScoringSchema,
-                                 "report": ReportSchema, "render": RenderSchema}
+                                 "report": ReportSchema, "callbacks.render": RenderSchema,
+                                 "callbacks.checkpoint": CheckpointSchema,
+                                 "callbacks.recluster": ReclusterSchema}
 
 
 # ---------------------------------------------------------------------------- predict.py

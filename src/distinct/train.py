@@ -15,7 +15,7 @@ import lightning as L
 import numpy as np
 import torch
 from hydra.utils import instantiate
-from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
+from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 from distinct.checkpointing import (
@@ -132,6 +132,35 @@ def final_scorer(cfg: DictConfig, net, recluster, pools: np.ndarray, device) -> 
     return Scorer(net, settings, clustering, device)
 
 
+def report_separation(metrics: dict) -> None:
+    """Say in the console whether the run found clusters: without them d means nothing."""
+    sizes, sil = metrics.get("cluster_sizes"), metrics.get("cluster_silhouette")
+    stability = metrics.get("cluster_stability")
+    nmi = f", NMI {metrics['nmi']:.3f} against the labels" if "nmi" in metrics else ""
+    log.info("clusters: sizes %s, silhouette %.3f, stability %.3f%s", sizes, sil, stability,
+             nmi)
+    if not metrics.get("clustered"):
+        log.warning("the clusters are not separated and stable (silhouette %.3f, stability "
+                    "%.3f): d is not meaningful yet; train longer (trainer.max_epochs) or "
+                    "check data.num_clusters", sil, stability)
+
+
+def instantiate_callbacks(cfg: DictConfig | None, logger_on: bool = True) -> list:
+    """The callbacks of ``cfg.callbacks`` in their config order (a null entry is dropped;
+    the learning-rate monitor only with a logger)."""
+    from lightning.pytorch.callbacks import LearningRateMonitor
+
+    callbacks = []
+    for node in (cfg or {}).values():
+        if node is None or "_target_" not in node:
+            continue
+        callback = instantiate(node)
+        if isinstance(callback, LearningRateMonitor) and not logger_on:
+            continue
+        callbacks.append(callback)
+    return callbacks
+
+
 def fit_or_explain(trainer: L.Trainer, module: DistinctModule, datamodule, ckpt_path,
                    run_dir: Path) -> None:
     """``trainer.fit``; a NaN loss stops with where it happened and the last good checkpoint.
@@ -151,11 +180,7 @@ def fit_or_explain(trainer: L.Trainer, module: DistinctModule, datamodule, ckpt_
 
 def train(cfg: DictConfig) -> dict[str, float]:
     """Train, checkpoint, report. Returns the final metrics (also written to metrics.json)."""
-    from distinct.callbacks import (
-        DistinctivenessRenderCallback,
-        EpochSummaryCallback,
-        RNGStateCallback,
-    )
+    from distinct.callbacks import DistinctivenessRenderCallback, ReclusterCallback
     from distinct.evaluation.report import final_report
 
     validate_config(cfg, TRAIN_SCHEMA)  # types and ranges, before any work
@@ -177,8 +202,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
     datamodule = instantiate_data(cfg)
     train_set = datamodule.train_collection
     num_skipped = write_skipped_inputs(datamodule, run_dir)
-    recluster = instantiate(cfg.cluster) if cfg.get("cluster") else None  # None: classifier
-    if recluster is not None:
+    callbacks = instantiate_callbacks(cfg.get("callbacks"), logger_on=bool(cfg.get("logger")))
+    recluster = next((c for c in callbacks if isinstance(c, ReclusterCallback)), None)
+    if recluster is not None:  # None: the classifier
         recluster.check_num_clusters(len(train_set))  # fail before any training
     module = build_module(cfg)
     num_params = count_parameters(module.net)
@@ -186,22 +212,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
              "%d parameters (%.3f M)", len(train_set), cfg.data.get("name", "?"),
              datamodule.num_points, type(getattr(module.net, "backbone", module.net)).__name__,
              type(getattr(module.net, "attention", None)).__name__, num_params, num_params / 1e6)
-
-    # last.ckpt is (re)written at the end of every checkpointed epoch, so a killed run resumes
-    # from it (save_top_k=0 + save_last would write it only when training ends), and when
-    # training ends; never on an exception, so a NaN state cannot overwrite the last good one.
-    keep_all = not cfg.get("keep_only_last", True)
-    checkpoint = ModelCheckpoint(dirpath=run_dir / "checkpoints",
-                                 filename="epoch{epoch:03d}" if keep_all else "last",
-                                 auto_insert_metric_name=False, enable_version_counter=False,
-                                 save_top_k=-1 if keep_all else 1, save_last=True,
-                                 every_n_epochs=cfg.get("checkpoint_every_n_epochs", 1))
-    render = DistinctivenessRenderCallback(**cfg.get("render", {}))
-    callbacks = [c for c in (recluster, checkpoint, RNGStateCallback(), EpochSummaryCallback(),
-                             render) if c is not None]
+    checkpoint = next((c for c in callbacks if isinstance(c, ModelCheckpoint)), None)
+    render = next((c for c in callbacks if isinstance(c, DistinctivenessRenderCallback)), None)
     logger = instantiate(cfg.logger) if cfg.get("logger") else False
-    if logger:
-        callbacks.append(LearningRateMonitor(logging_interval="epoch"))
     if cfg.get("bn_schedule"):
         callbacks.append(instantiate(cfg.bn_schedule))
     trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=logger,
@@ -211,8 +224,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
     if logger:
         logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
     fit_or_explain(trainer, module, datamodule, ckpt_path, run_dir)
-    if trainer.current_epoch % checkpoint.every_n_epochs:  # last epoch was not checkpointed
-        trainer.save_checkpoint(run_dir / "checkpoints" / "last.ckpt")  # collective under DDP
+    if checkpoint is not None and trainer.current_epoch % checkpoint.every_n_epochs:
+        # the last epoch was not checkpointed
+        trainer.save_checkpoint(Path(checkpoint.dirpath) / "last.ckpt")  # collective under DDP
 
     metrics: dict[str, float] = {}
     if trainer.is_global_zero:
@@ -224,13 +238,17 @@ def train(cfg: DictConfig) -> dict[str, float]:
                                         curvature_k=cfg.report.curvature_k,
                                         quality_shapes=cfg.report.quality_shapes,
                                         reference_index=scorer.clustering.extra.get("index")))
-            last = run_dir / "checkpoints" / "last.ckpt"
+            last = Path(checkpoint.dirpath if checkpoint else run_dir / "checkpoints") / "last.ckpt"
             if last.is_file():  # predict.py, evaluate.py and the apps score as the report did
                 attach_final_clustering(last, scorer.clustering, scorer.settings)
             final = run_dir / ("distinctiveness_eval.npz" if datamodule.eval_set is not None
                                else "distinctiveness.npz")
-            with np.load(final) as arrays:
-                render.render_final(trainer, dict(arrays), scorer.settings.rule)
+            if render is not None:
+                with np.load(final) as arrays:
+                    render.render_final(trainer, dict(arrays), scorer.settings.rule)
+            metrics.update(recluster.first_clustering)
+            metrics.update(recluster.separation())
+            report_separation(metrics)
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
                         "skipped_inputs": num_skipped,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})
@@ -240,7 +258,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
                                 if isinstance(v, float) and not math.isnan(v)},
                                step=trainer.global_step)
         shown = {k: round(v, 4) if isinstance(v, float) else v for k, v in metrics.items()
-                 if k in ("loss", "nmi", "ari", "cluster_acc", "d_rule", "gt_auroc",
+                 if k in ("loss", "nmi", "ari", "cluster_acc", "cluster_silhouette",
+                          "cluster_stability", "d_rule", "gt_auroc",
                           "gt_auroc_network", "curvature_auroc", "rarity_auroc",
                           "d_seed_stability", "d_rotation_stability", "d_peak_fraction")}
         log.info("final metrics: %s", shown)

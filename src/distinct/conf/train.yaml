@@ -8,7 +8,8 @@ defaults:
   - backbone: pointcnn          # the paper's network (X-Conv encoder + interpolation decoder)
   - attention: cbam
   - loss: joint
-  - cluster: spectral
+  - cluster: spectral       # the bank's clustering method; callbacks/recluster.yaml runs it
+  - callbacks: default
   - trainer: default
   - logger: tensorboard
   - bn_schedule: null       # bn_schedule=code: the code's BatchNorm momentum 0.5 -> 0.01
@@ -40,17 +41,10 @@ report:
   quality_shapes: 32       # held-out shapes of metrics.json's d_seed_stability,
                            # d_rotation_stability, d_peak_fraction (0: off)
 
-render:                    # TensorBoard images of a few shapes coloured by d
-  every_n_epochs: 10
-  num_shapes: 4
-  reduce: ${scoring.reduce}
-
 separate_passes: false     # true: one forward per cloud type (anchor, positive, negative), so
                            # BatchNorm statistics are per type, as the authors' code; false: one
                            # pass over their concat (shared statistics); quality and speed of
                            # both: docs/RESULTS.md, docs/performance.md
-checkpoint_every_n_epochs: 1
-keep_only_last: true       # false: also keep checkpoints/epoch<NNN>.ckpt of every checkpointed epoch
 keep_freed_memory: true    # glibc malloc keeps freed activations (no mmap + page faults per
                            # step): faster CPU steps; distinct.runtime.keep_freed_memory
 

@@ -1,11 +1,3 @@
-# Ward agglomerative clustering
-_target_: distinct.callbacks.ReclusterCallback
-num_clusters: ${data.num_clusters}
-every_n_epochs: 1
-init_bank: random          # random (the code) | network (g of the untrained network)
-bank_batch_size: 64
-embedding_every_n_epochs: 5
-seed: ${seed}
-method:
-  _target_: distinct.clustering.agglomerative
-  _partial_: true
+# Ward agglomerative clustering of the memory bank (callbacks/recluster.yaml runs it)
+_target_: distinct.clustering.agglomerative
+_partial_: true

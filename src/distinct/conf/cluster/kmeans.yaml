@@ -1,12 +1,4 @@
-# k-means (scikit-learn, k-means++ init)
-_target_: distinct.callbacks.ReclusterCallback
-num_clusters: ${data.num_clusters}
-every_n_epochs: 1
-init_bank: random          # random (the code) | network (g of the untrained network)
-bank_batch_size: 64
-embedding_every_n_epochs: 5
-seed: ${seed}
-method:
-  _target_: distinct.clustering.kmeans
-  _partial_: true
-  n_init: 10
+# k-means (scikit-learn, k-means++ init) of the memory bank (callbacks/recluster.yaml runs it)
+_target_: distinct.clustering.kmeans
+_partial_: true
+n_init: 10

@@ -35,7 +35,8 @@ eval:
   strict: ${..strict}
 augmentation:
   _target_: distinct.data.augment.Augmentation
-  rotation: so3
+  rotation: z              # files in a shared upright frame (z up); so3 for arbitrarily
+                           # oriented collections (then also callbacks.recluster.init_bank=random)
   scale: [0.8, 1.2]
   shift: 0.2
   jitter_sigma: 0.005

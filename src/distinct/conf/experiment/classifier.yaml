@@ -37,6 +37,9 @@ trainer:
   max_epochs: 12
   limit_val_batches: 1.0
   check_val_every_n_epoch: 1
-render:
-  every_n_epochs: 0          # no distinctiveness to render
+callbacks:                   # no bank, no distinctiveness to render
+  recluster: null
+  render:
+    every_n_epochs: 0
+    num_shapes: 0
 optimized_metric: val/acc

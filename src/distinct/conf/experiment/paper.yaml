@@ -18,4 +18,8 @@ data:
 trainer:
   max_epochs: 200
 separate_passes: true
-checkpoint_every_n_epochs: 50
+callbacks:
+  checkpoint:
+    every_n_epochs: 50
+  recluster:
+    init_bank: random        # the code's random unit vectors

@@ -1,0 +1,21 @@
+# The memory bank and its clusters: the clustering method is the cluster group's
+recluster:
+  _target_: distinct.callbacks.ReclusterCallback
+  num_clusters: ${data.num_clusters}
+  method: ${cluster}
+  every_n_epochs: 1
+  init_bank: descriptor    # descriptor (first clusters from occupancy grids) | random (the
+                           # code: random unit vectors) | network (g of the untrained network)
+  descriptor:              # init_bank=descriptor: training-free embedding of the pools
+    _target_: distinct.descriptors.occupancy_embedding
+    _partial_: true
+    resolution: 16
+    sigma: 0.7
+    dims: 32
+  descriptor_method:       # and its clustering
+    _target_: distinct.clustering.agglomerative
+    _partial_: true
+  hold_epochs: 5           # epochs the first clustering is trained before the bank's own
+  bank_batch_size: 64
+  embedding_every_n_epochs: 5
+  seed: ${seed}
