@@ -71,9 +71,15 @@ def held_out_auroc(ckpt: Path, family: str) -> dict[str, float]:
                               frame="unit_sphere")
     det = Detector.from_checkpoint(ckpt)
     out = det.predict_batch(held.points, all_rules=True)
-    row = {"rule": det.default_rule, "auroc_default": gt_auroc(out["d"], held.gt_mask),
-           "auroc_network": gt_auroc(out["d_network"], held.gt_mask),
-           "auroc_curvature": gt_auroc(surface_variation(held.points, 16), held.gt_mask)}
+    row = {"rule": det.default_rule, "reduce": det.default_reduce,
+           "auroc_default": gt_auroc(out["d"], held.gt_mask),
+           "auroc_network": gt_auroc(out["d_network"], held.gt_mask)}
+    if "d_geometric_contrast" in out:
+        row["auroc_geometric_contrast"] = gt_auroc(out["d_geometric_contrast"], held.gt_mask)
+    for reduce in ("max", "mean"):  # the network rule's other channel reductions
+        row[f"auroc_network_{reduce}"] = gt_auroc(
+            det.predict_batch(held.points, rule="network", reduce=reduce)["d"], held.gt_mask)
+    row["auroc_curvature"] = gt_auroc(surface_variation(held.points, 16), held.gt_mask)
     return row
 
 
@@ -96,10 +102,24 @@ def run(family: str, seed: int, root: Path, runs: Path, label: str,
     metrics_path = run_dir / "metrics.json"
     if proc.returncode == 0 and metrics_path.exists():
         m = json.loads(metrics_path.read_text())
-        for key in ("epochs", "nmi", "cluster_silhouette", "cluster_sizes", "clustered",
-                    "d_rule", "d_seed_stability"):
+        for key in ("epochs", "nmi", "cluster_silhouette", "cluster_stability",
+                    "cluster_sizes", "clustered", "first_clustering_nmi", "d_rule",
+                    "d_seed_stability"):
             row[key] = m.get(key)
         row.update(held_out_auroc(run_dir / "checkpoints" / "last.ckpt", family))
+    return row
+
+
+def rescore(family: str, seed: int, runs: Path, label: str) -> dict:
+    """The row of an existing run: its metrics.json and a fresh held-out scoring."""
+    run_dir = runs / f"{label}_{family}_s{seed}"
+    m = json.loads((run_dir / "metrics.json").read_text())
+    row = {"label": label, "family": family, "seed": seed, "wall_s": m.get("wall_time_s"),
+           "cpu": cpu_name(), "cores": os.cpu_count()}
+    for key in ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "cluster_sizes",
+                "clustered", "first_clustering_nmi", "d_rule", "d_seed_stability"):
+        row[key] = m.get(key)
+    row.update(held_out_auroc(run_dir / "checkpoints" / "last.ckpt", family))
     return row
 
 
@@ -113,13 +133,16 @@ def main() -> None:
     parser.add_argument("--overrides", nargs="*", default=[])
     parser.add_argument("--csv", type=Path, default=None)
     parser.add_argument("--append", action="store_true")
+    parser.add_argument("--score-only", action="store_true",
+                        help="score the existing runs of --label again (no training)")
     args = parser.parse_args()
     runs = args.root / "runs"
     runs.mkdir(parents=True, exist_ok=True)
     rows = []
     for family in args.families:
         for seed in args.seeds:
-            row = run(family, seed, args.root, runs, args.label, args.overrides)
+            row = (rescore(family, seed, runs, args.label) if args.score_only else
+                   run(family, seed, args.root, runs, args.label, args.overrides))
             rows.append(row)
             print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v)
                               for k, v in row.items() if k not in ("cpu", "overrides")}),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -10,10 +11,12 @@ from hydra.core.global_hydra import GlobalHydra
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
-MODELNET = ROOT.parent / "shared" / "data" / "modelnet10"
+# the datasets, as paths.data_dir in the configs: $DISTINCT_DATA_DIR, else ../shared/data
+DATA_DIR = Path(os.environ.get("DISTINCT_DATA_DIR", ROOT.parent / "shared" / "data"))
+MODELNET = DATA_DIR / "modelnet10"
 MODELNET_ABSENT = (
-    f"../shared/data/modelnet10 not present: this test reads the real ModelNet10 data "
-    f"(train.h5, test.h5 and meshes/), expected at {MODELNET}")
+    f"{MODELNET} not present: this test reads the real ModelNet10 data (train.h5, test.h5 "
+    "and meshes/); set DISTINCT_DATA_DIR to the folder that holds modelnet10/")
 
 # small enough for a CPU step in about a second, big enough for every backbone level
 TINY = [

@@ -6,12 +6,11 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from conftest import MODELNET, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "data" / "modelnet10" / "train.h5"
+DATA = MODELNET / "train.h5"
 
 EXPECTED = {
     "bench_ops.py": {"fps", "ball_query", "knn", "three_nn_interpolate"},

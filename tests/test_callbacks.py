@@ -100,7 +100,10 @@ def test_descriptor_first_clustering_is_held_then_the_bank_takes_over(tmp_path):
     trainer, module, dm, rc, rec = make(tmp_path, epochs=3, init_bank="descriptor",
                                         num_clusters=2, descriptor=descriptor,
                                         descriptor_method=agglomerative, hold_epochs=2)
+    asked = []
+    rc.network_agrees = lambda trainer: asked.append(trainer.current_epoch) or False
     trainer.fit(module, datamodule=dm)
+    assert asked == [1]  # asked at every held epoch after the first
     labels = dm.train_collection.labels
     first = [s for s in rec.seen if s["epoch"] == 0][0]
     held = [s for s in rec.seen if s["epoch"] == 1][0]
@@ -115,6 +118,28 @@ def test_descriptor_first_clustering_is_held_then_the_bank_takes_over(tmp_path):
     sep = rc.separation()
     assert sep["cluster_sizes"] == np.bincount(rc.assignments, minlength=2).tolist()
     assert -1.0 <= sep["cluster_silhouette"] <= 1.0 and 0.0 <= sep["cluster_stability"] <= 1.0
+
+
+def test_hold_ends_once_the_bank_reproduces_the_first_clusters(tmp_path):
+    descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
+    trainer, module, dm, rc, rec = make(tmp_path, epochs=2, init_bank="descriptor",
+                                        num_clusters=2, descriptor=descriptor, hold_epochs=5)
+    rc.network_agrees = lambda trainer: True
+    trainer.fit(module, datamodule=dm)
+    assert rc.hold_epochs == 1
+    second = [s for s in rec.seen if s["epoch"] == 1][0]
+    expected = functools.partial(kmeans, n_init=2)(second["bank"], 2, seed=0)
+    assert np.array_equal(second["callback_assign"], expected)  # re-clustered from g
+
+
+def test_network_agrees_compares_the_banks_own_clusters():
+    rc = ReclusterCallback(2, functools.partial(kmeans, n_init=2))
+    rc.bank = np.r_[np.tile([1.0, 0.0], (5, 1)), np.tile([0.0, 1.0], (5, 1))]
+    rc.bank += np.random.default_rng(0).normal(0, 0.01, rc.bank.shape)
+    rc.assignments = np.repeat([1, 0], 5)  # the same partition, other cluster ids
+    assert rc.network_agrees()
+    rc.assignments = np.tile([0, 1], 5)
+    assert not rc.network_agrees()
 
 
 def test_descriptor_init_needs_a_descriptor():

@@ -6,10 +6,12 @@ import json
 import math
 
 import pytest
-from conftest import CONF, MODELNET, TINY, TINY_SYNTHETIC, compose_config
+from conftest import CONF, ROOT, TINY, TINY_SYNTHETIC, compose_config
 from hydra.utils import instantiate
 
 from distinct.train import train
+
+FIXTURES = ROOT / "tests" / "data"
 
 
 def options(group: str) -> list[str]:
@@ -21,10 +23,10 @@ DATA_OVERRIDES = {
     "airplanes_two": TINY_SYNTHETIC,
     "tails": TINY_SYNTHETIC,
     "synthetic_mix": TINY_SYNTHETIC,
-    "modelnet10": ["data.max_shapes=10", "data.num_clusters=3"],
-    "h5": [f"data.path={MODELNET}/test.h5", "data.max_shapes=10", "data.num_clusters=10"],
-    "meshes": [f"data.root={MODELNET}/meshes", "data.split=train", "data.max_shapes=10",
-               "data.pool_size=256", "data.num_clusters=3"],
+    # the tiny fixtures of tests/data (tests/data/make_fixtures.py): no real data needed
+    "modelnet10": [f"paths.data_dir={FIXTURES}", "data.max_shapes=10", "data.num_clusters=3"],
+    "h5": [f"data.path={FIXTURES}/modelnet10/test.h5", "data.num_clusters=4"],
+    "meshes": [f"data.root={FIXTURES}/meshes", "data.pool_size=256", "data.num_clusters=3"],
 }
 
 
@@ -60,13 +62,8 @@ def run_one_step(tmp_path, overrides):
     return cfg, metrics
 
 
-REAL_DATA = {"modelnet10", "h5", "meshes"}  # read ../shared/data/modelnet10
-
-
 @pytest.mark.parametrize("name", sorted(DATA_OVERRIDES))
-def test_data_options_train(tmp_path, name, monkeypatch, request):
-    if name in REAL_DATA:
-        request.getfixturevalue("modelnet10")  # skips when ../shared/data is absent
+def test_data_options_train(tmp_path, name, monkeypatch):
     monkeypatch.setenv("HOME", str(tmp_path))  # mesh cache under a throwaway home
     cfg, metrics = run_one_step(tmp_path, [f"data={name}", *DATA_OVERRIDES[name]])
     if name in ("airplanes", "tails", "synthetic_mix", "airplanes_two"):

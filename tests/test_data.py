@@ -1,13 +1,12 @@
 import numpy as np
 import pytest
 import torch
+from conftest import MODELNET
 
 from distinct.data.augment import Augmentation, NoAugmentation, euler_rotation
 from distinct.data.datamodule import ShapeDataModule
 from distinct.data.sources import ShapeCollection, load_h5, normalize_unit_sphere
 from distinct.data.triplets import FixedSampleDataset, NegativeSampler, TripletDataset
-
-MODELNET = "../shared/data/modelnet10"
 
 
 def toy_collection(num_shapes=12, pool=64, seed=0):

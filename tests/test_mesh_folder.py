@@ -3,11 +3,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import MODELNET
 
 import distinct.data.sources as sources
 from distinct.data.sources import load_mesh_folder
 
-MESHES = Path("../shared/data/modelnet10/meshes")
+MESHES = MODELNET / "meshes"
 
 
 @pytest.fixture

@@ -72,8 +72,10 @@ class ReclusterCallback(Callback):
         descriptor: ``descriptor(points (S, P, 3), seed=...) -> (S, D)`` for
             ``init_bank="descriptor"``.
         descriptor_method: the clustering of the descriptor (default: ``method``).
-        hold_epochs: with ``init_bank="descriptor"``, epochs the descriptor's clusters are
-            trained before the bank of g is clustered (the network first learns them).
+        hold_epochs: with ``init_bank="descriptor"``, at most this many epochs the
+            descriptor's clusters are trained before the bank of g is clustered; the hand-over
+            comes earlier once clustering the bank reproduces them (:meth:`network_agrees`),
+            so a partition the network has learnt is not lost to a half-trained bank.
         bank_batch_size: clouds per forward pass during the bank refresh.
         embedding_every_n_epochs: period of the bank PCA image in TensorBoard (0 = never).
         seed: seeds the random bank and the clustering.
@@ -209,6 +211,19 @@ class ReclusterCallback(Callback):
                  ", ".join(f"{k.removeprefix('first_clustering_')} {v:.3f}"
                            for k, v in self.first_clustering.items()))
 
+    def network_agrees(self, trainer: L.Trainer | None = None) -> bool:
+        """Whether clustering the bank of g reproduces the held clusters (NMI >= :data:`STABLE`):
+        the network has learnt them, so handing over to the bank keeps them."""
+        agrees = False
+        if not _distributed(trainer) or trainer.is_global_zero:
+            from sklearn.metrics import normalized_mutual_info_score
+
+            own = self.method(self.bank, self.num_clusters, seed=self.seed)
+            agrees = bool(normalized_mutual_info_score(self.assignments, own) >= STABLE)
+        if _distributed(trainer):
+            agrees = trainer.strategy.broadcast(agrees, src=0)
+        return agrees
+
     def _dump(self, trainer: L.Trainer, tag: str) -> None:
         if not self.dump_rank_state:
             return
@@ -270,6 +285,10 @@ class ReclusterCallback(Callback):
         dm = trainer.datamodule
         dm.train_set.set_epoch(trainer.current_epoch)
         held = trainer.current_epoch < self.hold_epochs and self.assignments is not None
+        if held and trainer.current_epoch > 0 and self.network_agrees(trainer):
+            log.info("epoch %d: the bank's own clusters reproduce the first clustering: "
+                     "re-clustering from g from now on", trainer.current_epoch)
+            self.hold_epochs, held = trainer.current_epoch, False
         if self.assignments is None or (not held and
                                         trainer.current_epoch % self.every_n_epochs == 0):
             self.recluster(pl_module, trainer)

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from distinct.optim import lightning_optimizers
+from distinct.optim import lightning_optimizers, run_steps
 
 CHECKPOINT_KEY = "distinct"
 CHECKPOINT_FORMAT = 1
@@ -109,4 +109,4 @@ class DistinctModule(L.LightningModule):
 
     def configure_optimizers(self) -> dict:
         return lightning_optimizers(self.parameters(), self.optimizer_factory,
-                                    self.scheduler_factory)
+                                    self.scheduler_factory, total_steps=run_steps(self))

@@ -4,8 +4,9 @@ defaults:
   - scoring: geometric_contrast  # d of the report (metrics.json, distinctiveness*.npz),
                            # stored in last.ckpt so predict.py, evaluate.py and the apps score
                            # the same; real-data configs override it (conf/scoring/)
-  - data: airplanes
   - backbone: pointcnn          # the paper's network (X-Conv encoder + interpolation decoder)
+  - scheduler: staircase   # the authors' learning-rate decay (conf/scheduler/)
+  - data: airplanes        # after the groups a data config may override (data/meshes.yaml)
   - attention: cbam
   - loss: joint
   - cluster: spectral       # the bank's clustering method; callbacks/recluster.yaml runs it
@@ -26,14 +27,6 @@ optim:                     # Adam lr 0.01, beta (L2 weight decay) 1e-5, as the a
   _partial_: true
   lr: 0.01
   weight_decay: 1.0e-5
-
-scheduler:                 # x0.7 every 200k samples (staircase), floored at 1e-5
-  _target_: distinct.optim.staircase_exponential_decay
-  _partial_: true
-  samples_per_step: ${data.batch_size}
-  decay_samples: 200000
-  decay_rate: 0.7
-  min_lr: 1.0e-5
 
 report:
   contrast_reference_shapes: 64  # training pools the contrast compares with, balanced over clusters

@@ -15,7 +15,8 @@ recluster:
   descriptor_method:       # and its clustering
     _target_: distinct.clustering.agglomerative
     _partial_: true
-  hold_epochs: 5           # epochs the first clustering is trained before the bank's own
+  hold_epochs: 10          # at most this many epochs the first clusters are trained before
+                           # the bank of g takes over (earlier once the bank reproduces them)
   bank_batch_size: 64
   embedding_every_n_epochs: 5
   seed: ${seed}

@@ -1,6 +1,10 @@
 # A folder of meshes (OFF/OBJ/PLY/STL/GLB), any depth: python train.py data=meshes data.root=...
 defaults:
   - override /scoring@_global_.scoring: network_contrast  # real shapes: the measured best d (docs/RESULTS.md)
+  # a user's folder: the backbone that finds types differing in small parts, and a learning
+  # rate that decays over the run so the clusters settle (docs/RESULTS.md, "Your own collection")
+  - override /backbone@_global_.backbone: pointnet2_local
+  - override /scheduler@_global_.scheduler: run_decay
   - _self_
 _target_: distinct.data.datamodule.ShapeDataModule
 name: meshes
@@ -13,6 +17,7 @@ cache_dir: ~/.cache/distinct/meshes   # samples keyed by file content: a rerun d
 strict: false              # true: a broken mesh is an error instead of a skipped file
 max_shapes: null
 num_points: 1024
+max_epochs: 40             # trainer.max_epochs default for this data
 batch_size: 16
 num_workers: 0
 num_classes: 40            # only used by loss=supervised
