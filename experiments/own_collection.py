@@ -16,7 +16,7 @@ folder's seed in the unit-sphere frame (the frame ``data=meshes`` puts every fil
 
     python experiments/own_collection.py                                  # 4 folders x seeds 0-2
     python experiments/own_collection.py --families tails --seeds 0 --label so3 \\
-        --overrides data.augmentation.rotation=so3 cluster.init_bank=random
+        --overrides data.augmentation.rotation=so3 callbacks.recluster.init_bank=random
     python experiments/own_collection.py --csv docs/results/own_collection.csv --append
 
 One row per (family, seed) to ``--csv`` with the machine and wall time of the training.

@@ -174,7 +174,7 @@ def test_last_checkpoint_is_written_every_epoch(tmp_path, monkeypatch):
     assert seen == [False, True]
 
 
-def test_keep_only_last_false_keeps_every_epoch(tmp_path):
+def test_keep_all_keeps_every_epoch(tmp_path):
     train(compose_config([*TINY, *TINY_SYNTHETIC, "trainer.max_epochs=2",
                           "callbacks.checkpoint.keep_all=true"], tmp_path))
     names = sorted(p.name for p in (tmp_path / "checkpoints").glob("*.ckpt"))
