@@ -80,10 +80,14 @@ def test_ddp_cpu_two_ranks_agree_with_one_process(tmp_path):
             assert np.array_equal(r0[key], r1[key]), (tag, key)
     # the clusters used in epoch 1 / reported at the end are what one process computes from
     # the complete bank of the epoch before
+    # (epoch 1 may still train the descriptor's first clusters: init_bank=descriptor holds
+    # them until the bank's own clustering reproduces them)
     for bank_tag, assign_tag in (("epoch0", "epoch1"), ("final", "final")):
         bank = states[bank_tag][0]["bank"]
         single = recluster.method(bank, recluster.num_clusters, seed=recluster.seed)
-        assert np.array_equal(single, states[assign_tag][0]["assignments"]), assign_tag
+        used = states[assign_tag][0]["assignments"]
+        held = assign_tag == "epoch1" and np.array_equal(used, states["epoch0"][0]["assignments"])
+        assert held or np.array_equal(single, used), assign_tag
 
     # the final bank = one process's eval pass over all shapes with the checkpoint's weights
     final = state(0, "final")

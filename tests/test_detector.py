@@ -16,7 +16,9 @@ from distinct.train import train
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    cfg = compose_config([*TINY, *TINY_SYNTHETIC], out)
+    # a random first bank: after one step the descriptor's run has near-identical centroids
+    # (every g of a barely trained net points the same way), whose ties the swap test breaks
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "callbacks.recluster.init_bank=random"], out)
     train(cfg)
     return out / "checkpoints" / "last.ckpt"
 
