@@ -128,7 +128,11 @@ def test_gt_fne_fpe_and_clusters_tasks(checkpoints, tmp_path):
 
 
 def test_distinct_fps_provider_is_fps_at_strength_zero(checkpoints):
-    from distinct.evaluation.importance import DistinctFPSImportance, FPSImportance
+    from distinct.evaluation.importance import (
+        DistinctFPSImportance,
+        DistinctImportance,
+        FPSImportance,
+    )
 
     rng = np.random.default_rng(0)
     points = rng.uniform(-1, 1, (3, 300, 3)).astype(np.float32)
@@ -139,7 +143,7 @@ def test_distinct_fps_provider_is_fps_at_strength_zero(checkpoints):
                                    d_rule="network")
     imp = strong(points, seed=4)
     assert ((imp > 0).sum(1) == 100).all() and strong.rule == "top" and strong.seeded
-    d = strong.detector.predict_batch(points)["d"]
+    d = DistinctImportance(checkpoints["a"], d_rule="network").score(points, None, 4)
     first32 = np.argsort(-imp, axis=1)[:, :32]
     # weighting by d pulls the first samples toward high d (vs plain FPS from the same start)
     assert np.take_along_axis(d, first32, 1).mean() > \

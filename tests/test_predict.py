@@ -46,7 +46,9 @@ TOILET = _first_test_mesh("toilet")
 @pytest.fixture(scope="module")
 def ckpt(tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
-    train(compose_config([*TINY, *TINY_SYNTHETIC], out))
+    # a random first bank, as tests/test_detector.py: distinct centroids after one step, so
+    # the samplings of one shape pick its cluster the same way
+    train(compose_config([*TINY, *TINY_SYNTHETIC, "callbacks.recluster.init_bank=random"], out))
     return out / "checkpoints" / "last.ckpt"
 
 

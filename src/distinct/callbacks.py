@@ -333,7 +333,10 @@ class ReclusterCallback(Callback):
         def as_t(a):
             return (None if a is None else torch.from_numpy(np.asarray(a)))
         return {"bank": as_t(self.bank), "assignments": as_t(self.assignments),
-                "centroids": as_t(self.centroids), "num_clusters": self.num_clusters}
+                "centroids": as_t(self.centroids), "num_clusters": self.num_clusters,
+                "previous_assignments": as_t(self.previous_assignments),
+                "hold_epochs": self.hold_epochs,
+                "first_clustering": {k: float(v) for k, v in self.first_clustering.items()}}
 
     def load_state_dict(self, state_dict: dict) -> None:
         def as_np(t):
@@ -344,6 +347,10 @@ class ReclusterCallback(Callback):
         self.bank = as_np(state_dict["bank"])
         self.assignments = as_np(state_dict["assignments"])
         self.centroids = as_np(state_dict["centroids"])
+        # a resumed run keeps the hand-over point and reports the same first clustering
+        self.previous_assignments = as_np(state_dict.get("previous_assignments"))
+        self.hold_epochs = int(state_dict.get("hold_epochs", self.hold_epochs))
+        self.first_clustering = dict(state_dict.get("first_clustering", {}))
 
 
 def run_checkpoint(dirpath: str | Path, every_n_epochs: int = 1,
