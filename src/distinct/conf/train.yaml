@@ -6,11 +6,11 @@ defaults:
                            # the same; real-data configs override it (conf/scoring/)
   - backbone: pointcnn          # the paper's network (X-Conv encoder + interpolation decoder)
   - scheduler: staircase   # the authors' learning-rate decay (conf/scheduler/)
+  - callbacks: default
   - data: airplanes        # after the groups a data config may override (data/meshes.yaml)
   - attention: cbam
   - loss: joint
   - cluster: spectral       # the bank's clustering method; callbacks/recluster.yaml runs it
-  - callbacks: default
   - trainer: default
   - logger: tensorboard
   - bn_schedule: null       # bn_schedule=code: the code's BatchNorm momentum 0.5 -> 0.01

@@ -4,8 +4,9 @@ recluster:
   num_clusters: ${data.num_clusters}
   method: ${cluster}
   every_n_epochs: 1
-  init_bank: descriptor    # descriptor (first clusters from occupancy grids) | random (the
-                           # code: random unit vectors) | network (g of the untrained network)
+  init_bank: random        # random (the code: random unit vectors) | descriptor (first
+                           # clusters from occupancy grids; data=meshes) | network (g of the
+                           # untrained network)
   descriptor:              # init_bank=descriptor: training-free embedding of the pools
     _target_: distinct.descriptors.occupancy_embedding
     _partial_: true

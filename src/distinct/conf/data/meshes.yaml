@@ -5,6 +5,7 @@ defaults:
   # rate that decays over the run so the clusters settle (docs/RESULTS.md, "Your own collection")
   - override /backbone@_global_.backbone: pointnet2_local
   - override /scheduler@_global_.scheduler: run_decay
+  - override /callbacks@_global_.callbacks: meshes
   - _self_
 _target_: distinct.data.datamodule.ShapeDataModule
 name: meshes

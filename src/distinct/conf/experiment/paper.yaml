@@ -21,5 +21,3 @@ separate_passes: true
 callbacks:
   checkpoint:
     every_n_epochs: 50
-  recluster:
-    init_bank: random        # the code's random unit vectors
