@@ -1,4 +1,4 @@
-"""Issue 23: does a default ``data=meshes`` run find the types of a user's folder?
+"""Does a default ``data=meshes`` run find the types of a user's folder?
 
 Writes folders of procedural meshes with :func:`distinct.data.synthetic.write_mesh_folder`
 (``<root>/<family>/train``: 100 meshes, generator seed 0; ``heldout``: 40, seed 1000; files
@@ -39,6 +39,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 FAMILIES = ("airplanes", "airplanes_two", "tails", "synthetic_mix")
 TRAIN_SHAPES, HELDOUT_SHAPES, HELDOUT_SEED = 100, 40, 1000
+# the run's metrics.json keys each row carries
+METRIC_KEYS = ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "cluster_sizes",
+               "clustered", "first_clustering_nmi", "d_rule", "d_seed_stability")
 
 
 def cpu_name() -> str:
@@ -102,10 +105,7 @@ def run(family: str, seed: int, root: Path, runs: Path, label: str,
     metrics_path = run_dir / "metrics.json"
     if proc.returncode == 0 and metrics_path.exists():
         m = json.loads(metrics_path.read_text())
-        for key in ("epochs", "nmi", "cluster_silhouette", "cluster_stability",
-                    "cluster_sizes", "clustered", "first_clustering_nmi", "d_rule",
-                    "d_seed_stability"):
-            row[key] = m.get(key)
+        row.update({key: m.get(key) for key in METRIC_KEYS})
         row.update(held_out_auroc(run_dir / "checkpoints" / "last.ckpt", family))
     return row
 
@@ -116,9 +116,7 @@ def rescore(family: str, seed: int, runs: Path, label: str) -> dict:
     m = json.loads((run_dir / "metrics.json").read_text())
     row = {"label": label, "family": family, "seed": seed, "wall_s": m.get("wall_time_s"),
            "cpu": cpu_name(), "cores": os.cpu_count()}
-    for key in ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "cluster_sizes",
-                "clustered", "first_clustering_nmi", "d_rule", "d_seed_stability"):
-        row[key] = m.get(key)
+    row.update({key: m.get(key) for key in METRIC_KEYS})
     row.update(held_out_auroc(run_dir / "checkpoints" / "last.ckpt", family))
     return row
 
