@@ -12,10 +12,17 @@ process; the resource module's children maximum where GNU time is missing).
     python experiments/readme_commands.py --list
     python experiments/readme_commands.py --checkpoint <last.ckpt> --only app=views
     python experiments/readme_commands.py --checkpoint <last.ckpt> --all   # hours
+    python experiments/readme_commands.py --all --time-limit 600   # each long training <= 10 min
     python experiments/readme_commands.py ... --label "with embreex" --append
 
 Without ``--all``, commands that train for long (ModelNet10, the paper's setting, GPUs,
 DDP, SLURM, sweeps, other backbones: an hour or more on a 2-core CPU) are listed as skipped.
+``--time-limit S`` stops each long training after S seconds (SIGINT to its process group, as
+Ctrl-C: Lightning shuts down and GNU time still reports the peak RSS); for a training the
+row then gives the epochs it finished and the full run's wall time projected from their mean
+epoch time (the ``epoch e/N | ... | 12.3s`` lines of its log). Commands that need hardware or
+services the machine lacks (a CUDA GPU, SLURM's ``sbatch``, a preload library) are listed
+with what they need instead of failing.
 Without ``--checkpoint`` the README's default ``python train.py`` runs first and its
 ``last.ckpt`` is used. The table goes to ``docs/readme_commands.md`` (``--append``: a new
 section under the existing ones) with the machine: CPU model, ISA flags, cores, memory,
@@ -32,6 +39,7 @@ import re
 import resource
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -80,6 +88,53 @@ def machine() -> dict:
             "python": platform.python_version()}
 
 
+EPOCH_LINE = re.compile(r"epoch (\d+)/(\d+) \|.*\| ([\d.]+)s\s*$", re.M)
+# Lightning's rich progress bar: "Epoch 0/49 ━━━ 2/4 0:00:10 • 0:00:05" (elapsed • left)
+PROGRESS_BAR = re.compile(r"Epoch (\d+)/(\d+)\D+?(\d+)/(\d+) (\d+):(\d+):(\d+) • "
+                          r"(\d+):(\d+):(\d+)")
+
+
+def missing_hardware(line: str) -> str | None:
+    """What the command needs that this machine lacks, or None."""
+    if "hydra/launcher=slurm" in line and shutil.which("sbatch") is None:
+        return "needs a SLURM cluster (no sbatch here)"
+    if re.search(r"trainer=(gpu|ddp)(\s|$)", line):
+        import torch
+
+        if not torch.cuda.is_available():
+            return "needs a CUDA GPU (none here)"
+    return None
+
+
+def training_progress(log: Path) -> dict:
+    """Epochs a training finished (from its log), their mean time, the run's epoch count."""
+    text = log.read_text(errors="replace").replace("\r", "\n") if log.exists() else ""
+    found = EPOCH_LINE.findall(text)
+    if not found:  # stopped inside the first epoch: its progress bar's elapsed + left time
+        bars = PROGRESS_BAR.findall(text)
+        if not bars:
+            return {}
+        last = [int(x) for x in bars[-1]]
+        seconds = (last[4] + last[7]) * 3600 + (last[5] + last[8]) * 60 + last[6] + last[9]
+        return {"epochs_done": last[0], "epochs_total": last[1] + 1, "epoch_s": seconds,
+                "estimated": f"from the progress bar, {last[2]}/{last[3]} steps"}
+    done, total = int(found[-1][0]), int(found[-1][1])
+    times = [float(t) for _, _, t in found]
+    return {"epochs_done": done, "epochs_total": total,
+            "epoch_s": round(sum(times) / len(times), 1)}
+
+
+def sweep_jobs(argv: list[str]) -> int:
+    """Jobs of a Hydra multirun: the product of its comma-separated value lists."""
+    jobs = 1
+    for a in argv:
+        key, _, value = a.partition("=")
+        if value and "," in value and not value.startswith(("[", "{", "(")) and \
+                not key.startswith("hydra."):
+            jobs *= len(value.split(","))
+    return jobs
+
+
 def fill(cmd: Command, args, previous: dict) -> tuple[list[str], str | None]:
     """argv of the command with placeholders filled, or (None-ish, why it cannot run)."""
     line = " ".join(shlex.quote(a) for a in cmd.args if not a.startswith(("hydra.run.dir=",
@@ -104,16 +159,28 @@ def fill(cmd: Command, args, previous: dict) -> tuple[list[str], str | None]:
     return shlex.split(line), None
 
 
-def run_one(argv: list[str], env: dict, log: Path) -> dict:
-    """Run under GNU time; wall seconds, peak RSS (MB) and the exit code."""
+def run_one(argv: list[str], env: dict, log: Path, time_limit: float | None = None) -> dict:
+    """Run under GNU time; wall seconds, peak RSS (MB), the exit code and whether it was
+    stopped at ``time_limit`` seconds."""
     gnu_time = shutil.which("time") if Path("/usr/bin/time").exists() else None
     stats = log.with_suffix(".time")
     full = ["/usr/bin/time", "-v", "-o", str(stats), *argv] if gnu_time else argv
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     t0 = time.perf_counter()
+    stopped = False
     with open(log, "w") as out:
-        proc = subprocess.run(full, cwd=ROOT, env={**os.environ, **env}, stdout=out,
-                              stderr=subprocess.STDOUT)
+        proc = subprocess.Popen(full, cwd=ROOT, env={**os.environ, **env}, stdout=out,
+                                stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            proc.wait(timeout=time_limit)
+        except subprocess.TimeoutExpired:
+            stopped = True  # Ctrl-C: GNU time ignores it and reports after its child exits
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(timeout=120)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
     wall = time.perf_counter() - t0
     rss = None
     if gnu_time and stats.exists():
@@ -123,7 +190,7 @@ def run_one(argv: list[str], env: dict, log: Path) -> dict:
         after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
         rss = after / 1024 if after > before else None
     return {"wall_s": round(wall, 1), "peak_rss_mb": None if rss is None else round(rss),
-            "rc": proc.returncode}
+            "rc": proc.returncode, "stopped": stopped}
 
 
 def main() -> None:
@@ -133,6 +200,8 @@ def main() -> None:
     ap.add_argument("--modelnet-checkpoint", help="a data=modelnet10 run's last.ckpt")
     ap.add_argument("--only", nargs="*", default=[], help="substrings of the commands to run")
     ap.add_argument("--all", action="store_true", help="also the long commands")
+    ap.add_argument("--time-limit", type=float, default=None,
+                    help="stop each long training after this many seconds (with --all)")
     ap.add_argument("--list", action="store_true", help="print the commands and exit")
     ap.add_argument("--runs-dir", type=Path, default=Path("~/.cache/distinct-runs/readme"))
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "readme_commands.md")
@@ -162,8 +231,14 @@ def main() -> None:
             row.update(status="not timed (a server); its --logdir is where the runs go")
             rows.append(row)
             continue
-        if LONG.search(cmd.line) and not args.all:
+        long_command = bool(LONG.search(cmd.line))
+        if long_command and not args.all:
             row.update(status="skipped (long; --all)")
+            rows.append(row)
+            continue
+        lacking = missing_hardware(cmd.line)
+        if lacking:
+            row.update(status=f"not run: {lacking}")
             rows.append(row)
             continue
         if cmd.env.get("LD_PRELOAD") and not Path(cmd.env["LD_PRELOAD"]).exists():
@@ -180,8 +255,25 @@ def main() -> None:
         argv = [*argv, f"hydra.{'sweep' if multirun else 'run'}.dir={run_dir}"]
         script = [sys.executable, str(ROOT / SCRIPT_FILES[cmd.script])]
         print(f"[{n:02d}] {cmd.line}", flush=True)
-        result = run_one([*script, *argv], cmd.env, runs / f"{n:02d}.log")
-        row.update(result, status="ok" if result["rc"] == 0 else f"failed (rc {result['rc']})")
+        log = runs / f"{n:02d}.log"
+        result = run_one([*script, *argv], cmd.env, log,
+                         args.time_limit if long_command and cmd.script == "train" else None)
+        if result["stopped"]:
+            row.update(result, status=f"stopped at {args.time_limit:.0f} s")
+            progress = training_progress(log)
+            if progress:
+                jobs = sweep_jobs(argv) if multirun else 1
+                projected = progress["epoch_s"] * progress["epochs_total"] * jobs / 60
+                row["note"] = (f"{progress['epochs_done']} of {progress['epochs_total']} epochs "
+                               f"(mean {progress['epoch_s']} s) of the "
+                               f"{'last job started' if multirun else 'run'}; full "
+                               f"{'sweep (' + str(jobs) + ' jobs)' if multirun else 'run'} "
+                               f"projected {projected:.0f} min"
+                               + (f" ({progress['estimated']})" if "estimated" in progress
+                                  else ""))
+        else:
+            row.update(result, status="ok" if result["rc"] == 0 else
+                       f"failed (rc {result['rc']})")
         rows.append(row)
         print(f"     {row['status']}: {result['wall_s']} s, {result['peak_rss_mb']} MB", flush=True)
         if default_train and result["rc"] == 0 and args.checkpoint is None:

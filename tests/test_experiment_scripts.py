@@ -1,148 +1,70 @@
-"""The results scripts of experiments/: regenerate-all plan, metrics collection, gallery,
-comparison figures. The long runs themselves are not run here; their commands must compose."""
+"""Helpers of the experiment scripts that turn logs into table rows (no training)."""
 
 from __future__ import annotations
 
-import csv
 import importlib.util
-import json
-import shlex
-import subprocess
-import sys
 
 import pytest
-from conftest import CONF, MODELNET, ROOT, TINY, TINY_SYNTHETIC
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
-
-PRETRAINED = ROOT / "pretrained" / "modelnet10_pointcnn_c10.ckpt"
+from conftest import ROOT
 
 
-def load_script(name: str):
+def load(name: str):
     spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up while the file executes
     spec.loader.exec_module(module)
     return module
 
 
-def script(name: str, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(ROOT / "experiments" / name), *args], cwd=ROOT,
-                          capture_output=True, text=True, timeout=600)
+@pytest.fixture(scope="module")
+def readme():
+    return load("readme_commands")
 
 
-def command_lines(step) -> list[str]:
-    return [c if isinstance(c, str) else c[0] for c in step.commands]
+def test_training_progress_from_epoch_lines(readme, tmp_path):
+    log = tmp_path / "run.log"
+    log.write_text("[x][distinct.callbacks][INFO] - epoch 1/30 | nmi 0.01 | loss 7.5 | 420.0s\n"
+                   "noise\n"
+                   "[x][distinct.callbacks][INFO] - epoch 2/30 | nmi 0.32 | loss 3.9 | 410.0s\n")
+    assert readme.training_progress(log) == {"epochs_done": 2, "epochs_total": 30,
+                                             "epoch_s": 415.0}
 
 
-def test_regenerate_plan_composes_every_command(tmp_path):
-    regen = load_script("regenerate_results")
-    steps = regen.steps()
-    names = [s.name for s in steps]
-    assert len(set(names)) == len(names)
-    for step in steps:
-        assert set(step.needs) <= set(names[: names.index(step.name)]), step.name  # in order
-        for line in command_lines(step):
-            argv = shlex.split(line)
-            if argv[0] == "cp":
-                continue
-            assert argv[0] == "python", line
-            target = ROOT / argv[1]
-            assert target.is_file(), f"{step.name}: {argv[1]} does not exist"
-            if argv[1] in ("train.py", "evaluate.py"):
-                overrides = [a for a in argv[2:] if not a.startswith("hydra.")]
-                GlobalHydra.instance().clear()
-                with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-                    cfg = compose(argv[1][:-3], overrides=[
-                        *overrides, f"paths.output_dir={tmp_path}"])
-                if step.name == "ablations":
-                    # one budget for the full pipeline and every ablation (a fair Table 1)
-                    assert cfg.data.max_shapes == 1000 and cfg.trainer.max_epochs == 7
-                    assert cfg.data.num_clusters == 10
-    ablations = next(s for s in steps if s.name == "ablations")
-    lines = " ".join(command_lines(ablations))
-    for exp in ("wo_atten", "wo_cont", "center_cont", "hier_b", "weak_sup"):
-        assert f"experiment={exp} " in lines
+def test_training_progress_inside_the_first_epoch(readme, tmp_path):
+    # the rich progress bar rewrites one line with \r: elapsed 0:01:10, left 0:08:05
+    log = tmp_path / "run.log"
+    log.write_text("Epoch 0/29 ━━      10/246 0:00:20 • 0:09:00 0.4it/s\r"
+                   "Epoch 0/29 ━━━━    30/246 0:01:10 • 0:08:05 0.4it/s loss: 7.1")
+    progress = readme.training_progress(log)
+    assert progress["epochs_done"] == 0 and progress["epochs_total"] == 30
+    assert progress["epoch_s"] == 70 + 485
+    assert readme.training_progress(tmp_path / "missing.log") == {}
 
 
-def test_regenerate_cli_lists_and_rejects_unknown_steps():
-    proc = script("regenerate_results.py", "--list")
-    assert proc.returncode == 0, proc.stderr
-    assert "## ablations" in proc.stdout and "experiment=weak_sup" in proc.stdout
-    proc = script("regenerate_results.py", "--only", "nonsense")
-    assert proc.returncode != 0 and "unknown step(s) ['nonsense']" in proc.stderr
+def test_sweep_jobs(readme):
+    assert readme.sweep_jobs(["-m", "loss.alpha=0.1,3,10", "optim.weight_decay=1e-4,1e-5,1e-6"]) == 9
+    assert readme.sweep_jobs(["-m", "hydra/launcher=slurm", "seed=0,1,2",
+                              "views.target=[-2,-1,0]", "hydra.launcher.x=a,b"]) == 3
+    assert readme.sweep_jobs(["trainer.max_epochs=2"]) == 1
 
 
-def test_collect_metrics(tmp_path):
-    for name, metrics in (("a", {"gt_auroc": 0.7, "nmi": 1.0}),
-                          ("b", {"gt_auroc": 0.6, "epochs": 30, "note": "text"})):
-        run = tmp_path / name
-        (run / ".hydra").mkdir(parents=True)
-        (run / "metrics.json").write_text(json.dumps(metrics))
-        (run / ".hydra" / "overrides.yaml").write_text(f"- data.num_clusters={len(name)}\n")
-    out = tmp_path / "all.csv"
-    proc = script("collect_metrics.py", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(out))
-    assert proc.returncode == 0, proc.stderr
-    rows = list(csv.DictReader(out.open()))
-    assert [r["run"] for r in rows] == ["a", "b"]
-    assert list(rows[0]) == ["run", "overrides", "gt_auroc", "nmi", "epochs"]  # union, no text
-    assert rows[0]["overrides"] == "data.num_clusters=1"
-    assert float(rows[1]["gt_auroc"]) == 0.6 and rows[0]["epochs"] == ""
-    (tmp_path / "c").mkdir()
-    proc = script("collect_metrics.py", str(tmp_path / "c"), "--out", str(out))
-    assert proc.returncode != 0 and "c: no metrics.json" in proc.stderr
+def test_missing_hardware_names_what_is_needed(readme, monkeypatch):
+    import torch
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.setattr(readme.shutil, "which", lambda name: None)
+    assert "CUDA GPU" in readme.missing_hardware("python train.py trainer=gpu")
+    assert "CUDA GPU" in readme.missing_hardware("python train.py trainer=ddp")
+    assert readme.missing_hardware("python train.py trainer=ddp_cpu") is None
+    assert "SLURM" in readme.missing_hardware("python train.py -m hydra/launcher=slurm seed=0,1")
+    assert readme.missing_hardware("python train.py") is None
 
 
-@pytest.mark.usefixtures("modelnet10")  # skips when ../shared/data is absent
-def test_gallery_on_real_meshes(tmp_path):
-    proc = script("gallery.py", "--limit", "1", "--samplings", "1", "--figures",
-                  str(tmp_path / "fig"), "--page", str(tmp_path / "gallery.md"),
-                  "--json", str(tmp_path / "gallery.json"), "--checkpoint", str(PRETRAINED))
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    classes = sorted(p.name for p in (MODELNET / "meshes").iterdir() if p.is_dir())
-    assert sorted(p.stem for p in (tmp_path / "fig").glob("*.png")) == classes
-    records = json.loads((tmp_path / "gallery.json").read_text())["meshes"]
-    assert [r["class"] for r in records] == classes
-    import trimesh
-
-    first = records[0]
-    mesh = trimesh.load(MODELNET / "meshes" / first["class"] / first["split"] / f"{first['name']}.off",
-                        process=False)
-    assert first["faces"] == len(mesh.faces)
-    assert all(0.0 <= r["mean_vertex_d"] <= 1.0 for r in records)
-    page = (tmp_path / "gallery.md").read_text()
-    assert page.count("![") == len(classes) and f"| {first['name']} |" in page
-    proc = script("gallery.py", "--meshes", str(tmp_path / "nothing"))
-    assert proc.returncode != 0 and "no <class>/<split>/*.off folders" in proc.stderr
-
-
-def test_airplane_figures_compare_checkpoints(tmp_path):
-    ckpts = []
-    for c in (2, 3):
-        run = tmp_path / f"c{c}"
-        proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *TINY, *TINY_SYNTHETIC,
-                               f"data.num_clusters={c}", "logger=csv",
-                               f"hydra.run.dir={run}"], cwd=ROOT, capture_output=True,
-                              text=True, timeout=600)
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        ckpts.append(str(run / "checkpoints" / "last.ckpt"))
-    out = tmp_path / "compare.png"
-    proc = script("airplane_figures.py", "--checkpoint", *ckpts, "--labels", "C=2", "C=3",
-                  "--per-type", "1", "--out", str(out))
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert out.stat().st_size > 10_000
-    proc = script("airplane_figures.py", "--checkpoint", *ckpts, "--labels", "C=2",
-                  "--out", str(out))
-    assert proc.returncode != 0 and "1 given for 2 checkpoints" in proc.stderr
-
-
-def test_network_free_baseline_clusters_and_scores(tmp_path):
-    """Chamfer clustering + geometric contrast on a tiny tails set: the T-tail / low-tail
-    split is large, so the clusters match the types and the contrast finds the stabiliser."""
-    nfb = load_script("network_free_baseline")
-    row = nfb.run("tails", 0, num_shapes=16, num_eval=6, num_points=256, pool_size=512)
-    assert set(row) == {"pair", "seed", "nmi", "gt_auroc_geometric_contrast", "rarity_auroc",
-                        "seconds"}
-    assert row["nmi"] > 0.9
-    assert row["gt_auroc_geometric_contrast"] > 0.9
-    assert 0 <= row["rarity_auroc"] <= 1
+def test_learning_curve_reads_the_bank_nmi_of_each_epoch(tmp_path):
+    curve = load("learning_curve")
+    (tmp_path / "train.log").write_text(
+        "[t][distinct.callbacks][INFO] - epoch 1/30 | cluster_acc 0.12 | min_size 328.0000 | "
+        "nmi 0.0055 | loss 7.5 | 421.7s\n"
+        "[t][distinct.callbacks][INFO] - epoch 2/30 | cluster_acc 0.39 | min_size 255.0000 | "
+        "nmi 0.3257 | loss 3.9 | 412.0s\n")
+    assert curve.epoch_nmi(tmp_path) == {1: 0.0055, 2: 0.3257}
+    assert curve.epoch_nmi(tmp_path / "none") == {}

@@ -85,3 +85,33 @@ def test_every_entry_point_gives_the_same_d(run, tmp_path):
     np.testing.assert_allclose(provider.score(cloud[None], None, 0)[0], want, atol=1e-5)
     # the applications' point scorer
     np.testing.assert_allclose(predict_points(det, cloud), want, atol=1e-5)
+
+
+def test_epoch_checkpoints_score_with_the_run_settings(tmp_path):
+    """A checkpoint written before the end (an epoch's, an interrupted run's last.ckpt)
+    scores with the run's d settings, not the library defaults; the geometric contrast,
+    whose reference clouds only the final file carries, becomes the network rule there."""
+    from distinct.checkpointing import read_checkpoint, read_score_settings
+    from distinct.scoring import ScoreSettings
+
+    train(compose_config([*TINY, *TINY_SYNTHETIC, "scoring=network_contrast",
+                          "scoring.passes=3", "trainer.max_epochs=2",
+                          "trainer.limit_train_batches=1", "callbacks.checkpoint.keep_all=true"],
+                         tmp_path))
+    first = read_score_settings(read_checkpoint(tmp_path / "checkpoints" / "epoch000.ckpt"))
+    final = read_score_settings(read_checkpoint(tmp_path / "checkpoints" / "last.ckpt"))
+    assert first == final
+    assert (first.reduce, first.passes, first.smooth_k, first.temperature) == \
+        ("contrast", 3, 64, 0.07)
+    assert first != ScoreSettings()
+
+    out = tmp_path / "geometric"
+    train(compose_config([*TINY, *TINY_SYNTHETIC, "trainer.max_epochs=2",
+                          "trainer.limit_train_batches=1", "callbacks.checkpoint.keep_all=true"],
+                         out))
+    first = read_score_settings(read_checkpoint(out / "checkpoints" / "epoch000.ckpt"))
+    final = read_score_settings(read_checkpoint(out / "checkpoints" / "last.ckpt"))
+    assert final.rule == "geometric_contrast" and first.rule == "network"
+    assert (first.reduce, first.passes, first.smooth_k) == (final.reduce, final.passes,
+                                                            final.smooth_k)
+    Detector.from_checkpoint(out / "checkpoints" / "epoch000.ckpt", device="cpu")

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
-from distinct.module import CHECKPOINT_KEY
+from distinct.module import CHECKPOINT_KEY, SCORING_KEY
 from distinct.scoring import Clustering, ScoreSettings
 
 RESUME_KEYS = ("state_dict", "optimizer_states", "loops", "callbacks")
@@ -292,7 +292,6 @@ def export_inference_checkpoint(src: str | Path, dst: str | Path,
 
 
 CLUSTERING_KEY = "clustering"  # checkpoint["distinct"]["clustering"]: the final clustering
-SCORING_KEY = "scoring"        # checkpoint["distinct"]["scoring"]: the run's ScoreSettings
 
 
 def _array(value: Any, dtype) -> np.ndarray | None:

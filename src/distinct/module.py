@@ -17,6 +17,7 @@ from distinct.optim import lightning_optimizers, run_steps
 
 CHECKPOINT_KEY = "distinct"
 CHECKPOINT_FORMAT = 1
+SCORING_KEY = "scoring"  # checkpoint["distinct"]["scoring"]: the run's ScoreSettings
 _OUTPUT_NAME = {"anchor": "g", "positive": "g_pos", "negative": "g_neg"}
 
 
@@ -67,6 +68,9 @@ class DistinctModule(L.LightningModule):
         self.separate_passes = bool(separate_passes)
         self.centroids: Tensor | None = None
         self.assignments: Tensor | None = None
+        # the run's d settings (ScoreSettings.to_dict()), stored in every checkpoint so an
+        # epoch's or an interrupted run's file scores as the run is configured to
+        self.score_settings: dict | None = None
 
     @property
     def clouds(self) -> tuple[str, ...]:
@@ -106,6 +110,8 @@ class DistinctModule(L.LightningModule):
 
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint[CHECKPOINT_KEY] = {"format": CHECKPOINT_FORMAT, "config": self.config}
+        if self.score_settings is not None:
+            checkpoint[CHECKPOINT_KEY][SCORING_KEY] = dict(self.score_settings)
 
     def configure_optimizers(self) -> dict:
         return lightning_optimizers(self.parameters(), self.optimizer_factory,

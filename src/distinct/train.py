@@ -132,6 +132,16 @@ def final_scorer(cfg: DictConfig, net, recluster, pools: np.ndarray, device) -> 
     return Scorer(net, settings, clustering, device)
 
 
+def checkpoint_score_settings(cfg: DictConfig) -> dict:
+    """The d settings every checkpoint of the run stores until the final one replaces them:
+    ``cfg.scoring``, with the network rule for the geometric contrast, whose clustered
+    reference clouds only the final checkpoint carries."""
+    settings = ScoreSettings.from_dict(OmegaConf.to_container(cfg.scoring, resolve=True))
+    if settings.rule == "geometric_contrast":
+        settings = replace(settings, rule="network")
+    return settings.to_dict()
+
+
 def report_separation(metrics: dict) -> None:
     """Say in the console whether the run found clusters: without them d means nothing."""
     sizes, sil = metrics.get("cluster_sizes"), metrics.get("cluster_silhouette")
@@ -207,6 +217,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
     if recluster is not None:  # None: the classifier
         recluster.check_num_clusters(len(train_set))  # fail before any training
     module = build_module(cfg)
+    if isinstance(module, DistinctModule):
+        module.score_settings = checkpoint_score_settings(cfg)
     num_params = count_parameters(module.net)
     log.info("data: %d training shapes (%s), %d points per cloud; network: %s + %s, "
              "%d parameters (%.3f M)", len(train_set), cfg.data.get("name", "?"),
