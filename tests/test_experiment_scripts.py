@@ -68,3 +68,21 @@ def test_learning_curve_reads_the_bank_nmi_of_each_epoch(tmp_path):
         "nmi 0.3257 | loss 3.9 | 412.0s\n")
     assert curve.epoch_nmi(tmp_path) == {1: 0.0055, 2: 0.3257}
     assert curve.epoch_nmi(tmp_path / "none") == {}
+
+
+def test_d_by_part_means_and_auroc():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    d_by_part = load("d_by_part").d_by_part
+    # two shapes of two types, four points each: parts 0/1; the mask marks part 1
+    held = SimpleNamespace(class_names=["a", "b"], part_names=["body", "engine"],
+                           labels=np.array([0, 1]),
+                           part_ids=np.array([[0, 0, 1, 1], [0, 0, 0, 1]]),
+                           gt_mask=np.array([[0, 0, 1, 1], [0, 0, 0, 1]], dtype=bool))
+    d = np.array([[0.1, 0.3, 0.9, 0.7], [0.8, 0.2, 0.2, 0.1]])
+    rows = d_by_part(d, held)
+    assert rows["a"] == {"auroc": 1.0, "mean_d": {"body": 0.2, "engine": 0.8}}
+    assert rows["b"]["auroc"] == 0.0
+    assert rows["b"]["mean_d"] == {"body": 0.4, "engine": 0.1}
