@@ -12,7 +12,7 @@ import torch.nn.functional as F
 from scipy.spatial import cKDTree
 from torch import Tensor
 
-from distinct.ops import farthest_point_sample, knn
+from distinct.ops import knn
 
 
 def reduce_max(refined: Tensor) -> Tensor:
@@ -75,55 +75,7 @@ def contrast_distinctiveness(refined: Tensor, centroids: Tensor,
     return torch.einsum("bnm,bm->bn", refined, directions[clusters.to(refined.device)])
 
 
-OCCLUSION_PATCHES = 32
-"""Patches each cloud is cut into by ``reduce="occlusion"`` (one network pass per patch)."""
-
-
-@torch.no_grad()
-def occlusion_contrast(net: torch.nn.Module, points: Tensor, g: Tensor, centroids: Tensor,
-                       patches: int = OCCLUSION_PATCHES) -> Tensor:
-    """How much each point's patch holds its shape in each cluster: the drop of the cluster
-    margins when the patch is taken out of the cloud.
-
-    The cloud is cut into ``patches`` cells (the nearest of as many farthest-point centres);
-    for each cell the network sees the cloud without it (the removed points replaced by
-    copies of kept ones, so the size stays N; the copies are left out of the mean that makes
-    g). The score of point i toward cluster c is ``(g - g_without_cell(i)) . (c_c - mean of
-    the others)``: unlike the linear contrast it counts what removing the part does to the
-    features of the points around it, which see it through their neighbourhoods.
-
-    Args:
-        net: the network (eval mode), mapping (B, N, 3) to ``refined`` (B, N, M).
-        points: (B, N, 3) clouds.
-        g: (B, M) their unit shape features.
-        centroids: (C, M) unit cluster centroids, C >= 2.
-        patches: cells per cloud.
-    Returns:
-        (B, N, C) scores toward every cluster.
-    """
-    b, n, _ = points.shape
-    k = max(1, min(int(patches), n - 1))
-    directions = contrast_directions(centroids.to(g))
-    centres = farthest_point_sample(points, k)
-    centre_xyz = torch.gather(points, 1, centres[..., None].expand(-1, -1, 3))
-    cell = torch.cdist(points, centre_xyz).argmin(dim=-1)  # (B, N)
-    positions = torch.arange(n, device=points.device)
-    drops = torch.empty(b, k, directions.shape[0], device=g.device, dtype=g.dtype)
-    for j in range(k):
-        removed = cell == j
-        kept = (~removed).sum(dim=1, keepdim=True).clamp(min=1)  # (B, 1)
-        # kept points first (stable), then copies of them in the removed points' places
-        order = torch.sort(removed.to(torch.int8), dim=1, stable=True).indices
-        idx = torch.gather(order, 1, positions[None].expand(b, -1) % kept)
-        cloud = torch.gather(points, 1, idx[..., None].expand(-1, -1, 3))
-        refined = net(cloud)["refined"].float()
-        first = (positions[None] < kept).to(refined.dtype)[..., None]  # no copies in g
-        g_without = F.normalize((refined * first).sum(1) / kept.to(refined.dtype), dim=-1)
-        drops[:, j] = (g - g_without.to(g)) @ directions.t()
-    return torch.gather(drops, 1, cell[..., None].expand(-1, -1, drops.shape[-1]))
-
-
-RULES = (*REDUCERS, "contrast", "occlusion")
+RULES = (*REDUCERS, "contrast")
 
 
 def raw_distinctiveness(
@@ -138,8 +90,6 @@ def raw_distinctiveness(
         if centroids is None:
             raise ValueError("reduce='contrast' needs the cluster centroids of the checkpoint")
         return contrast_distinctiveness(refined, centroids)
-    if reduce == "occlusion":
-        raise ValueError("reduce='occlusion' needs the network: use predict_distinctiveness")
     if reduce not in REDUCERS:
         raise ValueError(f"reduce must be one of {list(RULES)}, got {reduce!r}")
     return REDUCERS[reduce](refined)
@@ -168,10 +118,9 @@ def predict_distinctiveness(
 ) -> dict[str, np.ndarray]:
     """Run ``net`` in eval mode over (S, N, 3) clouds.
 
-    ``centroids`` (C, M) are needed by ``reduce="contrast"`` and ``"occlusion"``
-    (:func:`occlusion_contrast`, one more network pass per patch) only. ``keep_refined``
-    also returns the refined per-point features ``refined`` (S, N, M); ``per_cluster`` (with
-    centroids) also the contrast (or occlusion) score of every point toward every cluster,
+    ``centroids`` (C, M) are needed by ``reduce="contrast"`` only. ``keep_refined`` also
+    returns the refined per-point features ``refined`` (S, N, M); ``per_cluster`` (with
+    centroids) also the contrast score of every point toward every cluster,
     ``raw_per_cluster`` (S, N, C), so a caller can pick one cluster per shape.
 
     Returns ``d`` (S, N) normalised, ``raw`` (S, N), ``g`` (S, M) and, when the network has
@@ -187,20 +136,8 @@ def predict_distinctiveness(
         cent = None if centroids is None else torch.as_tensor(centroids, device=res["g"].device)
         # .float(): under bf16 autocast the outputs are bfloat16, which numpy lacks
         refined = res["refined"].float()
-        if reduce == "occlusion":
-            if cent is None:
-                raise ValueError("reduce='occlusion' needs the cluster centroids of the "
-                                 "checkpoint")
-            g = res["g"].float()
-            toward = occlusion_contrast(net, chunk.to(device), g, cent)
-            nearest = (g @ cent.to(g).t()).argmax(dim=-1)
-            raw = torch.gather(toward, 2, nearest[:, None, None].expand(-1, toward.shape[1], 1))
-            out["raw"].append(raw[..., 0].cpu().numpy())
-            if per_cluster:
-                out["raw_per_cluster"].append(toward.cpu().numpy())
-        else:
-            out["raw"].append(raw_distinctiveness(refined, reduce, cent).float().cpu().numpy())
-        if per_cluster and cent is not None and reduce != "occlusion":
+        out["raw"].append(raw_distinctiveness(refined, reduce, cent).float().cpu().numpy())
+        if per_cluster and cent is not None:
             out["raw_per_cluster"].append(
                 (refined @ contrast_directions(cent.to(refined)).t()).float().cpu().numpy())
         out["g"].append(res["g"].float().cpu().numpy())

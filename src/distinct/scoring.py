@@ -169,9 +169,8 @@ class Scorer:
             raise ValueError("rule=geometric_contrast needs a checkpoint that carries the "
                              "clustered training clouds (train.py stores them when the final "
                              "clustering has >= 2 populated clusters): use rule=network")
-        if settings.reduce in ("contrast", "occlusion") and self.clustering is None:
-            raise ValueError(f"reduce={settings.reduce} needs the cluster centroids of the "
-                             "checkpoint")
+        if settings.reduce == "contrast" and self.clustering is None:
+            raise ValueError("reduce=contrast needs the cluster centroids of the checkpoint")
 
     def _forward(self, clouds: np.ndarray, reduce: str, keep_refined: bool,
                  per_cluster: bool = False) -> dict:
@@ -225,8 +224,7 @@ class Scorer:
         view_points = min(int(settings.view_points or source.shape[1]), source.shape[1])
         # reduce=contrast: the score toward every cluster, so that each shape is scored toward
         # one cluster over all its views (a per-view choice flips near a cluster boundary)
-        per_cluster = settings.reduce in ("contrast", "occlusion") and \
-            self.clustering is not None
+        per_cluster = settings.reduce == "contrast" and self.clustering is not None
         rng = np.random.default_rng(seed)
         channel_sum = 0.0
         g_sum = 0.0
