@@ -169,8 +169,11 @@ def run_one(argv: list[str], env: dict, log: Path, time_limit: float | None = No
     t0 = time.perf_counter()
     stopped = False
     with open(log, "w") as out:
+        # SIGINT back to its default: a shell starts background jobs with it ignored, and
+        # Python installs its KeyboardInterrupt handler only where it is not
         proc = subprocess.Popen(full, cwd=ROOT, env={**os.environ, **env}, stdout=out,
-                                stderr=subprocess.STDOUT, start_new_session=True)
+                                stderr=subprocess.STDOUT, start_new_session=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         try:
             proc.wait(timeout=time_limit)
         except subprocess.TimeoutExpired:
@@ -202,6 +205,8 @@ def main() -> None:
     ap.add_argument("--all", action="store_true", help="also the long commands")
     ap.add_argument("--time-limit", type=float, default=None,
                     help="stop each long training after this many seconds (with --all)")
+    ap.add_argument("--reuse", type=Path, default=None,
+                    help="results.json of an earlier run: its finished rows are kept")
     ap.add_argument("--list", action="store_true", help="print the commands and exit")
     ap.add_argument("--runs-dir", type=Path, default=Path("~/.cache/distinct-runs/readme"))
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "readme_commands.md")
@@ -220,6 +225,13 @@ def main() -> None:
     info = machine()
     previous: dict = {}
     rows = []
+    reused = {}
+    if args.reuse:
+        earlier = json.loads(args.reuse.expanduser().read_text())
+        reused = {r["command"]: r for r in earlier["rows"]
+                  if r.get("rc") == 0 and not r.get("stopped")}
+        previous.update(earlier.get("previous", {}))
+        args.checkpoint = args.checkpoint or earlier.get("checkpoint")
     for n, cmd in enumerate(commands):
         wanted = not args.only or any(o in cmd.line for o in args.only)
         default_train = cmd.script == "train" and not cmd.args
@@ -227,6 +239,10 @@ def main() -> None:
         if not (wanted or (default_train and args.checkpoint is None)):
             continue
         row = {"command": cmd.line}
+        if cmd.line in reused:
+            rows.append({**reused[cmd.line], "note": (reused[cmd.line].get("note", "") +
+                                                      f" (from {args.reuse})").strip()})
+            continue
         if cmd.script == "tensorboard":
             row.update(status="not timed (a server); its --logdir is where the runs go")
             rows.append(row)
@@ -284,9 +300,16 @@ def main() -> None:
             summary = json.loads((run_dir / "summary.json").read_text())
             row["note"] = (f"ray_engine {summary.get('ray_engine')}, predict "
                            f"{summary.get('predict_time_s')} s, views {summary.get('views_time_s')} s")
-    (runs / "results.json").write_text(json.dumps({"machine": info, "rows": rows}, indent=2))
+        save_results(runs, info, rows, args, previous)  # a stopped script can --reuse them
+    save_results(runs, info, rows, args, previous)
     write_markdown(args, info, rows, stamp)
     print(f"results: {runs / 'results.json'}\ntable:   {args.out}")
+
+
+def save_results(runs: Path, info: dict, rows: list[dict], args, previous: dict) -> None:
+    (runs / "results.json").write_text(json.dumps({"machine": info, "rows": rows,
+                                                   "checkpoint": args.checkpoint,
+                                                   "previous": previous}, indent=2))
 
 
 def write_markdown(args, info: dict, rows: list[dict], stamp: str) -> None:
