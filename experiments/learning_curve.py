@@ -78,9 +78,28 @@ def quality(label: str, ckpt: Path | None, out: Path, args, providers: str) -> l
     return rows
 
 
+def markdown(path: Path) -> str:
+    """The curve's rows as a markdown table (accuracies in %)."""
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    sizes = [k[4:] for k in rows[0] if k.startswith("acc_")] if rows else []
+    head = ["model", "shape-epochs", "bank NMI", "seed stab.", "rotation stab.", "d > 0.5",
+            *(f"n = {n}" for n in sizes)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        name = r["provider"] if r["label"] == "baselines" else r["label"]
+        cells = [name, r.get("shape_epochs") or "", f"{float(r['bank_nmi']):.3f}"
+                 if r.get("bank_nmi") else "", f"{float(r['seed_stability']):.3f}",
+                 f"{float(r['rotation_stability']):.3f}", f"{float(r['peak_fraction']):.3f}",
+                 *(f"{100 * float(r['acc_' + n]):.1f}" if r.get("acc_" + n) else ""
+                   for n in sizes)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--run", type=Path, required=True, help="train.py run folder")
+    ap.add_argument("--run", type=Path, help="train.py run folder")
     ap.add_argument("--classifier", help="reference classifier last.ckpt (Table-1 columns)")
     ap.add_argument("--scoring", default="network_contrast", help="conf/scoring/ name")
     ap.add_argument("--num-shapes", type=int, default=100)
@@ -89,7 +108,13 @@ def main() -> None:
     ap.add_argument("--csv", type=Path, required=True)
     ap.add_argument("--out", type=Path, default=Path("~/.cache/distinct-runs/learning_curve"))
     ap.add_argument("--watch", action="store_true", help="wait for new checkpoints")
+    ap.add_argument("--table", action="store_true", help="print --csv as a markdown table")
     args = ap.parse_args()
+    if args.table:
+        print(markdown(args.csv))
+        return
+    if args.run is None:
+        ap.error("--run is required (except with --table)")
     run, out = args.run.expanduser(), args.out.expanduser()
     done: list[dict] = []
     if args.csv.exists():
