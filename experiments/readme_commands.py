@@ -52,8 +52,10 @@ from test_readme_commands import Command, readme_commands  # noqa: E402
 
 SCRIPT_FILES = {"train": "train.py", "predict": "predict.py", "evaluate": "evaluate.py",
                 "apps": "apps.py"}
-# settings whose runs take an hour or more (or hardware) on a 2-core CPU: only with --all
-LONG = re.compile(r"data=(modelnet10|meshes|h5)|experiment=|trainer=(gpu|ddp|ddp_cpu)|"
+# settings whose runs take an hour or more (or hardware) on a 2-core CPU, and sweeps (many
+# default-size runs): only with --all
+LONG = re.compile(r"(^|\s)(-m|--multirun)(\s|$)|data=(modelnet10|meshes|h5)|experiment=|"
+                  r"trainer=(gpu|ddp|ddp_cpu)|"
                   r"hydra/launcher|backbone=|loss=|cluster\.num_clusters|ckpt_path=|cpu_bf16|"
                   r"task=downsample|task=clusters")
 
@@ -122,6 +124,11 @@ def training_progress(log: Path) -> dict:
     times = [float(t) for _, _, t in found]
     return {"epochs_done": done, "epochs_total": total,
             "epoch_s": round(sum(times) / len(times), 1)}
+
+
+def command_key(cmd: Command, argv: list[str]) -> tuple[str, ...]:
+    """What a filled command runs: two README lines with the same key are one measurement."""
+    return (cmd.script, *argv, *(f"{k}={v}" for k, v in sorted(cmd.env.items())))
 
 
 def sweep_jobs(argv: list[str]) -> int:
@@ -206,7 +213,7 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=None,
                     help="stop each long training after this many seconds (with --all)")
     ap.add_argument("--reuse", type=Path, default=None,
-                    help="results.json of an earlier run: its finished rows are kept")
+                    help="results.json of an earlier run: its finished and stopped rows are kept")
     ap.add_argument("--list", action="store_true", help="print the commands and exit")
     ap.add_argument("--runs-dir", type=Path, default=Path("~/.cache/distinct-runs/readme"))
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "readme_commands.md")
@@ -225,11 +232,12 @@ def main() -> None:
     info = machine()
     previous: dict = {}
     rows = []
-    reused = {}
+    reused: dict = {}
+    measured: dict = {}  # filled command -> (its number, its row)
     if args.reuse:
         earlier = json.loads(args.reuse.expanduser().read_text())
         reused = {r["command"]: r for r in earlier["rows"]
-                  if r.get("rc") == 0 and not r.get("stopped")}
+                  if r.get("rc") == 0 or r.get("stopped")}
         previous.update(earlier.get("previous", {}))
         args.checkpoint = args.checkpoint or earlier.get("checkpoint")
     for n, cmd in enumerate(commands):
@@ -240,8 +248,12 @@ def main() -> None:
             continue
         row = {"command": cmd.line}
         if cmd.line in reused:
-            rows.append({**reused[cmd.line], "note": (reused[cmd.line].get("note", "") +
-                                                      f" (from {args.reuse})").strip()})
+            row = {**reused[cmd.line], "note": (reused[cmd.line].get("note", "") +
+                                                f" (from {args.reuse})").strip()}
+            rows.append(row)
+            argv, why = fill(cmd, args, previous)
+            if not why:
+                measured[command_key(cmd, argv)] = (n, row)
             continue
         if cmd.script == "tensorboard":
             row.update(status="not timed (a server); its --logdir is where the runs go")
@@ -265,6 +277,13 @@ def main() -> None:
         if why:
             row.update(status=f"skipped ({why})")
             rows.append(row)
+            continue
+        key = command_key(cmd, argv)
+        if key in measured:  # e.g. the same run under another hydra.run.dir
+            first, earlier_row = measured[key]
+            rows.append({**earlier_row, "command": cmd.line,
+                         "note": f"the same command as [{first:02d}] once the run folder is "
+                                 "set aside; its row"})
             continue
         run_dir = runs / f"{n:02d}_{cmd.script}"
         multirun = "-m" in argv or "--multirun" in argv
@@ -300,6 +319,7 @@ def main() -> None:
             summary = json.loads((run_dir / "summary.json").read_text())
             row["note"] = (f"ray_engine {summary.get('ray_engine')}, predict "
                            f"{summary.get('predict_time_s')} s, views {summary.get('views_time_s')} s")
+        measured[key] = (n, row)
         save_results(runs, info, rows, args, previous)  # a stopped script can --reuse them
     save_results(runs, info, rows, args, previous)
     write_markdown(args, info, rows, stamp)
