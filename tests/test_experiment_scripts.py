@@ -1,23 +1,158 @@
-"""Helpers of the experiment scripts that turn logs into table rows (no training)."""
+"""The results scripts of experiments/: regenerate-all plan, metrics collection, gallery,
+comparison figures. The long runs themselves are not run here; their commands must compose."""
 
 from __future__ import annotations
 
+import csv
 import importlib.util
+import json
+import shlex
+import subprocess
+import sys
 
 import pytest
-from conftest import ROOT
+from conftest import CONF, MODELNET, ROOT, TINY, TINY_SYNTHETIC
+from hydra import compose, initialize_config_dir
+from hydra.core.global_hydra import GlobalHydra
+
+PRETRAINED = ROOT / "pretrained" / "modelnet10_pointcnn_c10.ckpt"
 
 
-def load(name: str):
+def load_script(name: str):
     spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up while the file executes
     spec.loader.exec_module(module)
     return module
 
 
+def script(name: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(ROOT / "experiments" / name), *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+
+
+def command_lines(step) -> list[str]:
+    return [c if isinstance(c, str) else c[0] for c in step.commands]
+
+
+def test_regenerate_plan_composes_every_command(tmp_path):
+    regen = load_script("regenerate_results")
+    steps = regen.steps()
+    names = [s.name for s in steps]
+    assert len(set(names)) == len(names)
+    for step in steps:
+        assert set(step.needs) <= set(names[: names.index(step.name)]), step.name  # in order
+        for line in command_lines(step):
+            argv = shlex.split(line)
+            if argv[0] == "cp":
+                continue
+            assert argv[0] == "python", line
+            target = ROOT / argv[1]
+            assert target.is_file(), f"{step.name}: {argv[1]} does not exist"
+            if argv[1] in ("train.py", "evaluate.py"):
+                overrides = [a for a in argv[2:] if not a.startswith("hydra.")]
+                GlobalHydra.instance().clear()
+                with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+                    cfg = compose(argv[1][:-3], overrides=[
+                        *overrides, f"paths.output_dir={tmp_path}"])
+                if step.name == "ablations":
+                    # one budget for the full pipeline and every ablation (a fair Table 1)
+                    assert cfg.data.max_shapes == 1000 and cfg.trainer.max_epochs == 7
+                    assert cfg.data.num_clusters == 10
+    ablations = next(s for s in steps if s.name == "ablations")
+    lines = " ".join(command_lines(ablations))
+    for exp in ("wo_atten", "wo_cont", "center_cont", "hier_b", "weak_sup"):
+        assert f"experiment={exp} " in lines
+
+
+def test_regenerate_cli_lists_and_rejects_unknown_steps():
+    proc = script("regenerate_results.py", "--list")
+    assert proc.returncode == 0, proc.stderr
+    assert "## ablations" in proc.stdout and "experiment=weak_sup" in proc.stdout
+    proc = script("regenerate_results.py", "--only", "nonsense")
+    assert proc.returncode != 0 and "unknown step(s) ['nonsense']" in proc.stderr
+
+
+def test_collect_metrics(tmp_path):
+    for name, metrics in (("a", {"gt_auroc": 0.7, "nmi": 1.0}),
+                          ("b", {"gt_auroc": 0.6, "epochs": 30, "note": "text"})):
+        run = tmp_path / name
+        (run / ".hydra").mkdir(parents=True)
+        (run / "metrics.json").write_text(json.dumps(metrics))
+        (run / ".hydra" / "overrides.yaml").write_text(f"- data.num_clusters={len(name)}\n")
+    out = tmp_path / "all.csv"
+    proc = script("collect_metrics.py", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.DictReader(out.open()))
+    assert [r["run"] for r in rows] == ["a", "b"]
+    assert list(rows[0]) == ["run", "overrides", "gt_auroc", "nmi", "epochs"]  # union, no text
+    assert rows[0]["overrides"] == "data.num_clusters=1"
+    assert float(rows[1]["gt_auroc"]) == 0.6 and rows[0]["epochs"] == ""
+    (tmp_path / "c").mkdir()
+    proc = script("collect_metrics.py", str(tmp_path / "c"), "--out", str(out))
+    assert proc.returncode != 0 and "c: no metrics.json" in proc.stderr
+
+
+@pytest.mark.usefixtures("modelnet10")  # skips when ../shared/data is absent
+def test_gallery_on_real_meshes(tmp_path):
+    proc = script("gallery.py", "--limit", "1", "--samplings", "1", "--figures",
+                  str(tmp_path / "fig"), "--page", str(tmp_path / "gallery.md"),
+                  "--json", str(tmp_path / "gallery.json"), "--checkpoint", str(PRETRAINED))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    classes = sorted(p.name for p in (MODELNET / "meshes").iterdir() if p.is_dir())
+    assert sorted(p.stem for p in (tmp_path / "fig").glob("*.png")) == classes
+    records = json.loads((tmp_path / "gallery.json").read_text())["meshes"]
+    assert [r["class"] for r in records] == classes
+    import trimesh
+
+    first = records[0]
+    mesh = trimesh.load(MODELNET / "meshes" / first["class"] / first["split"] / f"{first['name']}.off",
+                        process=False)
+    assert first["faces"] == len(mesh.faces)
+    assert all(0.0 <= r["mean_vertex_d"] <= 1.0 for r in records)
+    page = (tmp_path / "gallery.md").read_text()
+    assert page.count("![") == len(classes) and f"| {first['name']} |" in page
+    proc = script("gallery.py", "--meshes", str(tmp_path / "nothing"))
+    assert proc.returncode != 0 and "no <class>/<split>/*.off folders" in proc.stderr
+
+
+def test_airplane_figures_compare_checkpoints(tmp_path):
+    ckpts = []
+    for c in (2, 3):
+        run = tmp_path / f"c{c}"
+        proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *TINY, *TINY_SYNTHETIC,
+                               f"data.num_clusters={c}", "logger=csv",
+                               f"hydra.run.dir={run}"], cwd=ROOT, capture_output=True,
+                              text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        ckpts.append(str(run / "checkpoints" / "last.ckpt"))
+    out = tmp_path / "compare.png"
+    proc = script("airplane_figures.py", "--checkpoint", *ckpts, "--labels", "C=2", "C=3",
+                  "--per-type", "1", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert out.stat().st_size > 10_000
+    proc = script("airplane_figures.py", "--checkpoint", *ckpts, "--labels", "C=2",
+                  "--out", str(out))
+    assert proc.returncode != 0 and "1 given for 2 checkpoints" in proc.stderr
+
+
+def test_network_free_baseline_clusters_and_scores(tmp_path):
+    """Chamfer clustering + geometric contrast on a tiny tails set: the T-tail / low-tail
+    split is large, so the clusters match the types and the contrast finds the stabiliser."""
+    nfb = load_script("network_free_baseline")
+    row = nfb.run("tails", 0, num_shapes=16, num_eval=6, num_points=256, pool_size=512)
+    assert set(row) == {"pair", "seed", "nmi", "gt_auroc_geometric_contrast", "rarity_auroc",
+                        "seconds"}
+    assert row["nmi"] > 0.9
+    assert row["gt_auroc_geometric_contrast"] > 0.9
+    assert 0 <= row["rarity_auroc"] <= 1
+
+
+# log parsing of readme_commands.py, learning_curve.py and d_by_part.py (no training)
+
 @pytest.fixture(scope="module")
 def readme():
-    return load("readme_commands")
+    return load_script("readme_commands")
 
 
 def test_training_progress_from_epoch_lines(readme, tmp_path):
@@ -60,7 +195,7 @@ def test_missing_hardware_names_what_is_needed(readme, monkeypatch):
 
 
 def test_learning_curve_reads_the_bank_nmi_of_each_epoch(tmp_path):
-    curve = load("learning_curve")
+    curve = load_script("learning_curve")
     (tmp_path / "train.log").write_text(
         "[t][distinct.callbacks][INFO] - epoch 1/30 | cluster_acc 0.12 | min_size 328.0000 | "
         "nmi 0.0055 | loss 7.5 | 421.7s\n"
@@ -75,7 +210,7 @@ def test_d_by_part_means_and_auroc():
 
     import numpy as np
 
-    d_by_part = load("d_by_part").d_by_part
+    d_by_part = load_script("d_by_part").d_by_part
     # two shapes of two types, four points each: parts 0/1; the mask marks part 1
     held = SimpleNamespace(class_names=["a", "b"], part_names=["body", "engine"],
                            labels=np.array([0, 1]),
