@@ -56,7 +56,7 @@ SCRIPT_FILES = {"train": "train.py", "predict": "predict.py", "evaluate": "evalu
 # default-size runs): only with --all
 LONG = re.compile(r"(^|\s)(-m|--multirun)(\s|$)|data=(modelnet10|meshes|h5)|experiment=|"
                   r"trainer=(gpu|ddp|ddp_cpu)|"
-                  r"hydra/launcher|backbone=|loss=|cluster\.num_clusters|ckpt_path=|cpu_bf16|"
+                  r"hydra/launcher|backbone=|loss=|cluster\.num_clusters|cpu_bf16|"
                   r"task=downsample|task=clusters")
 
 
