@@ -26,30 +26,18 @@ import sys
 import time
 from pathlib import Path
 
-from omegaconf import OmegaConf
-
-from distinct.checkpointing import attach_final_clustering, read_checkpoint, read_clustering
-from distinct.config import CONFIG_DIR
-from distinct.scoring import ScoreSettings
-
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "experiments"))
+from set_scoring import store_scoring  # noqa: E402
+
 EPOCH_LINE = re.compile(r"epoch (\d+)/\d+ \|.*?\| nmi ([\d.]+) \|")
 
 
 def stamp_scoring(src: Path, dst: Path, scoring: str) -> None:
     """Copy ``src`` to ``dst`` with the ``conf/scoring/<scoring>.yaml`` read-out stored."""
-    checkpoint = read_checkpoint(src)
-    clustering = read_clustering(checkpoint)
-    if clustering is None:
-        raise SystemExit(f"error: {src}: no clustering stored")
-    node = OmegaConf.create({"data": {"num_points": checkpoint["distinct"]["config"]
-                                      ["num_points"]},
-                             "scoring": OmegaConf.load(Path(CONFIG_DIR) / "scoring" /
-                                                       f"{scoring}.yaml")})
-    settings = ScoreSettings.from_dict(OmegaConf.to_container(node.scoring, resolve=True))
     dst.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(src, dst)
-    attach_final_clustering(dst, clustering, settings)
+    store_scoring(dst, scoring)
 
 
 def epoch_nmi(run: Path) -> dict[int, float]:

@@ -97,7 +97,7 @@ PROGRESS_BAR = re.compile(r"Epoch (\d+)/(\d+)\D+?(\d+)/(\d+) (\d+):(\d+):(\d+) â
 
 
 def missing_hardware(line: str) -> str | None:
-    """What the command needs that this machine lacks, or None."""
+    """The hardware or service the command needs and the host lacks, or None."""
     if "hydra/launcher=slurm" in line and shutil.which("sbatch") is None:
         return "needs a SLURM cluster (no sbatch here)"
     if re.search(r"trainer=(gpu|ddp)(\s|$)", line):

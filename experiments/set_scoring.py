@@ -21,19 +21,17 @@ from distinct.config import CONFIG_DIR
 from distinct.scoring import ScoreSettings
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("checkpoint")
-    ap.add_argument("scoring", help="a file stem of conf/scoring/")
-    args = ap.parse_args()
-    path = Path(CONFIG_DIR) / "scoring" / f"{args.scoring}.yaml"
+def store_scoring(checkpoint_path: str | Path, scoring: str) -> ScoreSettings:
+    """Store the ``conf/scoring/<scoring>.yaml`` read-out in the checkpoint (its final
+    clustering kept); returns the settings stored."""
+    path = Path(CONFIG_DIR) / "scoring" / f"{scoring}.yaml"
     if not path.is_file():
         known = sorted(p.stem for p in path.parent.glob("*.yaml"))
-        raise SystemExit(f"error: scoring={args.scoring!r}: choose one of {known}")
-    checkpoint = read_checkpoint(args.checkpoint)
+        raise SystemExit(f"error: scoring={scoring!r}: choose one of {known}")
+    checkpoint = read_checkpoint(checkpoint_path)
     clustering = read_clustering(checkpoint)
     if clustering is None:
-        raise CheckpointError(f"{args.checkpoint}: no clustering stored")
+        raise CheckpointError(f"{checkpoint_path}: no clustering stored")
     node = OmegaConf.load(path)
     node_cfg = OmegaConf.create({"data": {"num_points": checkpoint["distinct"]["config"]
                                           ["num_points"]}, "scoring": node})
@@ -41,7 +39,16 @@ def main() -> None:
     if settings.rule == "geometric_contrast" and not clustering.has_reference:
         raise SystemExit("error: this checkpoint stores no clustered training clouds for the "
                          "geometric contrast")
-    attach_final_clustering(args.checkpoint, clustering, settings)
+    attach_final_clustering(checkpoint_path, clustering, settings)
+    return settings
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("checkpoint")
+    ap.add_argument("scoring", help="a file stem of conf/scoring/")
+    args = ap.parse_args()
+    settings = store_scoring(args.checkpoint, args.scoring)
     print(f"{args.checkpoint}: scores with {settings}")
 
 

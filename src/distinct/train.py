@@ -132,11 +132,10 @@ def final_scorer(cfg: DictConfig, net, recluster, pools: np.ndarray, device) -> 
     return Scorer(net, settings, clustering, device)
 
 
-def checkpoint_score_settings(cfg: DictConfig) -> dict:
+def checkpoint_score_settings(settings: ScoreSettings) -> dict:
     """The d settings every checkpoint of the run stores until the final one replaces them:
-    ``cfg.scoring``, with the network rule for the geometric contrast, whose clustered
-    reference clouds only the final checkpoint carries."""
-    settings = ScoreSettings.from_dict(OmegaConf.to_container(cfg.scoring, resolve=True))
+    the run's, with the network rule for the geometric contrast, whose clustered reference
+    clouds only the final checkpoint carries."""
     if settings.rule == "geometric_contrast":
         settings = replace(settings, rule="network")
     return settings.to_dict()
@@ -204,7 +203,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
     L.seed_everything(cfg.seed, workers=True)
 
     try:  # fail before training, not in the report at its end
-        ScoreSettings.from_dict(OmegaConf.to_container(cfg.scoring, resolve=True))
+        settings = ScoreSettings.from_dict(OmegaConf.to_container(cfg.scoring, resolve=True))
     except ValueError as err:
         raise ValueError(f"scoring.{err}") from None
     ckpt_path = (check_resume_checkpoint(cfg.ckpt_path, checkpoint_config(cfg))
@@ -218,7 +217,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
         recluster.check_num_clusters(len(train_set))  # fail before any training
     module = build_module(cfg)
     if isinstance(module, DistinctModule):
-        module.score_settings = checkpoint_score_settings(cfg)
+        module.score_settings = checkpoint_score_settings(settings)
     num_params = count_parameters(module.net)
     log.info("data: %d training shapes (%s), %d points per cloud; network: %s + %s, "
              "%d parameters (%.3f M)", len(train_set), cfg.data.get("name", "?"),
