@@ -3,7 +3,7 @@
     python experiments/export_pretrained.py --run outputs/modelnet10_pointcnn \\
         --name modelnet10_pointcnn_c10 [--extra-metrics outputs/evaluate/.../metrics.json]
 
-Reads ``<run>/checkpoints/last.ckpt``, ``<run>/metrics.json`` and ``<run>/.hydra/config.yaml``,
+Reads ``<run>/checkpoints/last.ckpt`` (or ``--checkpoint``), ``<run>/metrics.json`` and ``<run>/.hydra/config.yaml``,
 writes ``pretrained/<name>.ckpt`` (weights, network config, centroids and final clusters;
 no optimizer state) and ``pretrained/<name>.md`` (data, config, epochs, metrics, command).
 """
@@ -26,6 +26,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", required=True, help="a train.py run directory")
     ap.add_argument("--name", required=True)
+    ap.add_argument("--checkpoint", default=None,
+                    help="which of the run's checkpoints (default <run>/checkpoints/last.ckpt), "
+                         "e.g. an epoch of a run that kept them all")
     ap.add_argument("--extra-metrics", nargs="*", default=[],
                     help="metrics.json files of evaluate.py runs on this checkpoint")
     ap.add_argument("--command", default="", help="the train.py command of the run")
@@ -35,9 +38,12 @@ def main() -> None:
     run = Path(args.run)
     cfg = OmegaConf.load(run / ".hydra" / "config.yaml")
     overrides = OmegaConf.load(run / ".hydra" / "overrides.yaml")
-    # a run stopped early has no metrics.json: its evaluations (--extra-metrics) still count
-    metrics = json.loads((run / "metrics.json").read_text()) if (run / "metrics.json").exists() \
-        else {"epochs": read_checkpoint(run / "checkpoints" / "last.ckpt").get("epoch", -1) + 1}
+    ckpt = Path(args.checkpoint) if args.checkpoint else run / "checkpoints" / "last.ckpt"
+    # a run stopped early, or an epoch of it, has no metrics.json of its own: its evaluations
+    # (--extra-metrics) still count
+    finished = args.checkpoint is None and (run / "metrics.json").exists()
+    metrics = json.loads((run / "metrics.json").read_text()) if finished \
+        else {"epochs": read_checkpoint(ckpt).get("epoch", -1) + 1}
     extra = {str(p): json.loads(Path(p).read_text()) for p in args.extra_metrics}
     command = args.command or "python train.py " + " ".join(overrides)
     card = {"name": args.name, "command": command, "data": cfg.data.name,
@@ -47,7 +53,7 @@ def main() -> None:
             "loss": cfg.loss._target_, "epochs": metrics.get("epochs"),
             "metrics": {k: metrics[k] for k in SHOWN if k in metrics}, "evaluations": extra,
             "note": args.note}
-    dst = export_inference_checkpoint(run / "checkpoints" / "last.ckpt",
+    dst = export_inference_checkpoint(ckpt,
                                       ROOT / "pretrained" / f"{args.name}.ckpt", card)
     size_mb = dst.stat().st_size / 2**20
     lines = [f"# {args.name}", "",

@@ -26,11 +26,26 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from distinct.checkpointing import read_checkpoint  # noqa: E402
 from distinct.detector import Detector  # noqa: E402
 from distinct.predict import resolve_checkpoint  # noqa: E402
 from distinct.rendering import CMAP, crop_white, figure_to_array, render_point_views  # noqa: E402
 
 VIEW = ((25.0, -55.0),)
+
+
+def model_summary(ckpt: Path) -> str:
+    """One line on what the checkpoint was trained on, from its model card (if it has one)."""
+    card = read_checkpoint(ckpt).get("distinct", {}).get("model_card") or {}
+    if not card:
+        return f"`{ckpt.name}` has no model card."
+    shapes = f"{card['max_shapes']:,}" if card.get("max_shapes") else "all"
+    nmi = card.get("metrics", {}).get("nmi")
+    return (f"The model: {card.get('epochs')} epochs on {shapes} {card.get('data')} training "
+            f"shapes, {card.get('num_points')} points, C = {card.get('num_clusters')}"
+            + (f", bank NMI {nmi:.2f}" if nmi is not None else "") + " (its card: "
+            f"`{ckpt.with_suffix('.md').name}`). Read these as what it does, not as the "
+            "paper's figures.")
 
 
 def tile(pred, max_faces: int) -> np.ndarray:
@@ -111,9 +126,8 @@ def main() -> None:
         "Meshes: `../shared/data/modelnet10/meshes` (10 train + 5 test per class, the first by "
         "name under 1.5 MB), untouched OFF files. Regenerate: "
         f"`python experiments/gallery.py --samplings {args.samplings}` "
-        f"({time.time() - start:.0f} s on the 2-core CPU).", "",
-        "The shipped model is short-trained (7 epochs on 1,000 shapes, bank NMI 0.32): read "
-        "these as what it does, not as the paper's figures.", ""]
+        f"({time.time() - start:.0f} s on {os.cpu_count()} CPU cores).", "",
+        model_summary(ckpt), ""]
     for cls in classes:
         rows = [r for r in records if r["class"] == cls]
         lines += [f"## {cls}", "", f"![{cls}]({rel}/{cls}.png)", "",

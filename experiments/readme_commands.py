@@ -20,9 +20,10 @@ DDP, SLURM, sweeps, other backbones: an hour or more on a 2-core CPU) are listed
 ``--time-limit S`` stops each long training after S seconds (SIGINT to its process group, as
 Ctrl-C: Lightning shuts down and GNU time still reports the peak RSS); for a training the
 row then gives the epochs it finished and the full run's wall time projected from their mean
-epoch time (the ``epoch e/N | ... | 12.3s`` lines of its log). Commands that need hardware or
-services the machine lacks (a CUDA GPU, SLURM's ``sbatch``, a preload library) are listed
-with what they need instead of failing.
+epoch time (the ``epoch e/N | ... | 12.3s`` lines of its log). ``--predict-limit S`` does the
+same for ``predict.py`` runs (projected from the files its progress bar shows done).
+Commands that need hardware or services the machine lacks (a CUDA GPU, SLURM's ``sbatch``,
+a preload library) are listed with what they need instead of failing.
 Without ``--checkpoint`` the README's default ``python train.py`` runs first and its
 ``last.ckpt`` is used. The table goes to ``docs/readme_commands.md`` (``--append``: a new
 section under the existing ones) with the machine: CPU model, ISA flags, cores, memory,
@@ -96,6 +97,21 @@ PROGRESS_BAR = re.compile(r"Epoch (\d+)/(\d+)\D+?(\d+)/(\d+) (\d+):(\d+):(\d+) â
                           r"(\d+):(\d+):(\d+)")
 
 
+# tqdm's bar in predict.py's log: "42/899 [05:01<1:36:02, 7.2s/file]" (done/total [elapsed<)
+PREDICT_BAR = re.compile(r"(\d+)/(\d+) \[(?:(\d+):)?(\d+):(\d+)<")
+
+
+def predict_progress(log: Path) -> dict:
+    """Files a predict.py run finished (from its progress bar), its elapsed seconds there."""
+    text = log.read_text(errors="replace") if log.exists() else ""
+    bars = PREDICT_BAR.findall(text)
+    if not bars:
+        return {}
+    done, total, hours, minutes, seconds = bars[-1]
+    elapsed = int(hours or 0) * 3600 + int(minutes) * 60 + int(seconds)
+    return {"files_done": int(done), "files_total": int(total), "elapsed_s": elapsed}
+
+
 def missing_hardware(line: str) -> str | None:
     """The hardware or service the command needs and the host lacks, or None."""
     if "hydra/launcher=slurm" in line and shutil.which("sbatch") is None:
@@ -144,8 +160,10 @@ def sweep_jobs(argv: list[str]) -> int:
 
 def fill(cmd: Command, args, previous: dict) -> tuple[list[str], str | None]:
     """argv of the command with placeholders filled, or (None-ish, why it cannot run)."""
-    line = " ".join(shlex.quote(a) for a in cmd.args if not a.startswith(("hydra.run.dir=",
-                                                                         "hydra.sweep.dir=")))
+    # where a run writes is this script's choice (its run folder): predict.py's out= too
+    run_folders = ("hydra.run.dir=", "hydra.sweep.dir=") + (("out=",) if cmd.script == "predict"
+                                                            else ())
+    line = " ".join(shlex.quote(a) for a in cmd.args if not a.startswith(run_folders))
     ckpt = r"(outputs/[^,}\s]*?|<[^>]*>)/checkpoints/last\.ckpt|<[^>]*\.ckpt>"
     line = re.sub(ckpt, lambda m: "$CLS" if "classifier" in m[0] else
                   "$MN" if "modelnet" in m[0] else "$CKPT", line)
@@ -212,6 +230,9 @@ def main() -> None:
     ap.add_argument("--all", action="store_true", help="also the long commands")
     ap.add_argument("--time-limit", type=float, default=None,
                     help="stop each long training after this many seconds (with --all)")
+    ap.add_argument("--predict-limit", type=float, default=None,
+                    help="stop each predict.py run after this many seconds; its row gives "
+                         "the files done and the projected wall time")
     ap.add_argument("--reuse", type=Path, default=None,
                     help="results.json of an earlier run: its finished and stopped rows are kept")
     ap.add_argument("--list", action="store_true", help="print the commands and exit")
@@ -291,11 +312,18 @@ def main() -> None:
         script = [sys.executable, str(ROOT / SCRIPT_FILES[cmd.script])]
         print(f"[{n:02d}] {cmd.line}", flush=True)
         log = runs / f"{n:02d}.log"
-        result = run_one([*script, *argv], cmd.env, log,
-                         args.time_limit if long_command and cmd.script == "train" else None)
+        limit = (args.time_limit if long_command and cmd.script == "train" else
+                 args.predict_limit if cmd.script == "predict" else None)
+        result = run_one([*script, *argv], cmd.env, log, limit)
         if result["stopped"]:
-            row.update(result, status=f"stopped at {args.time_limit:.0f} s")
-            progress = training_progress(log)
+            row.update(result, status=f"stopped at {limit:.0f} s")
+            progress = training_progress(log) if cmd.script == "train" else {}
+            files = predict_progress(log) if cmd.script == "predict" else {}
+            if files.get("files_done"):
+                projected = files["elapsed_s"] / files["files_done"] * files["files_total"] / 60
+                row["note"] = (f"{files['files_done']} of {files['files_total']} files in "
+                               f"{files['elapsed_s']} s of scoring; all files projected "
+                               f"{projected:.0f} min (without start-up)")
             if progress:
                 jobs = sweep_jobs(argv) if multirun else 1
                 projected = progress["epoch_s"] * progress["epochs_total"] * jobs / 60

@@ -182,6 +182,36 @@ def test_sweep_jobs(readme):
     assert readme.sweep_jobs(["trainer.max_epochs=2"]) == 1
 
 
+def test_predict_progress_from_the_tqdm_bar(readme, tmp_path):
+    log = tmp_path / "predict.log"
+    log.write_text("  1%|          | 9/899 [00:41<1:02:10,  4.2s/file]\r"
+                   " 12%|█▏        | 110/899 [1:05:07<36:02,  2.7s/file]")
+    assert readme.predict_progress(log) == {"files_done": 110, "files_total": 899,
+                                            "elapsed_s": 3907}
+    log.write_text("[x][distinct.predict][INFO] - checkpoint a.ckpt; 3 input file(s)\n")
+    assert readme.predict_progress(log) == {}
+
+
+def test_fill_leaves_where_a_run_writes_to_the_script(readme):
+    from argparse import Namespace
+
+    from test_readme_commands import Command
+
+    args = Namespace(checkpoint="/runs/a/last.ckpt", classifier=None, modelnet_checkpoint=None)
+    cmd = Command("python predict.py ckpt=$CKPT input=x out=outputs/gallery", "predict",
+                  ["ckpt=outputs/train/quickstart/checkpoints/last.ckpt", "input=x",
+                   "out=outputs/gallery", "hydra.run.dir=elsewhere"])
+    assert readme.fill(cmd, args, {}) == (["ckpt=/runs/a/last.ckpt", "input=x"], None)
+    # the same command with another out= is the same measurement
+    plain = Command("python predict.py ckpt=$CKPT input=x", "predict",
+                    ["ckpt=outputs/train/quickstart/checkpoints/last.ckpt", "input=x"])
+    assert readme.command_key(cmd, readme.fill(cmd, args, {})[0]) == \
+        readme.command_key(plain, readme.fill(plain, args, {})[0])
+    # a training keeps an argument that happens to be called out=
+    train = Command("python train.py out=1", "train", ["out=1"])
+    assert readme.fill(train, args, {})[0] == ["out=1"]
+
+
 def test_missing_hardware_names_what_is_needed(readme, monkeypatch):
     import torch
 
