@@ -63,6 +63,19 @@ def test_smooth_scores_matches_brute_force():
     np.testing.assert_array_equal(smooth_scores(pts, scores, 1), scores)
 
 
+def test_smooth_scores_in_chunks_of_shapes_match_one_pass(monkeypatch):
+    import distinct.distinctiveness as dist
+
+    rng = np.random.default_rng(1)
+    pts = rng.normal(size=(7, 40, 3)).astype(np.float32)
+    scores = rng.random((7, 40))
+    whole = smooth_scores(pts, scores, 6)
+    monkeypatch.setattr(dist, "SMOOTH_CHUNK_NEIGHBOURS", 3 * 40 * 6)  # 3 shapes a chunk
+    np.testing.assert_array_equal(dist.smooth_scores(pts, scores, 6), whole)
+    monkeypatch.setattr(dist, "SMOOTH_CHUNK_NEIGHBOURS", 1)  # one shape a chunk
+    np.testing.assert_array_equal(dist.smooth_scores(pts, scores, 6), whole)
+
+
 def test_single_pass_is_the_paper_rule():
     pts = np.random.default_rng(1).normal(size=(4, 64, 3)).astype(np.float32)
     net = x_net()

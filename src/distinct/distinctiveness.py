@@ -162,6 +162,11 @@ def rotation_about_axis(angle: float, axis: int = 2) -> np.ndarray:
     return rot
 
 
+SMOOTH_CHUNK_NEIGHBOURS = 1 << 22
+"""Neighbour entries (shapes x points x k) :func:`smooth_scores` holds at once: memory stays
+bounded (tens of MB) however many shapes a run scores."""
+
+
 def smooth_scores(points: np.ndarray, scores: np.ndarray, k: int) -> np.ndarray:
     """Mean score of each point's ``k`` nearest neighbours (itself included), per shape.
 
@@ -169,14 +174,23 @@ def smooth_scores(points: np.ndarray, scores: np.ndarray, k: int) -> np.ndarray:
         points: (S, N, 3) clouds.
         scores: (S, N) per-point scores.
         k: neighbours averaged; 1 (or less) returns the scores unchanged.
+
+    Shapes are taken in chunks of about :data:`SMOOTH_CHUNK_NEIGHBOURS` neighbour entries.
     """
     scores = np.asarray(scores, dtype=np.float64)
     k = min(int(k), points.shape[1])
     if k <= 1:
         return scores
-    cloud = torch.as_tensor(np.asarray(points), dtype=torch.float32)
-    _, idx = knn(cloud, cloud, k)
-    return scores[np.arange(len(scores))[:, None, None], idx.numpy()].mean(axis=-1)
+    points = np.asarray(points)
+    out = np.empty_like(scores)
+    chunk = max(1, SMOOTH_CHUNK_NEIGHBOURS // (points.shape[1] * k))
+    for start in range(0, len(points), chunk):
+        part = slice(start, start + chunk)
+        cloud = torch.as_tensor(points[part], dtype=torch.float32)
+        _, idx = knn(cloud, cloud, k)
+        rows = np.arange(len(cloud))[:, None, None]
+        out[part] = scores[part][rows, idx.numpy()].mean(axis=-1)
+    return out
 
 
 # --------------------------------------------------------------------------------------------
