@@ -269,8 +269,8 @@ def main() -> None:
             continue
         row = {"command": cmd.line}
         if cmd.line in reused:
-            row = {**reused[cmd.line], "note": (reused[cmd.line].get("note", "") +
-                                                f" (from {args.reuse})").strip()}
+            earlier_note = re.sub(r"\s*\(from [^()]*\)", "", reused[cmd.line].get("note", ""))
+            row = {**reused[cmd.line], "note": f"{earlier_note} (from {args.reuse})".strip()}
             rows.append(row)
             argv, why = fill(cmd, args, previous)
             if not why:
