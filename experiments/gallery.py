@@ -25,6 +25,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import torch  # noqa: E402
 
 from distinct.checkpointing import read_checkpoint  # noqa: E402
 from distinct.detector import Detector  # noqa: E402
@@ -126,7 +127,8 @@ def main() -> None:
         "Meshes: `../shared/data/modelnet10/meshes` (10 train + 5 test per class, the first by "
         "name under 1.5 MB), untouched OFF files. Regenerate: "
         f"`python experiments/gallery.py --samplings {args.samplings}` "
-        f"({time.time() - start:.0f} s on {os.cpu_count()} CPU cores).", "",
+        f"({time.time() - start:.0f} s, {torch.get_num_threads()} thread(s) of a "
+        f"{os.cpu_count()}-core CPU).", "",
         model_summary(ckpt), ""]
     for cls in classes:
         rows = [r for r in records if r["class"] == cls]
