@@ -106,6 +106,7 @@ def main(argv: list[str] | None = None) -> None:
     bench_ball_query(48, 1024, 256, 0.15, 16, r)  # SA1 of the default pointnet2_local
     bench_knn(16, 512, 2048, 3, r)  # last FP level at 2,048 points
     bench_knn(48, 256, 1024, 3, r)
+    bench_knn(16, 1024, 1024, 64, r)  # the 64-neighbour smoothing of d (scoring smooth_k)
 
 
 if __name__ == "__main__":
