@@ -3,8 +3,8 @@
     python experiments/export_pretrained.py --run outputs/modelnet10_pointcnn \\
         --name modelnet10_pointcnn_c10 [--extra-metrics outputs/evaluate/.../metrics.json]
 
-Reads ``<run>/checkpoints/last.ckpt`` (or ``--checkpoint``), ``<run>/metrics.json`` and ``<run>/.hydra/config.yaml``,
-writes ``pretrained/<name>.ckpt`` (weights, network config, centroids and final clusters;
+Reads ``<run>/checkpoints/last.ckpt`` (or ``--checkpoint``, e.g. one epoch of the run),
+``<run>/metrics.json`` and ``<run>/.hydra/config.yaml``, writes ``pretrained/<name>.ckpt`` (weights, network config, centroids and final clusters;
 no optimizer state) and ``pretrained/<name>.md`` (data, config, epochs, metrics, command).
 """
 
