@@ -4,8 +4,9 @@
         --name modelnet10_pointcnn_c10 [--extra-metrics outputs/evaluate/.../metrics.json]
 
 Reads ``<run>/checkpoints/last.ckpt`` (or ``--checkpoint``, e.g. one epoch of the run),
-``<run>/metrics.json`` and ``<run>/.hydra/config.yaml``, writes ``pretrained/<name>.ckpt`` (weights, network config, centroids and final clusters;
-no optimizer state) and ``pretrained/<name>.md`` (data, config, epochs, metrics, command).
+``<run>/metrics.json`` and ``<run>/.hydra/config.yaml``, writes ``pretrained/<name>.ckpt``
+(weights, network config, centroids and final clusters; no optimizer state) and
+``pretrained/<name>.md`` (data, config, epochs, metrics, command).
 """
 
 from __future__ import annotations
