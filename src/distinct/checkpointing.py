@@ -269,7 +269,8 @@ def export_inference_checkpoint(src: str | Path, dst: str | Path,
     """Write a small copy of a ``train.py`` checkpoint that only serves inference.
 
     Keeps the weights (fp32), the network config (``"distinct"``), the cluster centroids and
-    final assignments; drops optimizer and scheduler states, loop progress, RNG states and
+    final assignments (once: the stored final clustering, or the recluster callback's state
+    in files that have none); drops optimizer and scheduler states, loop progress, RNG states and
     the memory bank, so the file is about the size of the weights. ``metadata`` (data,
     epochs, metrics, ...) is stored under ``"distinct"]["model_card"]``. The copy loads with
     :meth:`distinct.detector.Detector.from_checkpoint`, not as a resume point.
@@ -282,9 +283,10 @@ def export_inference_checkpoint(src: str | Path, dst: str | Path,
         card["model_card"] = dict(metadata)
     slim = {"state_dict": {k: v.float() if v.is_floating_point() else v
                            for k, v in checkpoint["state_dict"].items() if k.startswith("net.")},
-            CHECKPOINT_KEY: card,
-            "callbacks": {"ReclusterCallback": {k: recluster[k] for k in INFERENCE_CALLBACK_KEYS
-                                                if k in recluster}}}
+            CHECKPOINT_KEY: card}
+    if CLUSTERING_KEY not in card:  # older files: the callback state is their only clustering
+        slim["callbacks"] = {"ReclusterCallback": {k: recluster[k] for k in
+                                                   INFERENCE_CALLBACK_KEYS if k in recluster}}
     dst = Path(dst)
     dst.parent.mkdir(parents=True, exist_ok=True)
     AtomicCheckpointIO().save_checkpoint(slim, dst)
