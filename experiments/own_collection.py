@@ -41,7 +41,8 @@ FAMILIES = ("airplanes", "airplanes_two", "tails", "synthetic_mix")
 TRAIN_SHAPES, HELDOUT_SHAPES, HELDOUT_SEED = 100, 40, 1000
 # the run's metrics.json keys each row carries
 METRIC_KEYS = ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "cluster_sizes",
-               "clustered", "first_clustering_nmi", "d_rule", "d_seed_stability")
+               "clustered", "first_clustering_nmi", "first_clustering_silhouette",
+               "first_clustering_held_epochs", "d_rule", "d_seed_stability")
 
 
 def cpu_name() -> str:

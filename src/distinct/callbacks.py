@@ -76,6 +76,11 @@ class ReclusterCallback(Callback):
             descriptor's clusters are trained before the bank of g is clustered; the hand-over
             comes earlier once clustering the bank reproduces them (:meth:`network_agrees`),
             so a partition the network has learnt is not lost to a half-trained bank.
+        trusted_silhouette, trusted_hold_epochs: first clusters that separate the
+            descriptor at least this well (Euclidean silhouette in the descriptor space)
+            are trusted: held until the bank reproduces them, at most
+            ``trusted_hold_epochs`` (instead of ``hold_epochs``); a run that ends while
+            they are held reports them.
         bank_batch_size: clouds per forward pass during the bank refresh.
         embedding_every_n_epochs: period of the bank PCA image in TensorBoard (0 = never).
         seed: seeds the random bank and the clustering.
@@ -95,6 +100,8 @@ class ReclusterCallback(Callback):
         descriptor: Callable[..., np.ndarray] | None = None,
         descriptor_method: Callable[..., np.ndarray] | None = None,
         hold_epochs: int = 0,
+        trusted_silhouette: float = 1.0,
+        trusted_hold_epochs: int = 0,
         bank_batch_size: int = 64,
         embedding_every_n_epochs: int = 5,
         seed: int = 0,
@@ -109,6 +116,8 @@ class ReclusterCallback(Callback):
         self.descriptor = descriptor
         self.descriptor_method = descriptor_method or method
         self.hold_epochs = max(0, int(hold_epochs)) if init_bank == "descriptor" else 0
+        self.trusted_silhouette = float(trusted_silhouette)
+        self.trusted_hold_epochs = max(self.hold_epochs, int(trusted_hold_epochs))
         self.first_clustering: dict[str, float] = {}
         self.previous_assignments: np.ndarray | None = None
         self.num_clusters = int(num_clusters)
@@ -201,15 +210,26 @@ class ReclusterCallback(Callback):
             q, _ = np.linalg.qr(basis) if feature_dim >= self.num_clusters else (basis, None)
             centroids = q[:, : self.num_clusters].T
             centroids /= np.linalg.norm(centroids, axis=1, keepdims=True)
-            result = (embedding.astype(np.float32), assignments, centroids.astype(np.float32))
+            separation = bank_silhouette(embedding, assignments, seed=self.seed,
+                                         metric="euclidean")
+            result = (embedding.astype(np.float32), assignments, centroids.astype(np.float32),
+                      separation)
         if _distributed(trainer):
             result = trainer.strategy.broadcast(result, src=0)
-        self.bank, self.assignments, self.centroids = result
+        self.bank, self.assignments, self.centroids, separation = result
         self.first_clustering = {k.replace("cluster/", "first_clustering_"): v
                                  for k, v in self.metrics(collection.labels).items()}
-        log.info("first clustering (training-free descriptor): %s",
+        self.first_clustering["first_clustering_silhouette"] = float(separation)
+        trusted = separation >= self.trusted_silhouette
+        if trusted:
+            # clear types: the network is given time to learn them rather than losing
+            # them to the clustering of a bank that has not (docs/RESULTS.md)
+            self.hold_epochs = self.trusted_hold_epochs
+        log.info("first clustering (training-free descriptor): %s; held for at most %d "
+                 "epochs (silhouette %s trusted_silhouette %.2f)",
                  ", ".join(f"{k.removeprefix('first_clustering_')} {v:.3f}"
-                           for k, v in self.first_clustering.items()))
+                           for k, v in self.first_clustering.items()),
+                 self.hold_epochs, ">=" if trusted else "<", self.trusted_silhouette)
 
     def network_agrees(self, trainer: L.Trainer | None = None) -> bool:
         """Whether clustering the bank of g reproduces the held clusters (NMI >= :data:`STABLE`):
@@ -316,7 +336,8 @@ class ReclusterCallback(Callback):
         self._dump(trainer, f"epoch{trainer.current_epoch}")
 
     def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
-        self.recluster(pl_module, trainer)  # the clustering of the final bank is what we report
+        if trainer.current_epoch > self.hold_epochs or self.assignments is None:
+            self.recluster(pl_module, trainer)  # the clustering of the final bank is reported
         self._dump(trainer, "final")
         tb = _tensorboard(trainer)
         if tb is not None:

@@ -333,16 +333,16 @@ def cluster_sizes(labels: np.ndarray, num_clusters: int) -> np.ndarray:
 
 
 def bank_silhouette(bank: np.ndarray, labels: np.ndarray, seed: int = 0,
-                    max_shapes: int = 5000) -> float:
-    """Mean cosine silhouette of a clustering of the bank (on at most ``max_shapes`` shapes,
-    drawn with ``seed``); -1 when it is undefined (fewer than two populated clusters, or
-    every shape its own cluster)."""
+                    max_shapes: int = 5000, metric: str = "cosine") -> float:
+    """Mean silhouette (``metric``: a scikit-learn distance, cosine for g) of a clustering of
+    the bank (on at most ``max_shapes`` shapes, drawn with ``seed``); -1 when it is undefined
+    (fewer than two populated clusters, or every shape its own cluster)."""
     labels = np.asarray(labels)
     if not 2 <= len(np.unique(labels)) < len(labels):
         return -1.0
     from sklearn.metrics import silhouette_score
 
     sample = min(len(labels), int(max_shapes))
-    return float(silhouette_score(np.asarray(bank, dtype=np.float64), labels, metric="cosine",
+    return float(silhouette_score(np.asarray(bank, dtype=np.float64), labels, metric=metric,
                                   sample_size=sample if sample < len(labels) else None,
                                   random_state=seed))

@@ -123,6 +123,8 @@ class CheckpointSchema:
 class ReclusterSchema:
     every_n_epochs: int = allowed(1)
     hold_epochs: int = allowed(0)
+    trusted_silhouette: float = allowed(-1, 1)
+    trusted_hold_epochs: int = allowed(0)
     bank_batch_size: int = allowed(1)
     embedding_every_n_epochs: int = allowed(0)
 

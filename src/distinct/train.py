@@ -258,6 +258,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
                 with np.load(final) as arrays:
                     render.render_final(trainer, dict(arrays), scorer.settings.rule)
             metrics.update(recluster.first_clustering)
+            if recluster.first_clustering:  # epochs the first clusters were trained
+                metrics["first_clustering_held_epochs"] = min(recluster.hold_epochs,
+                                                              trainer.current_epoch)
             metrics.update(recluster.separation())
             report_separation(metrics)
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,

@@ -18,6 +18,9 @@ recluster:
     _partial_: true
   hold_epochs: 10          # at most this many epochs the first clusters are trained before
                            # the bank of g takes over (earlier once the bank reproduces them)
+  trusted_silhouette: 0.3  # first clusters this well separated (Euclidean silhouette in the
+                           # descriptor space) are clear types: held until the bank reproduces
+  trusted_hold_epochs: ${trainer.max_epochs}  # them, at most this many epochs
   bank_batch_size: 64
   embedding_every_n_epochs: 5
   seed: ${seed}
