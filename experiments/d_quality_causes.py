@@ -158,6 +158,7 @@ def main() -> None:
         "passes=8 smooth_k=64": network(passes=8, smooth_k=64),
         "l2 passes=8 smooth_k=32": network(reduce="l2", passes=8, smooth_k=32),
         "mean passes=8 smooth_k=32": network(reduce="mean", passes=8, smooth_k=32),
+        "mean passes=8 smooth_k=64": network(reduce="mean", passes=8, smooth_k=64),
         "reduce=contrast (CAM)": network(reduce="contrast"),
         "CAM smooth_k=64": network(reduce="contrast", smooth_k=64),
         "CAM passes=8 smooth_k=64": network(reduce="contrast", passes=8, smooth_k=64),

@@ -288,6 +288,8 @@ class ReclusterCallback(Callback):
             if self.init_bank == "descriptor":
                 self.cluster_descriptor(dm.train_collection, pl_module.net.feature_dim,
                                         trainer)
+                if self.hold_epochs == 0:  # not held: the first refresh clusters g, not
+                    self.bank = self.compute_bank(trainer, pl_module)  # the descriptor
             elif self.init_bank == "network":
                 self.bank = self.compute_bank(trainer, pl_module)
             else:
