@@ -80,6 +80,7 @@ def test_data_options_train(tmp_path, name, monkeypatch):
     *[("cluster", c) for c in options("cluster")],
     *[("logger", lg) for lg in options("logger")],
     *[("scoring", s) for s in options("scoring")],
+    *[("erasing", e) for e in options("erasing")],
     ("bn_schedule", "code"),
     ("trainer", "cpu"),
     ("trainer", "cpu_bf16"),
@@ -108,6 +109,18 @@ def test_experiment_contents(tmp_path):
     assert hb.loss._target_.endswith("ClusterOnlyLoss")
     assert compose_config(["experiment=weak_sup"], tmp_path).loss._target_.endswith(
         "SupervisedLoss")
+
+
+def test_real_data_defaults(tmp_path):
+    """A user's folder scores with the channel mean (the read-out measured best on folders
+    with known differing parts); ModelNet10 keeps the cluster contrast (docs/RESULTS.md)."""
+    meshes = compose_config(["data=meshes", "data.root=/nowhere"], tmp_path)
+    assert (meshes.scoring.rule, meshes.scoring.reduce) == ("network", "mean")
+    assert (meshes.scoring.passes, meshes.scoring.smooth_k) == (8, 64)
+    assert meshes.backbone._target_.endswith("PointNet2SSGBackbone") and not meshes.backbone.global_mlp
+    assert meshes.callbacks.recluster.init_bank == "descriptor"
+    modelnet = compose_config(["data=modelnet10"], tmp_path)
+    assert (modelnet.scoring.reduce, modelnet.scoring.temperature) == ("contrast", 0.07)
 
 
 @pytest.mark.parametrize("name", ["gpu", "ddp"])

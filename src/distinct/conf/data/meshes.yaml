@@ -1,6 +1,8 @@
 # A folder of meshes (OFF/OBJ/PLY/STL/GLB), any depth: python train.py data=meshes data.root=...
 defaults:
-  - override /scoring@_global_.scoring: network_contrast  # real shapes: the measured best d (docs/RESULTS.md)
+  # a user's folder: the read-out that marks the parts its types differ in best
+  # (docs/RESULTS.md, "Your own collection"); modelnet10 keeps network_contrast
+  - override /scoring@_global_.scoring: network_mean
   # a user's folder: the backbone that finds types differing in small parts, and a learning
   # rate that decays over the run so the clusters settle (docs/RESULTS.md, "Your own collection")
   - override /backbone@_global_.backbone: pointnet2_local
