@@ -119,6 +119,7 @@ def test_real_data_defaults(tmp_path):
     assert (meshes.scoring.passes, meshes.scoring.smooth_k) == (8, 64)
     assert meshes.backbone._target_.endswith("PointNet2SSGBackbone") and not meshes.backbone.global_mlp
     assert meshes.callbacks.recluster.init_bank == "descriptor"
+    assert meshes.callbacks.recluster.hold_epochs == 0  # unclear first clusters: not held
     modelnet = compose_config(["data=modelnet10"], tmp_path)
     assert (modelnet.scoring.reduce, modelnet.scoring.temperature) == ("contrast", 0.07)
 
