@@ -120,24 +120,25 @@ def test_descriptor_first_clustering_is_held_then_the_bank_takes_over(tmp_path):
     assert -1.0 <= sep["cluster_silhouette"] <= 1.0 and 0.0 <= sep["cluster_stability"] <= 1.0
 
 
-def test_descriptor_without_hold_clusters_the_untrained_g_first(tmp_path):
+def test_descriptor_without_hold_starts_from_the_random_bank(tmp_path):
     """hold_epochs=0: the descriptor's clustering is only reported; the first epoch trains on
-    the clusters of the untrained network's g (the descriptor's embedding, of another width,
-    must never be clustered as if it were g)."""
-    import copy
-
+    the clusters of the random bank, exactly as init_bank=random (the descriptor's
+    embedding, of another width, must never be clustered as if it were g)."""
     descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
-    trainer, module, dm, rc, rec = make(tmp_path, epochs=1, init_bank="descriptor",
-                                        num_clusters=2, descriptor=descriptor, hold_epochs=0)
-    initial = copy.deepcopy(module.net).eval()
-    expected_bank = initial(torch.from_numpy(dm.bank_set.all_points()))["g"].detach().numpy()
-    trainer.fit(module, datamodule=dm)
-    first = rec.seen[0]
-    assert first["bank"].shape == expected_bank.shape
-    np.testing.assert_allclose(first["bank"], expected_bank, atol=1e-4)
-    expected = functools.partial(kmeans, n_init=2)(expected_bank, 2, seed=0)
-    assert np.array_equal(first["callback_assign"], expected)
-    assert "first_clustering_nmi" in rc.first_clustering
+    runs = {}
+    for init_bank in ("descriptor", "random"):
+        torch.manual_seed(0)
+        trainer, module, dm, rc, rec = make(tmp_path / init_bank, epochs=1, init_bank=init_bank,
+                                            num_clusters=2, descriptor=descriptor,
+                                            hold_epochs=0)
+        trainer.fit(module, datamodule=dm)
+        runs[init_bank] = (rec.seen[0], rc)
+    first, rc = runs["descriptor"]
+    random_first, _ = runs["random"]
+    np.testing.assert_array_equal(first["bank"], random_first["bank"])
+    np.testing.assert_array_equal(first["callback_assign"], random_first["callback_assign"])
+    assert first["bank"].shape[1] == 16  # g's width, not the descriptor's
+    assert "first_clustering_nmi" in rc.first_clustering  # still reported
 
 
 def test_hold_ends_once_the_bank_reproduces_the_first_clusters(tmp_path):

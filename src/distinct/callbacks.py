@@ -75,7 +75,8 @@ class ReclusterCallback(Callback):
         hold_epochs: with ``init_bank="descriptor"``, at most this many epochs the
             descriptor's clusters are trained before the bank of g is clustered; the hand-over
             comes earlier once clustering the bank reproduces them (:meth:`network_agrees`),
-            so a partition the network has learnt is not lost to a half-trained bank.
+            so a partition the network has learnt is not lost to a half-trained bank. 0: they
+            are only reported and the run starts from the random bank, as ``"random"``.
         trusted_silhouette, trusted_hold_epochs: first clusters that separate the
             descriptor at least this well (Euclidean silhouette in the descriptor space)
             are trusted: held until the bank reproduces them, at most
@@ -192,6 +193,11 @@ class ReclusterCallback(Callback):
         if pl_module is not None:
             pl_module.set_clusters(self.centroids, self.assignments)
 
+    def random_bank(self, num_shapes: int, feature_dim: int) -> np.ndarray:
+        """(S, M) random unit vectors drawn with ``seed``: the authors' initial bank."""
+        bank = np.random.default_rng(self.seed).normal(size=(num_shapes, feature_dim))
+        return (bank / np.linalg.norm(bank, axis=1, keepdims=True)).astype(np.float32)
+
     def cluster_descriptor(self, collection, feature_dim: int,
                            trainer: L.Trainer | None = None) -> None:
         """First clusters from the training-free descriptor of the training pools.
@@ -288,14 +294,12 @@ class ReclusterCallback(Callback):
             if self.init_bank == "descriptor":
                 self.cluster_descriptor(dm.train_collection, pl_module.net.feature_dim,
                                         trainer)
-                if self.hold_epochs == 0:  # not held: the first refresh clusters g, not
-                    self.bank = self.compute_bank(trainer, pl_module)  # the descriptor
+                if self.hold_epochs == 0:  # not held: only reported; the run starts as
+                    self.bank = self.random_bank(dm.num_shapes, pl_module.net.feature_dim)
             elif self.init_bank == "network":
                 self.bank = self.compute_bank(trainer, pl_module)
             else:
-                rng = np.random.default_rng(self.seed)
-                bank = rng.normal(size=(dm.num_shapes, pl_module.net.feature_dim))
-                self.bank = (bank / np.linalg.norm(bank, axis=1, keepdims=True)).astype(np.float32)
+                self.bank = self.random_bank(dm.num_shapes, pl_module.net.feature_dim)
         elif len(self.bank) != dm.num_shapes:
             raise ValueError(f"the checkpoint's memory bank has {len(self.bank)} shapes but the "
                              f"data has {dm.num_shapes}: resume with the same data config")

@@ -18,9 +18,9 @@ recluster:
     _partial_: true
   hold_epochs: 0           # at most this many epochs first clusters below trusted_silhouette
                            # are trained before the bank of g takes over (earlier once the
-                           # bank reproduces them); 0: not at all, the first epoch trains on
-                           # the clusters of the untrained g (holding unclear clusters cost a
-                           # folder its types: docs/RESULTS.md, "Your own collection")
+                           # bank reproduces them); 0: not at all, the run starts from the
+                           # random bank (holding unclear clusters cost a folder its types:
+                           # docs/RESULTS.md, "Your own collection")
   trusted_silhouette: 0.3  # first clusters this well separated (Euclidean silhouette in the
                            # descriptor space) are clear types: held until the bank reproduces
   trusted_hold_epochs: ${trainer.max_epochs}  # them, at most this many epochs
