@@ -102,6 +102,12 @@ class ScoringSchema:
 
 
 @dataclass
+class ErasingSchema:
+    prob: float = allowed(0, 1)
+    fraction: float = allowed(0, 1, low_open=True, high_open=True)
+
+
+@dataclass
 class ReportSchema:
     contrast_reference_shapes: int = allowed(1)
     curvature_k: int = allowed(1)
@@ -131,6 +137,7 @@ class ReclusterSchema:
 
 TRAIN_SCHEMA: dict[str, type] = {"data": DataSchema, "loss": LossSchema,
                                  "optim": OptimSchema, "scoring": ScoringSchema,
+                                 "erasing": ErasingSchema,
                                  "report": ReportSchema, "callbacks.render": RenderSchema,
                                  "callbacks.checkpoint": CheckpointSchema,
                                  "callbacks.recluster": ReclusterSchema}

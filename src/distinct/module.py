@@ -13,6 +13,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from distinct.erasing import TopRegionErasing
 from distinct.optim import lightning_optimizers, run_steps
 
 CHECKPOINT_KEY = "distinct"
@@ -48,6 +49,8 @@ class DistinctModule(L.LightningModule):
             and 2-7 % faster steps for five of the seven backbones on a 2-core CPU, 1.2x
             slower for dgcnn and pointnet2_msg; ``benchmarks/bench_train.py``
             ``triplet_step`` rows).
+        erasing: takes the network's own most distinctive region out of some anchor
+            clouds before the step (:class:`~distinct.erasing.TopRegionErasing`), or None.
     """
 
     def __init__(
@@ -58,6 +61,7 @@ class DistinctModule(L.LightningModule):
         scheduler: Callable[..., object] | None = None,
         config: dict | None = None,
         separate_passes: bool = False,
+        erasing: TopRegionErasing | None = None,
     ) -> None:
         super().__init__()
         self.net = net
@@ -66,6 +70,7 @@ class DistinctModule(L.LightningModule):
         self.scheduler_factory = scheduler
         self.config = config or {}
         self.separate_passes = bool(separate_passes)
+        self.erasing = erasing
         self.centroids: Tensor | None = None
         self.assignments: Tensor | None = None
         # the run's d settings (ScoreSettings.to_dict()), stored in every checkpoint so an
@@ -89,6 +94,8 @@ class DistinctModule(L.LightningModule):
             raise RuntimeError("no clusters yet: DistinctModule needs a ReclusterCallback")
         names = self.clouds
         b = batch["anchor"].shape[0]
+        if self.erasing is not None:
+            batch = {**batch, "anchor": self.erasing(self.net, batch["anchor"])}
         if self.separate_passes:  # BatchNorm statistics per cloud type
             gs = [self.net(batch[n])["g"] for n in names]
         else:  # one pass: BatchNorm statistics shared by the cloud types

@@ -65,6 +65,7 @@ def build_module(cfg: DictConfig) -> L.LightningModule:
         scheduler=instantiate(cfg.scheduler) if cfg.get("scheduler") else None,
         config=checkpoint_config(cfg),
         separate_passes=cfg.get("separate_passes", False),
+        erasing=instantiate(cfg.erasing) if cfg.get("erasing") else None,
     )
 
 

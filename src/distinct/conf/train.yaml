@@ -14,6 +14,8 @@ defaults:
   - trainer: default
   - logger: tensorboard
   - bn_schedule: null       # bn_schedule=code: the code's BatchNorm momentum 0.5 -> 0.01
+  - erasing: null          # erasing=top_region: the network's own top region taken out of
+                           # some anchor clouds (conf/erasing/)
   - experiment: null
   - hparams_search: null
 

@@ -1,0 +1,6 @@
+# Take the points the network currently scores highest (mean over the refined channels) out
+# of half of the anchor clouds, so it learns every part that tells the types apart, not only
+# the easiest one (distinct.erasing)
+_target_: distinct.erasing.TopRegionErasing
+prob: 0.5
+fraction: 0.2

@@ -1,0 +1,90 @@
+"""TopRegionErasing: which points go, what replaces them, and that the network is untouched."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from distinct.erasing import TopRegionErasing
+
+
+class XScore(nn.Module):
+    """refined = the x coordinate on every channel (so the mean read-out is x), with a
+    BatchNorm whose running statistics must not move."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.bn = nn.BatchNorm1d(3)
+
+    def forward(self, points):
+        self.bn(points.transpose(1, 2))
+        return {"refined": points[..., :1].expand(-1, -1, 4)}
+
+
+def test_the_top_fraction_is_replaced_by_kept_points():
+    torch.manual_seed(0)
+    clouds = torch.rand(3, 20, 3)
+    net = XScore().train()
+    out = TopRegionErasing(prob=1.0, fraction=0.25)(net, clouds)
+    assert out.shape == clouds.shape
+    for cloud, erased in zip(clouds, out, strict=True):
+        top = cloud[cloud[:, 0].argsort(descending=True)[:5]]
+        kept = cloud[cloud[:, 0].argsort(descending=True)[5:]]
+        rows = {tuple(p.tolist()) for p in erased}
+        assert rows == {tuple(p.tolist()) for p in kept}  # every kept point, no erased one
+        assert not any(tuple(p.tolist()) in rows for p in top)
+        assert erased[:, 0].max() <= kept[:, 0].max()
+    assert net.training
+    assert torch.equal(net.bn.running_mean, torch.zeros(3))  # the scoring pass ran in eval
+
+
+def test_prob_picks_the_share_of_clouds_and_zero_is_the_identity():
+    clouds = torch.rand(64, 10, 3)
+    net = XScore()
+    assert TopRegionErasing(prob=0.0, fraction=0.5)(net, clouds) is clouds
+    out = TopRegionErasing(prob=0.5, fraction=0.5)(net, clouds,
+                                                   torch.Generator().manual_seed(1))
+    changed = (out != clouds).flatten(1).any(dim=1)
+    expected = torch.rand(64, generator=torch.Generator().manual_seed(1)) < 0.5
+    assert torch.equal(changed, expected)
+
+
+@pytest.mark.parametrize("kwargs", [{"prob": 1.5}, {"prob": -0.1}, {"fraction": 0.0},
+                                    {"fraction": 1.0}])
+def test_bad_settings_name_the_key(kwargs):
+    with pytest.raises(ValueError, match="erasing"):
+        TopRegionErasing(**kwargs)
+
+
+def test_the_module_erases_only_the_anchor(tmp_path, monkeypatch):
+    import lightning as L
+    from conftest import TINY, TINY_SYNTHETIC, compose_config
+
+    from distinct.callbacks import ReclusterCallback
+    from distinct.train import build_module, instantiate_data
+
+    assert build_module(compose_config([*TINY, *TINY_SYNTHETIC], tmp_path)).erasing is None
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "erasing=top_region",
+                          "backbone=pointnet2_local"], tmp_path)
+    module = build_module(cfg)
+    assert isinstance(module.erasing, TopRegionErasing)
+    assert (module.erasing.prob, module.erasing.fraction) == (0.5, 0.2)
+    handed, fed = [], []
+    monkeypatch.setattr(TopRegionErasing, "__call__",
+                        lambda self, net, clouds: handed.append(clouds) or clouds + 100.0)
+    forward = module.net.forward
+    module.net.forward = lambda x: fed.append(x) or forward(x)
+    trainer = L.Trainer(max_epochs=1, limit_train_batches=1, logger=False,
+                        enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False, accelerator="cpu",
+                        default_root_dir=tmp_path,
+                        callbacks=[ReclusterCallback(2, lambda bank, k, seed=0:
+                                                     np.arange(len(bank)) % k)])
+    trainer.fit(module, datamodule=instantiate_data(cfg))
+    b = cfg.data.batch_size
+    assert len(handed) == 1 and handed[0].shape[0] == b  # one step, its anchor clouds
+    step_input = [x for x in fed if x.shape[0] == 3 * b][0]  # anchor, positive, negative
+    assert torch.equal(step_input[:b], handed[0] + 100.0)  # the erased anchor was trained
+    assert (step_input[b:] < 50).all()  # positive and negative untouched
