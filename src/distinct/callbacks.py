@@ -231,11 +231,13 @@ class ReclusterCallback(Callback):
             # clear types: the network is given time to learn them rather than losing
             # them to the clustering of a bank that has not (docs/RESULTS.md)
             self.hold_epochs = self.trusted_hold_epochs
-        log.info("first clustering (training-free descriptor): %s; held for at most %d "
-                 "epochs (silhouette %s trusted_silhouette %.2f)",
+        use = (f"held for at most {self.hold_epochs} epochs" if self.hold_epochs else
+               "not used: the run starts from a random bank")
+        log.info("first clustering (training-free descriptor): %s; %s (silhouette %s "
+                 "trusted_silhouette %.2f)",
                  ", ".join(f"{k.removeprefix('first_clustering_')} {v:.3f}"
                            for k, v in self.first_clustering.items()),
-                 self.hold_epochs, ">=" if trusted else "<", self.trusted_silhouette)
+                 use, ">=" if trusted else "<", self.trusted_silhouette)
 
     def network_agrees(self, trainer: L.Trainer | None = None) -> bool:
         """Whether clustering the bank of g reproduces the held clusters (NMI >= :data:`STABLE`):
