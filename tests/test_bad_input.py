@@ -77,7 +77,8 @@ def test_broken_files_are_skipped_listed_and_the_rest_trains(mesh_folder, tmp_pa
     assert metrics["skipped_inputs"] == len(BROKEN) + 1 and metrics["epochs"] == 1
     # the first clusters of a folder: how well they separate and how long they were held
     assert -1 <= metrics["first_clustering_silhouette"] <= 1
-    assert metrics["first_clustering_held_epochs"] == 1
+    trusted = metrics["first_clustering_silhouette"] >= 0.3  # held while trusted, else unused
+    assert metrics["first_clustering_held_epochs"] == (1 if trusted else 0)
     listed = dict(line.split("\t") for line in
                   (run_dir / "skipped_inputs.txt").read_text().splitlines())
     assert sorted(Path(p).name for p in listed) == sorted(
