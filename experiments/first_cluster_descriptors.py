@@ -18,13 +18,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 from sklearn.cluster import AgglomerativeClustering
 from sklearn.metrics import normalized_mutual_info_score, silhouette_score
 
 from distinct.clustering import agglomerative, bank_silhouette
 from distinct.data.sources import load_mesh_folder, normalize_unit_sphere
 from distinct.descriptors import occupancy_embedding
+from distinct.distinctiveness import reference_distances
 
 FAMILIES = {"airplanes": 2, "airplanes_two": 2, "tails": 2, "synthetic_mix": 4}
 
@@ -51,14 +51,9 @@ def distance_rows(data: dict, num_points: int = 512) -> list[dict]:
     rows = []
     for family, (points, labels, k) in data.items():
         pts = points[:, :num_points]
-        trees = [cKDTree(p) for p in pts]
-        n = len(pts)
-        dist = np.zeros((3, n, n))
-        for i in range(n):
-            for j in range(n):
-                if i != j:
-                    d = trees[j].query(pts[i])[0]
-                    dist[:, i, j] = d.mean(), np.percentile(d, 95), d.max()
+        dist = np.zeros((3, len(pts), len(pts)))  # [statistic, from shape i, to shape j]
+        for j, d in reference_distances(pts, pts):  # d (S, N): to shape j's nearest point
+            dist[:, :, j] = d.mean(axis=1), np.percentile(d, 95, axis=1), d.max(axis=1)
         for m, name in enumerate(("Chamfer", "95th-percentile distance", "Hausdorff")):
             sym = (dist[m] + dist[m].T) / 2 if m == 0 else np.maximum(dist[m], dist[m].T)
             assign = AgglomerativeClustering(n_clusters=k, metric="precomputed",

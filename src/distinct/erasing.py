@@ -15,6 +15,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from distinct.distinctiveness import reduce_mean
+
 
 class TopRegionErasing:
     """Replace the highest-scoring points of some clouds by copies of their other points.
@@ -39,7 +41,7 @@ class TopRegionErasing:
         was_training = net.training
         net.eval()
         try:
-            return net(clouds)["refined"].float().mean(dim=-1)
+            return reduce_mean(net(clouds)["refined"].float())
         finally:
             net.train(was_training)
 
