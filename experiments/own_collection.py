@@ -80,7 +80,7 @@ def held_out_auroc(ckpt: Path, family: str) -> dict[str, float]:
            "auroc_network": gt_auroc(out["d_network"], held.gt_mask)}
     if "d_geometric_contrast" in out:
         row["auroc_geometric_contrast"] = gt_auroc(out["d_geometric_contrast"], held.gt_mask)
-    for reduce in ("max", "mean"):  # the network rule's other channel reductions
+    for reduce in ("max", "mean", "contrast"):  # the network rule's other read-outs
         row[f"auroc_network_{reduce}"] = gt_auroc(
             det.predict_batch(held.points, rule="network", reduce=reduce)["d"], held.gt_mask)
     row["auroc_curvature"] = gt_auroc(surface_variation(held.points, 16), held.gt_mask)

@@ -81,6 +81,7 @@ def test_data_options_train(tmp_path, name, monkeypatch):
     *[("logger", lg) for lg in options("logger")],
     *[("scoring", s) for s in options("scoring")],
     *[("erasing", e) for e in options("erasing")],
+    *[("local_views", v) for v in options("local_views")],
     ("bn_schedule", "code"),
     ("trainer", "cpu"),
     ("trainer", "cpu_bf16"),

@@ -1,4 +1,5 @@
-"""TopRegionErasing: which points go, what replaces them, and that the network is untouched."""
+"""TopRegionErasing and LocalCrop: which points go, what replaces them, and that the network is
+untouched."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import pytest
 import torch
 from torch import nn
 
-from distinct.erasing import TopRegionErasing
+from distinct.erasing import LocalCrop, TopRegionErasing
 
 
 class XScore(nn.Module):
@@ -53,17 +54,57 @@ def test_prob_picks_the_share_of_clouds_and_zero_is_the_identity():
 
 @pytest.mark.parametrize("kwargs", [{"prob": 1.5}, {"prob": -0.1}, {"fraction": 0.0},
                                     {"fraction": 1.0}])
-def test_bad_settings_name_the_key(kwargs):
+@pytest.mark.parametrize("eraser", [TopRegionErasing, LocalCrop])
+def test_bad_settings_name_the_key(kwargs, eraser):
     with pytest.raises(ValueError, match="erasing"):
-        TopRegionErasing(**kwargs)
+        eraser(**kwargs)
+
+
+def test_a_local_crop_keeps_the_nearest_points_of_one_of_the_cloud_s_points():
+    torch.manual_seed(0)
+    clouds = torch.rand(4, 30, 3)
+    out = LocalCrop(prob=1.0, fraction=0.2)(None, clouds)
+    assert out.shape == clouds.shape
+    for cloud, cropped in zip(clouds, out, strict=True):
+        rows = {tuple(p.tolist()) for p in cropped}
+        assert len(rows) == 6
+        # brute force: some point of the cloud has exactly these six nearest points
+        neighbourhoods = [{tuple(cloud[j].tolist()) for j in
+                           torch.cdist(cloud[i:i + 1], cloud)[0].argsort()[:6]}
+                          for i in range(30)]
+        assert rows in neighbourhoods
+
+
+def test_local_crop_prob_picks_the_share_of_clouds_and_zero_is_the_identity():
+    clouds = torch.rand(64, 10, 3)
+    assert LocalCrop(prob=0.0, fraction=0.5)(None, clouds) is clouds
+    out = LocalCrop(prob=0.5, fraction=0.5)(None, clouds, torch.Generator().manual_seed(1))
+    changed = (out != clouds).flatten(1).any(dim=1)
+    expected = torch.rand(64, generator=torch.Generator().manual_seed(1)) < 0.5
+    assert torch.equal(changed, expected)
+
+
+def one_step(module, cfg, tmp_path):
+    """Train ``module`` for one step on ``cfg``'s data (clusters: shape index mod 2)."""
+    import lightning as L
+
+    from distinct.callbacks import ReclusterCallback
+    from distinct.train import instantiate_data
+
+    trainer = L.Trainer(max_epochs=1, limit_train_batches=1, logger=False,
+                        enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False, accelerator="cpu",
+                        default_root_dir=tmp_path,
+                        callbacks=[ReclusterCallback(2, lambda bank, k, seed=0:
+                                                     np.arange(len(bank)) % k)])
+    trainer.fit(module, datamodule=instantiate_data(cfg))
+    return trainer
 
 
 def test_the_module_erases_only_the_anchor(tmp_path, monkeypatch):
-    import lightning as L
     from conftest import TINY, TINY_SYNTHETIC, compose_config
 
-    from distinct.callbacks import ReclusterCallback
-    from distinct.train import build_module, instantiate_data
+    from distinct.train import build_module
 
     assert build_module(compose_config([*TINY, *TINY_SYNTHETIC], tmp_path)).erasing is None
     cfg = compose_config([*TINY, *TINY_SYNTHETIC, "erasing=top_region",
@@ -76,15 +117,39 @@ def test_the_module_erases_only_the_anchor(tmp_path, monkeypatch):
                         lambda self, net, clouds: handed.append(clouds) or clouds + 100.0)
     forward = module.net.forward
     module.net.forward = lambda x: fed.append(x) or forward(x)
-    trainer = L.Trainer(max_epochs=1, limit_train_batches=1, logger=False,
-                        enable_checkpointing=False, enable_progress_bar=False,
-                        enable_model_summary=False, accelerator="cpu",
-                        default_root_dir=tmp_path,
-                        callbacks=[ReclusterCallback(2, lambda bank, k, seed=0:
-                                                     np.arange(len(bank)) % k)])
-    trainer.fit(module, datamodule=instantiate_data(cfg))
+    one_step(module, cfg, tmp_path)
     b = cfg.data.batch_size
     assert len(handed) == 1 and handed[0].shape[0] == b  # one step, its anchor clouds
     step_input = [x for x in fed if x.shape[0] == 3 * b][0]  # anchor, positive, negative
     assert torch.equal(step_input[:b], handed[0] + 100.0)  # the erased anchor was trained
     assert (step_input[b:] < 50).all()  # positive and negative untouched
+
+
+def test_the_module_trains_a_local_view_of_every_anchor(tmp_path, monkeypatch):
+    from conftest import TINY, TINY_SYNTHETIC, compose_config
+
+    from distinct.train import build_module
+
+    assert build_module(compose_config([*TINY, *TINY_SYNTHETIC], tmp_path)).local_views is None
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "local_views=crop",
+                          "backbone=pointnet2_local"], tmp_path)
+    module = build_module(cfg)
+    assert isinstance(module.local_views, LocalCrop)
+    assert (module.local_views.prob, module.local_views.fraction) == (1.0, 0.4)
+    assert module.criterion.local_weight == 1.0
+    fed, logged = [], {}
+    forward = module.net.forward
+    module.net.forward = lambda x: fed.append(x) or forward(x)
+    criterion = module.criterion.forward
+    monkeypatch.setattr(module.criterion, "forward", lambda outputs, *a: logged.update(
+        outputs) or criterion(outputs, *a))
+    trainer = one_step(module, cfg, tmp_path)
+    b, n = cfg.data.batch_size, cfg.data.num_points
+    step_input = [x for x in fed if x.shape[0] == 4 * b][0]  # anchor, pos, neg, local
+    anchors, local = step_input[:b], step_input[3 * b:]
+    for anchor, view in zip(anchors, local, strict=True):
+        rows = {tuple(p.tolist()) for p in view}
+        assert len(rows) == round(0.4 * n)  # a crop of this anchor, refilled by copies
+        assert rows <= {tuple(p.tolist()) for p in anchor}
+    assert logged["g_local"].shape == logged["g"].shape
+    assert "train/local" in trainer.callback_metrics

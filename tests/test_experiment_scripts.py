@@ -251,3 +251,25 @@ def test_d_by_part_means_and_auroc():
     assert rows["a"] == {"auroc": 1.0, "mean_d": {"body": 0.2, "engine": 0.8}}
     assert rows["b"]["auroc"] == 0.0
     assert rows["b"]["mean_d"] == {"body": 0.4, "engine": 0.1}
+
+
+def test_features_by_part_lengths_and_zero_shares():
+    from types import SimpleNamespace
+
+    import numpy as np
+    import torch
+
+    features_by_part = load_script("d_by_part").features_by_part
+    # refined features: shape 0 has (3, 4) on its engine and zeros on its body; the body's
+    # second point has one live channel (0, 1)
+    refined = torch.tensor([[[0.0, 0.0], [0.0, 1.0], [3.0, 4.0]],
+                            [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]])
+    det = SimpleNamespace(num_points=3, device="cpu",
+                          net=lambda x: {"refined": refined[: len(x)]})
+    held = SimpleNamespace(class_names=["a", "b"], part_names=["body", "engine"],
+                           labels=np.array([0, 1]), points=np.zeros((2, 5, 3)),
+                           part_ids=np.array([[0, 0, 1, 0, 0], [0, 1, 1, 0, 0]]))
+    rows = features_by_part(det, held)
+    assert rows["a"] == {"body": {"feature_length": 0.5, "zero_share": 0.5},
+                         "engine": {"feature_length": 5.0, "zero_share": 0.0}}
+    assert rows["b"]["engine"] == {"feature_length": 0.0, "zero_share": 1.0}

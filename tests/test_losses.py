@@ -91,3 +91,53 @@ def test_cluster_only_center_and_supervised():
     assert sup.classifier.weight.grad is not None
     with pytest.raises(ValueError, match="needs class labels"):
         sup(out, {"label": torch.tensor([-1, 0, 0, 0])}, C, a)
+
+
+@pytest.mark.parametrize("loss_cls", [JointLoss, ClusterOnlyLoss])
+def test_local_views_add_their_weighted_cluster_term(loss_cls):
+    # anchors on their centroids, local views on the other: the local term is the
+    # hand-computed wrong-target softmax log(e^(1/tau) + 1), added with local_weight
+    g = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
+    outputs = {"g": g, "g_pos": g, "g_neg": -g, "g_local": g.flip(1)}
+    batch = {"index": torch.tensor([0, 1])}
+    assignments = torch.tensor([0, 1])
+    loss = loss_cls(tau=1.0, dropout=0.0, local_weight=0.5).eval()
+    terms = loss(outputs, batch, C, assignments)
+    right, wrong = math.log(1 + math.exp(-1)), math.log(math.exp(1) + 1)
+    assert terms["cluster"].item() == pytest.approx(right, rel=1e-6)
+    assert terms["local"].item() == pytest.approx(wrong, rel=1e-6)
+    without = loss({k: v for k, v in outputs.items() if k != "g_local"}, batch, C, assignments)
+    assert "local" not in without
+    assert (terms["loss"] - without["loss"]).item() == pytest.approx(0.5 * wrong, rel=1e-6)
+
+
+def test_point_cluster_loss_hand_computed_and_scale_free():
+    from distinct.losses import point_cluster_loss
+
+    # shape 0 (cluster 0): one point on c0, one between; shape 1 (cluster 1): a point on c0
+    # (the wrong cluster) and one on c1; features are normalised, so their length is moot
+    refined = torch.tensor([[[3.0, 0.0], [1.0, 1.0]], [[0.5, 0.0], [0.0, 2.0]]])
+    loss = point_cluster_loss(refined, C, torch.tensor([0, 1]), tau=1.0)
+    right, wrong = math.log(1 + math.exp(-1)), math.log(math.exp(1) + 1)
+    expected = (right + math.log(2) + wrong + right) / 4
+    assert loss.item() == pytest.approx(expected, rel=1e-6)
+
+
+def test_point_weight_adds_the_point_term_and_zero_leaves_the_paper_loss():
+    g = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
+    refined = torch.tensor([[[1.0, 1.0]], [[0.0, 1.0]]])
+    outputs = {"g": g, "g_pos": g, "g_neg": -g, "refined": refined}
+    batch, assignments = {"index": torch.tensor([0, 1])}, torch.tensor([0, 1])
+    paper = JointLoss(tau=1.0, dropout=0.0).eval()(outputs, batch, C, assignments)
+    assert "point" not in paper
+    terms = JointLoss(tau=1.0, dropout=0.0, point_weight=2.0, point_tau=1.0).eval()(
+        outputs, batch, C, assignments)
+    # normalised: (1, 1) / sqrt 2 scores both clusters alike, (0, 1) is on its own centroid
+    point = (math.log(2) + math.log(1 + math.exp(-1))) / 2
+    assert terms["point"].item() == pytest.approx(point, rel=1e-6)
+    assert (terms["loss"] - paper["loss"]).item() == pytest.approx(2 * point, rel=1e-6)
+    raw = JointLoss(tau=1.0, dropout=0.0, point_weight=1.0, point_tau=0.5,
+                    point_normalize=False).eval()(outputs, batch, C, assignments)
+    # raw (1, 1) / 0.5 still ties; raw (0, 1) / 0.5: logits (0, 2)
+    assert raw["point"].item() == pytest.approx((math.log(2) + math.log(1 + math.exp(-2))) / 2,
+                                                rel=1e-6)

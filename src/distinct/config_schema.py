@@ -81,6 +81,9 @@ class LossSchema:
     tau: float = allowed(0, low_open=True)
     dropout: float = allowed(0, 1, high_open=True)
     margin: float = allowed(0, low_open=True)
+    local_weight: float = allowed(0)
+    point_weight: float = allowed(0)
+    point_tau: float = allowed(0, low_open=True)
 
 
 @dataclass
@@ -137,7 +140,7 @@ class ReclusterSchema:
 
 TRAIN_SCHEMA: dict[str, type] = {"data": DataSchema, "loss": LossSchema,
                                  "optim": OptimSchema, "scoring": ScoringSchema,
-                                 "erasing": ErasingSchema,
+                                 "erasing": ErasingSchema, "local_views": ErasingSchema,
                                  "report": ReportSchema, "callbacks.render": RenderSchema,
                                  "callbacks.checkpoint": CheckpointSchema,
                                  "callbacks.recluster": ReclusterSchema}

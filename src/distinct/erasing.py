@@ -8,6 +8,10 @@ contrastive term ties the erased cloud to the intact one) makes it learn the oth
 differences too: the remedy of weakly supervised localisation for class-activation maps that
 cover only the most discriminative part (Singh & Lee 2017, "Hide-and-Seek"; Zhang et al.
 2018, "Adversarial Complementary Learning").
+
+:class:`LocalCrop` hides everything but one random neighbourhood instead, so that every
+region that tells the types apart has to do so on its own (the local views of
+multi-crop self-supervision).
 """
 
 from __future__ import annotations
@@ -16,6 +20,15 @@ import torch
 from torch import Tensor, nn
 
 from distinct.distinctiveness import reduce_mean
+
+
+def _checked(prob: float, fraction: float) -> tuple[float, float]:
+    """``(prob, fraction)`` as floats, or a ValueError naming the bad key."""
+    if not 0.0 <= float(prob) <= 1.0:
+        raise ValueError(f"erasing.prob must be in [0, 1], got {prob!r}")
+    if not 0.0 < float(fraction) < 1.0:
+        raise ValueError(f"erasing.fraction must be in (0, 1), got {fraction!r}")
+    return float(prob), float(fraction)
 
 
 class TopRegionErasing:
@@ -28,11 +41,7 @@ class TopRegionErasing:
     """
 
     def __init__(self, prob: float = 0.5, fraction: float = 0.2) -> None:
-        if not 0.0 <= float(prob) <= 1.0:
-            raise ValueError(f"erasing.prob must be in [0, 1], got {prob!r}")
-        if not 0.0 < float(fraction) < 1.0:
-            raise ValueError(f"erasing.fraction must be in (0, 1), got {fraction!r}")
-        self.prob, self.fraction = float(prob), float(fraction)
+        self.prob, self.fraction = _checked(prob, fraction)
 
     @torch.no_grad()
     def scores(self, net: nn.Module, clouds: Tensor) -> Tensor:
@@ -63,4 +72,40 @@ class TopRegionErasing:
         index = torch.cat([kept, fill], dim=1)  # every erased slot refilled by a kept point
         out = clouds.clone()
         out[erase] = torch.gather(chosen, 1, index[..., None].expand(-1, -1, 3))
+        return out
+
+
+class LocalCrop:
+    """Keep only the points nearest a random point of some clouds, refilled to N by copies.
+
+    Args:
+        prob: share of the clouds cropped (each independently).
+        fraction: share of a cloud's points kept: the nearest to a uniformly drawn point of
+            the cloud (Euclidean), so the crop is a ball-like neighbourhood.
+    """
+
+    def __init__(self, prob: float = 0.5, fraction: float = 0.4) -> None:
+        self.prob, self.fraction = _checked(prob, fraction)
+
+    def __call__(self, net: nn.Module, clouds: Tensor,
+                 generator: torch.Generator | None = None) -> Tensor:
+        """(B, N, 3) clouds with a random ``prob`` share of them cut down to the
+        ``fraction`` of points nearest a random point of theirs (the point count stays N;
+        ``net`` is not used)."""
+        b, n, _ = clouds.shape
+        crop = torch.rand(b, generator=generator, device=clouds.device) < self.prob
+        num_kept = max(1, int(round(self.fraction * n)))
+        if not bool(crop.any()):
+            return clouds
+        chosen = clouds[crop]
+        e = len(chosen)
+        centre = torch.randint(0, n, (e,), generator=generator, device=clouds.device)
+        centres = chosen[torch.arange(e, device=clouds.device), centre]  # (E, 3)
+        dist = (chosen - centres[:, None]).square().sum(-1)  # (E, N)
+        kept = dist.topk(num_kept, dim=1, largest=False).indices
+        picks = torch.randint(0, num_kept, (e, n - num_kept), generator=generator,
+                              device=clouds.device)
+        index = torch.cat([kept, torch.gather(kept, 1, picks)], dim=1)
+        out = clouds.clone()
+        out[crop] = torch.gather(chosen, 1, index[..., None].expand(-1, -1, 3))
         return out

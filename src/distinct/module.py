@@ -13,13 +13,13 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from distinct.erasing import TopRegionErasing
+from distinct.erasing import LocalCrop, TopRegionErasing
 from distinct.optim import lightning_optimizers, run_steps
 
 CHECKPOINT_KEY = "distinct"
 CHECKPOINT_FORMAT = 1
 SCORING_KEY = "scoring"  # checkpoint["distinct"]["scoring"]: the run's ScoreSettings
-_OUTPUT_NAME = {"anchor": "g", "positive": "g_pos", "negative": "g_neg"}
+_OUTPUT_NAME = {"anchor": "g", "positive": "g_pos", "negative": "g_neg", "local": "g_local"}
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -51,6 +51,9 @@ class DistinctModule(L.LightningModule):
             ``triplet_step`` rows).
         erasing: takes the network's own most distinctive region out of some anchor
             clouds before the step (:class:`~distinct.erasing.TopRegionErasing`), or None.
+        local_views: makes one more cloud per anchor, a part of it
+            (:class:`~distinct.erasing.LocalCrop`), whose g the loss assigns to the anchor's
+            cluster (its ``local_weight``), or None.
     """
 
     def __init__(
@@ -61,7 +64,8 @@ class DistinctModule(L.LightningModule):
         scheduler: Callable[..., object] | None = None,
         config: dict | None = None,
         separate_passes: bool = False,
-        erasing: TopRegionErasing | None = None,
+        erasing: TopRegionErasing | LocalCrop | None = None,
+        local_views: LocalCrop | None = None,
     ) -> None:
         super().__init__()
         self.net = net
@@ -71,6 +75,7 @@ class DistinctModule(L.LightningModule):
         self.config = config or {}
         self.separate_passes = bool(separate_passes)
         self.erasing = erasing
+        self.local_views = local_views
         self.centroids: Tensor | None = None
         self.assignments: Tensor | None = None
         # the run's d settings (ScoreSettings.to_dict()), stored in every checkpoint so an
@@ -96,11 +101,17 @@ class DistinctModule(L.LightningModule):
         b = batch["anchor"].shape[0]
         if self.erasing is not None:
             batch = {**batch, "anchor": self.erasing(self.net, batch["anchor"])}
+        if self.local_views is not None:
+            batch = {**batch, "local": self.local_views(self.net, batch["anchor"])}
+            names = (*names, "local")
         if self.separate_passes:  # BatchNorm statistics per cloud type
-            gs = [self.net(batch[n])["g"] for n in names]
+            passes = [self.net(batch[n]) for n in names]
+            gs, refined = [p["g"] for p in passes], passes[0]["refined"]
         else:  # one pass: BatchNorm statistics shared by the cloud types
-            gs = self.net(torch.cat([batch[n] for n in names]))["g"].split(b)
+            out = self.net(torch.cat([batch[n] for n in names]))
+            gs, refined = out["g"].split(b), out["refined"][:b]
         outputs = {_OUTPUT_NAME[n]: g for n, g in zip(names, gs, strict=True)}
+        outputs["refined"] = refined  # the anchors' per-point features
         terms = self.criterion(outputs, batch, self.centroids, self.assignments)
         loss = terms["loss"]
         # stop before the optimiser step spreads NaN to the weights; under DDP every rank

@@ -66,6 +66,7 @@ def build_module(cfg: DictConfig) -> L.LightningModule:
         config=checkpoint_config(cfg),
         separate_passes=cfg.get("separate_passes", False),
         erasing=instantiate(cfg.erasing) if cfg.get("erasing") else None,
+        local_views=instantiate(cfg.local_views) if cfg.get("local_views") else None,
     )
 
 

@@ -16,6 +16,8 @@ defaults:
   - bn_schedule: null       # bn_schedule=code: the code's BatchNorm momentum 0.5 -> 0.01
   - erasing: null          # erasing=top_region: the network's own top region taken out of
                            # some anchor clouds (conf/erasing/)
+  - local_views: null      # local_views=crop: one more cloud per anchor, a neighbourhood of
+                           # it, assigned the anchor's cluster (conf/local_views/)
   - experiment: null
   - hparams_search: null
 

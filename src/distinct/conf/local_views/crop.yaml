@@ -1,0 +1,6 @@
+# One more cloud per anchor: the nearest 40 % of its points to a random point of it, whose g
+# the cluster loss assigns to the anchor's cluster (loss.local_weight), so every region that
+# tells the types apart has to do so alone (distinct.erasing.LocalCrop)
+_target_: distinct.erasing.LocalCrop
+prob: 1.0
+fraction: 0.4
