@@ -110,34 +110,3 @@ def test_local_views_add_their_weighted_cluster_term(loss_cls):
     assert "local" not in without
     assert (terms["loss"] - without["loss"]).item() == pytest.approx(0.5 * wrong, rel=1e-6)
 
-
-def test_point_cluster_loss_hand_computed_and_scale_free():
-    from distinct.losses import point_cluster_loss
-
-    # shape 0 (cluster 0): one point on c0, one between; shape 1 (cluster 1): a point on c0
-    # (the wrong cluster) and one on c1; features are normalised, so their length is moot
-    refined = torch.tensor([[[3.0, 0.0], [1.0, 1.0]], [[0.5, 0.0], [0.0, 2.0]]])
-    loss = point_cluster_loss(refined, C, torch.tensor([0, 1]), tau=1.0)
-    right, wrong = math.log(1 + math.exp(-1)), math.log(math.exp(1) + 1)
-    expected = (right + math.log(2) + wrong + right) / 4
-    assert loss.item() == pytest.approx(expected, rel=1e-6)
-
-
-def test_point_weight_adds_the_point_term_and_zero_leaves_the_paper_loss():
-    g = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
-    refined = torch.tensor([[[1.0, 1.0]], [[0.0, 1.0]]])
-    outputs = {"g": g, "g_pos": g, "g_neg": -g, "refined": refined}
-    batch, assignments = {"index": torch.tensor([0, 1])}, torch.tensor([0, 1])
-    paper = JointLoss(tau=1.0, dropout=0.0).eval()(outputs, batch, C, assignments)
-    assert "point" not in paper
-    terms = JointLoss(tau=1.0, dropout=0.0, point_weight=2.0, point_tau=1.0).eval()(
-        outputs, batch, C, assignments)
-    # normalised: (1, 1) / sqrt 2 scores both clusters alike, (0, 1) is on its own centroid
-    point = (math.log(2) + math.log(1 + math.exp(-1))) / 2
-    assert terms["point"].item() == pytest.approx(point, rel=1e-6)
-    assert (terms["loss"] - paper["loss"]).item() == pytest.approx(2 * point, rel=1e-6)
-    raw = JointLoss(tau=1.0, dropout=0.0, point_weight=1.0, point_tau=0.5,
-                    point_normalize=False).eval()(outputs, batch, C, assignments)
-    # raw (1, 1) / 0.5 still ties; raw (0, 1) / 0.5: logits (0, 2)
-    assert raw["point"].item() == pytest.approx((math.log(2) + math.log(1 + math.exp(-2))) / 2,
-                                                rel=1e-6)

@@ -82,8 +82,6 @@ class LossSchema:
     dropout: float = allowed(0, 1, high_open=True)
     margin: float = allowed(0, low_open=True)
     local_weight: float = allowed(0)
-    point_weight: float = allowed(0)
-    point_tau: float = allowed(0, low_open=True)
 
 
 @dataclass

@@ -5,7 +5,7 @@ call contract so the LightningModule never branches on the loss type::
 
     terms = criterion(outputs, batch, centroids, assignments)  # dict, terms["loss"] is optimised
 
-``outputs`` holds ``refined`` (the anchors' per-point features, (B, N, M)), ``g`` (anchor shape features, (B, M), unit length) and, when the loss lists
+``outputs`` holds ``g`` (anchor shape features, (B, M), unit length) and, when the loss lists
 them in its ``clouds`` attribute, ``g_pos`` (positive) and ``g_neg`` (negative); the module only
 runs the network on the clouds a loss asks for. ``batch["index"]`` are the anchors' shape
 indices into ``assignments`` (S,), ``centroids`` is (C, M). When the module makes local
@@ -32,30 +32,6 @@ def cluster_softmax_loss(
     """
     logits = g @ centroids.t() / tau
     return F.cross_entropy(logits, targets)
-
-
-def point_cluster_loss(
-    refined: Tensor, centroids: Tensor, targets: Tensor, tau: float = 0.07,
-    normalize: bool = True,
-) -> Tensor:
-    """The cluster softmax of every point: mean over shapes and points of
-    ``-log softmax(centroids . normalize(f_i) / tau)[target]`` (``normalize=False``: of the
-    raw ``f_i``, so a point's margin is its contrast read-out and grows with its feature).
-
-    A shape's g saturates the cluster softmax as soon as one region tells its type apart;
-    scored point by point, every region that can tell it apart keeps a gradient toward doing
-    so (multiple-instance learning's instance-level loss).
-
-    Args:
-        refined: (B, N, M) per-point refined features.
-        centroids: (C, M) unit-length cluster centroids.
-        targets: (B,) long, the current cluster of each shape.
-        tau: softmax temperature.
-    """
-    f = F.normalize(refined, dim=-1) if normalize else refined
-    logits = f @ centroids.t() / tau  # (B, N, C)
-    return F.cross_entropy(logits.flatten(0, 1),
-                           targets.repeat_interleave(refined.shape[1]))
 
 
 def contrastive_loss(
@@ -94,13 +70,10 @@ def _dropout_cluster_term(
 
 def _cluster_terms(
     outputs: dict, batch: dict, centroids: Tensor, assignments: Tensor, tau: float,
-    dropout: float, training: bool, local_weight: float, point_weight: float,
-    point_tau: float = 0.07, point_normalize: bool = True,
+    dropout: float, training: bool, local_weight: float,
 ) -> tuple[Tensor, dict[str, Tensor]]:
-    """The anchors' cluster term, plus ``local_weight`` times their local views' (when the
-    outputs have ``g_local``), plus ``point_weight`` times the anchors' points'
-    (:func:`point_cluster_loss` on ``refined``, when > 0); returns the sum and the terms to
-    log."""
+    """The anchors' cluster term plus ``local_weight`` times their local views' (when the
+    outputs have ``g_local``); returns the sum and the terms to log."""
     l_cluster = _dropout_cluster_term(outputs, batch, centroids, assignments, tau, dropout,
                                       training)
     total, terms = l_cluster, {"cluster": l_cluster}
@@ -108,11 +81,6 @@ def _cluster_terms(
         terms["local"] = _dropout_cluster_term(outputs, batch, centroids, assignments, tau,
                                                dropout, training, key="g_local")
         total = total + local_weight * terms["local"]
-    if point_weight > 0:
-        terms["point"] = point_cluster_loss(outputs["refined"], centroids,
-                                            assignments[batch["index"]], point_tau,
-                                            point_normalize)
-        total = total + point_weight * terms["point"]
     return total, terms
 
 
@@ -121,9 +89,7 @@ class JointLoss(nn.Module):
 
     The cluster term applies dropout (``dropout`` = 1 - keep probability, 0.2 in the code) to
     ``g`` in training mode, rescaling by 1/keep as TensorFlow does. ``local_weight``: the
-    weight of the local views' cluster term (used only when the module makes local views);
-    ``point_weight``: the weight of the anchors' per-point cluster term
-    (:func:`point_cluster_loss`; 0: off, the paper).
+    weight of the local views' cluster term (used only when the module makes local views).
     """
 
     clouds = ("anchor", "positive", "negative")
@@ -136,9 +102,6 @@ class JointLoss(nn.Module):
         margin: float = 2.0,
         contrastive_form: str = "code",
         local_weight: float = 1.0,
-        point_weight: float = 0.0,
-        point_tau: float = 0.07,
-        point_normalize: bool = True,
     ) -> None:
         super().__init__()
         if contrastive_form not in ("code", "paper"):
@@ -147,16 +110,13 @@ class JointLoss(nn.Module):
             )
         self.alpha, self.tau, self.dropout = alpha, tau, dropout
         self.margin, self.contrastive_form = margin, contrastive_form
-        self.local_weight, self.point_weight = float(local_weight), float(point_weight)
-        self.point_tau, self.point_normalize = float(point_tau), bool(point_normalize)
+        self.local_weight = float(local_weight)
 
     def forward(
         self, outputs: dict, batch: dict, centroids: Tensor, assignments: Tensor
     ) -> dict[str, Tensor]:
         l_cluster, terms = _cluster_terms(outputs, batch, centroids, assignments, self.tau,
-                                          self.dropout, self.training, self.local_weight,
-                                          self.point_weight, self.point_tau,
-                                          self.point_normalize)
+                                          self.dropout, self.training, self.local_weight)
         l_cont = contrastive_loss(
             outputs["g"], outputs["g_pos"], outputs["g_neg"], self.margin, self.contrastive_form
         )
@@ -169,19 +129,15 @@ class ClusterOnlyLoss(nn.Module):
     clouds = ("anchor",)
 
     def __init__(self, tau: float = 0.07, dropout: float = 0.2,
-                 local_weight: float = 1.0, point_weight: float = 0.0,
-                 point_tau: float = 0.07, point_normalize: bool = True) -> None:
+                 local_weight: float = 1.0) -> None:
         super().__init__()
-        self.tau, self.dropout = tau, dropout
-        self.local_weight, self.point_weight = float(local_weight), float(point_weight)
-        self.point_tau, self.point_normalize = float(point_tau), bool(point_normalize)
+        self.tau, self.dropout, self.local_weight = tau, dropout, float(local_weight)
 
     def forward(
         self, outputs: dict, batch: dict, centroids: Tensor, assignments: Tensor
     ) -> dict[str, Tensor]:
         loss, terms = _cluster_terms(outputs, batch, centroids, assignments, self.tau,
-                                     self.dropout, self.training, self.local_weight,
-                                     self.point_weight, self.point_tau, self.point_normalize)
+                                     self.dropout, self.training, self.local_weight)
         return {"loss": loss, **terms}
 
 

@@ -64,7 +64,7 @@ class DistinctModule(L.LightningModule):
         scheduler: Callable[..., object] | None = None,
         config: dict | None = None,
         separate_passes: bool = False,
-        erasing: TopRegionErasing | LocalCrop | None = None,
+        erasing: TopRegionErasing | None = None,
         local_views: LocalCrop | None = None,
     ) -> None:
         super().__init__()
@@ -105,13 +105,10 @@ class DistinctModule(L.LightningModule):
             batch = {**batch, "local": self.local_views(self.net, batch["anchor"])}
             names = (*names, "local")
         if self.separate_passes:  # BatchNorm statistics per cloud type
-            passes = [self.net(batch[n]) for n in names]
-            gs, refined = [p["g"] for p in passes], passes[0]["refined"]
+            gs = [self.net(batch[n])["g"] for n in names]
         else:  # one pass: BatchNorm statistics shared by the cloud types
-            out = self.net(torch.cat([batch[n] for n in names]))
-            gs, refined = out["g"].split(b), out["refined"][:b]
+            gs = self.net(torch.cat([batch[n] for n in names]))["g"].split(b)
         outputs = {_OUTPUT_NAME[n]: g for n, g in zip(names, gs, strict=True)}
-        outputs["refined"] = refined  # the anchors' per-point features
         terms = self.criterion(outputs, batch, self.centroids, self.assignments)
         loss = terms["loss"]
         # stop before the optimiser step spreads NaN to the weights; under DDP every rank

@@ -6,6 +6,3 @@ dropout: 0.2               # on g before the cluster softmax (keep 0.8, as the c
 margin: 2.0                # lambda
 contrastive_form: code     # code | paper (Eq. 6)
 local_weight: 1.0         # the local views' cluster term (only with local_views=...)
-point_weight: 0.0         # the per-point cluster term (0: off, the paper)
-point_tau: 0.07
-point_normalize: true     # false: on the raw refined features (their contrast read-out)
