@@ -36,8 +36,10 @@ variant's time over the default's (> 1: slower than the default):
 the joint loss, backward, Adam) on ``--triplets`` triplets of clouds: the default (one
 network pass over the concatenated ``3 x triplets`` clouds) against ``separate``
 (``separate_passes=true``: one pass per cloud type, BatchNorm statistics per type, as the
-authors' code) and ``erasing`` (``erasing=top_region`` on every anchor: one more
-inference-mode pass over the anchors; the config erases half of them), interleaved.
+authors' code), ``erasing`` (``erasing=top_region`` on every anchor: one more
+inference-mode pass over the anchors; the config erases half of them) and ``local_views``
+(``local_views=crop``: a fourth cloud per triplet, a crop of its anchor, in the same pass),
+interleaved.
 
 Train-step rows also carry ``gflop_per_cloud`` (the step's matrix-product and convolution
 FLOPs as ``torch.utils.flop_counter`` counts them, forward + backward) and ``gflops`` (that
@@ -65,7 +67,7 @@ from naive_reference import NaivePointNet2SSG
 from omegaconf import OmegaConf
 
 from distinct import ops
-from distinct.erasing import TopRegionErasing
+from distinct.erasing import LocalCrop, TopRegionErasing
 from distinct.losses import JointLoss
 from distinct.models import layers
 from distinct.models.attention import CBAMAttention
@@ -158,11 +160,14 @@ def train_step(net: torch.nn.Module, x: torch.Tensor, context=contextlib.nullcon
 
 
 def triplet_step(net: DistinctNet, batch: dict[str, torch.Tensor], separate: bool,
-                 num_clusters: int = 10, erasing: float = 0.0) -> Callable[[], None]:
+                 num_clusters: int = 10, erasing: float = 0.0,
+                 local_views: bool = False) -> Callable[[], None]:
     """``DistinctModule.training_step`` + backward + Adam on a triplet batch; ``erasing``:
-    the share of points of ``erasing=top_region`` (every anchor erased)."""
+    the share of points of ``erasing=top_region`` (every anchor erased); ``local_views``:
+    ``local_views=crop`` (a crop of every anchor as a fourth cloud)."""
     module = DistinctModule(net, JointLoss(), torch.optim.Adam, separate_passes=separate,
-                            erasing=TopRegionErasing(1.0, erasing) if erasing else None)
+                            erasing=TopRegionErasing(1.0, erasing) if erasing else None,
+                            local_views=LocalCrop(1.0, 0.4) if local_views else None)
     module.log = lambda *args, **kwargs: None  # no trainer attached
     gen = torch.Generator().manual_seed(0)
     centroids = torch.randn(num_clusters, net.feature_dim, generator=gen)
@@ -331,7 +336,8 @@ def main(argv: list[str] | None = None) -> None:
             batch = triplet_batch(args.triplets, args.points[0])
             fns = {"default": triplet_step(net, batch, separate=False),
                    "separate": triplet_step(net, batch, separate=True),
-                   "erasing": triplet_step(net, batch, separate=False, erasing=0.6)}
+                   "erasing": triplet_step(net, batch, separate=False, erasing=0.6),
+                   "local_views": triplet_step(net, batch, separate=False, local_views=True)}
             sec = interleaved(fns, args.repeats)
             emit_rows("triplet_step", name, args.points[0], 3 * args.triplets,
                       {k: v / (3 * args.triplets) * 1e3 for k, v in sec.items()},
