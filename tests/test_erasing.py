@@ -54,9 +54,11 @@ def test_prob_picks_the_share_of_clouds_and_zero_is_the_identity():
 
 @pytest.mark.parametrize("kwargs", [{"prob": 1.5}, {"prob": -0.1}, {"fraction": 0.0},
                                     {"fraction": 1.0}])
-@pytest.mark.parametrize("eraser", [TopRegionErasing, LocalCrop])
-def test_bad_settings_name_the_key(kwargs, eraser):
-    with pytest.raises(ValueError, match="erasing"):
+@pytest.mark.parametrize("eraser,group", [(TopRegionErasing, "erasing"),
+                                          (LocalCrop, "local_views")])
+def test_bad_settings_name_the_key(kwargs, eraser, group):
+    key = next(iter(kwargs))
+    with pytest.raises(ValueError, match=rf"^{group}\.{key} must be"):
         eraser(**kwargs)
 
 

@@ -235,6 +235,7 @@ def test_hydra_run_folder_counts_as_empty(tmp_path):
     ("data.num_points=2.5", "data.num_points=2.5: must be an integer >= 1"),
     ("loss.alpha=-1", "loss.alpha=-1: must be a number >= 0"),
     ("loss.dropout=1", r"loss.dropout=1: must be a number in \[0, 1\)"),
+    ("loss.local_weight=-1", "loss.local_weight=-1: must be a number >= 0"),
     ("optim.lr=0", "optim.lr=0: must be a number > 0"),
     ("callbacks.recluster.hold_epochs=-1",
      "callbacks.recluster.hold_epochs=-1: must be an integer >= 0"),
@@ -244,6 +245,14 @@ def test_hydra_run_folder_counts_as_empty(tmp_path):
 def test_bad_values_fail_before_any_work(tmp_path, override, message):
     cfg = compose_config([*TINY, *TINY_SYNTHETIC, override], tmp_path)
     with pytest.raises(ConfigError, match=message):
+        train(cfg)
+    assert not (tmp_path / "checkpoints").exists()
+
+
+def test_a_bad_local_view_fraction_fails_before_any_work(tmp_path):
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "local_views=crop",
+                          "local_views.fraction=1.5"], tmp_path)
+    with pytest.raises(ConfigError, match=r"local_views.fraction=1.5: must be a number in \(0, 1\)"):
         train(cfg)
     assert not (tmp_path / "checkpoints").exists()
 

@@ -22,12 +22,12 @@ from torch import Tensor, nn
 from distinct.distinctiveness import reduce_mean
 
 
-def _checked(prob: float, fraction: float) -> tuple[float, float]:
-    """``(prob, fraction)`` as floats, or a ValueError naming the bad key."""
+def _checked(prob: float, fraction: float, group: str) -> tuple[float, float]:
+    """``(prob, fraction)`` as floats, or a ValueError naming the bad key of ``group``."""
     if not 0.0 <= float(prob) <= 1.0:
-        raise ValueError(f"erasing.prob must be in [0, 1], got {prob!r}")
+        raise ValueError(f"{group}.prob must be in [0, 1], got {prob!r}")
     if not 0.0 < float(fraction) < 1.0:
-        raise ValueError(f"erasing.fraction must be in (0, 1), got {fraction!r}")
+        raise ValueError(f"{group}.fraction must be in (0, 1), got {fraction!r}")
     return float(prob), float(fraction)
 
 
@@ -41,7 +41,7 @@ class TopRegionErasing:
     """
 
     def __init__(self, prob: float = 0.5, fraction: float = 0.2) -> None:
-        self.prob, self.fraction = _checked(prob, fraction)
+        self.prob, self.fraction = _checked(prob, fraction, "erasing")
 
     @torch.no_grad()
     def scores(self, net: nn.Module, clouds: Tensor) -> Tensor:
@@ -85,7 +85,7 @@ class LocalCrop:
     """
 
     def __init__(self, prob: float = 0.5, fraction: float = 0.4) -> None:
-        self.prob, self.fraction = _checked(prob, fraction)
+        self.prob, self.fraction = _checked(prob, fraction, "local_views")
 
     def __call__(self, net: nn.Module, clouds: Tensor,
                  generator: torch.Generator | None = None) -> Tensor:
