@@ -111,27 +111,3 @@ def test_local_views_add_their_weighted_cluster_term(loss_cls):
     assert (terms["loss"] - without["loss"]).item() == pytest.approx(0.5 * wrong, rel=1e-6)
 
 
-
-def test_projected_joint_loss_puts_only_the_contrastive_term_on_the_projection():
-    import torch.nn.functional as F
-
-    from distinct.losses import ProjectedJointLoss
-
-    torch.manual_seed(0)
-    g, g_pos, g_neg = (F.normalize(torch.randn(4, 8), dim=1) for _ in range(3))
-    outputs = {"g": g, "g_pos": g_pos, "g_neg": g_neg}
-    batch, assignments = {"index": torch.arange(4)}, torch.tensor([0, 1, 0, 1])
-    centroids = F.normalize(torch.randn(2, 8), dim=1)
-    loss = ProjectedJointLoss(feature_dim=8, projection_dim=5, tau=0.5, dropout=0.0).eval()
-    terms = loss(outputs, batch, centroids, assignments)
-    plain = JointLoss(tau=0.5, dropout=0.0).eval()(outputs, batch, centroids, assignments)
-    assert terms["cluster"].item() == pytest.approx(plain["cluster"].item(), rel=1e-6)
-    proj = [F.normalize(loss.projection(x), dim=1) for x in (g, g_pos, g_neg)]
-    assert proj[0].shape == (4, 5)
-    assert terms["contrastive"].item() == pytest.approx(contrastive_loss(*proj).item(),
-                                                        rel=1e-6)
-    assert terms["loss"].item() == pytest.approx(
-        (terms["cluster"] + 3.0 * terms["contrastive"]).item(), rel=1e-6)
-    terms["loss"].backward()
-    assert all(p.grad is not None and p.grad.abs().sum() > 0
-               for p in loss.projection.parameters())

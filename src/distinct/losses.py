@@ -123,37 +123,6 @@ class JointLoss(nn.Module):
         return {"loss": l_cluster + self.alpha * l_cont, **terms, "contrastive": l_cont}
 
 
-class ProjectedJointLoss(JointLoss):
-    """:class:`JointLoss` with the contrastive term on a learnt projection of g.
-
-    The term asks g to be the same for two random subsets of a shape; on g itself that
-    silences every region whose features vary between subsets (their refined features go to
-    zero, docs/RESULTS.md). On ``normalize(MLP(g))`` the projection can discard those
-    directions and g keeps them (the projection head of SimCLR). The cluster term and d still
-    use g.
-
-    Args:
-        feature_dim: M, the length of g.
-        projection_dim: output length of the 2-layer MLP (hidden width M).
-    """
-
-    def __init__(self, feature_dim: int = 128, projection_dim: int = 128, **kwargs) -> None:
-        super().__init__(**kwargs)
-        self.projection = nn.Sequential(nn.Linear(feature_dim, feature_dim), nn.ReLU(),
-                                        nn.Linear(feature_dim, projection_dim))
-
-    def forward(
-        self, outputs: dict, batch: dict, centroids: Tensor, assignments: Tensor
-    ) -> dict[str, Tensor]:
-        projected = {key: F.normalize(self.projection(outputs[key]), dim=1)
-                     for key in ("g", "g_pos", "g_neg")}
-        l_cluster, terms = _cluster_terms(outputs, batch, centroids, assignments, self.tau,
-                                          self.dropout, self.training, self.local_weight)
-        l_cont = contrastive_loss(projected["g"], projected["g_pos"], projected["g_neg"],
-                                  self.margin, self.contrastive_form)
-        return {"loss": l_cluster + self.alpha * l_cont, **terms, "contrastive": l_cont}
-
-
 class ClusterOnlyLoss(nn.Module):
     """L_cluster alone (the "w/o contrastive" ablation): no negative cloud is needed."""
 
