@@ -110,4 +110,3 @@ def test_local_views_add_their_weighted_cluster_term(loss_cls):
     assert "local" not in without
     assert (terms["loss"] - without["loss"]).item() == pytest.approx(0.5 * wrong, rel=1e-6)
 
-
