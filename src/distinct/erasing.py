@@ -20,6 +20,7 @@ import torch
 from torch import Tensor, nn
 
 from distinct.distinctiveness import reduce_mean
+from distinct.ops import gather_points, knn
 
 
 def _checked(prob: float, fraction: float, group: str) -> tuple[float, float]:
@@ -29,6 +30,19 @@ def _checked(prob: float, fraction: float, group: str) -> tuple[float, float]:
     if not 0.0 < float(fraction) < 1.0:
         raise ValueError(f"{group}.fraction must be in (0, 1), got {fraction!r}")
     return float(prob), float(fraction)
+
+
+def _refill(clouds: Tensor, selected: Tensor, kept: Tensor,
+            generator: torch.Generator | None) -> Tensor:
+    """``clouds`` with each ``selected`` cloud cut down to its points ``kept`` (E, K) and
+    refilled to N points by random copies of them."""
+    n = clouds.shape[1]
+    e, k = kept.shape
+    picks = torch.randint(0, k, (e, n - k), generator=generator, device=clouds.device)
+    index = torch.cat([kept, torch.gather(kept, 1, picks)], dim=1)
+    out = clouds.clone()
+    out[selected] = gather_points(clouds[selected], index)
+    return out
 
 
 class TopRegionErasing:
@@ -63,16 +77,8 @@ class TopRegionErasing:
         num_erased = int(round(self.fraction * n))
         if not bool(erase.any()) or num_erased == 0:
             return clouds
-        chosen = clouds[erase]
-        order = self.scores(net, chosen).argsort(dim=1, descending=True)  # (E, N)
-        kept = order[:, num_erased:]
-        picks = torch.randint(0, n - num_erased, (len(chosen), num_erased),
-                              generator=generator, device=clouds.device)
-        fill = torch.gather(kept, 1, picks)
-        index = torch.cat([kept, fill], dim=1)  # every erased slot refilled by a kept point
-        out = clouds.clone()
-        out[erase] = torch.gather(chosen, 1, index[..., None].expand(-1, -1, 3))
-        return out
+        order = self.scores(net, clouds[erase]).argsort(dim=1, descending=True)  # (E, N)
+        return _refill(clouds, erase, order[:, num_erased:], generator)
 
 
 class LocalCrop:
@@ -98,14 +104,7 @@ class LocalCrop:
         if not bool(crop.any()):
             return clouds
         chosen = clouds[crop]
-        e = len(chosen)
-        centre = torch.randint(0, n, (e,), generator=generator, device=clouds.device)
-        centres = chosen[torch.arange(e, device=clouds.device), centre]  # (E, 3)
-        dist = (chosen - centres[:, None]).square().sum(-1)  # (E, N)
-        kept = dist.topk(num_kept, dim=1, largest=False).indices
-        picks = torch.randint(0, num_kept, (e, n - num_kept), generator=generator,
-                              device=clouds.device)
-        index = torch.cat([kept, torch.gather(kept, 1, picks)], dim=1)
-        out = clouds.clone()
-        out[crop] = torch.gather(chosen, 1, index[..., None].expand(-1, -1, 3))
-        return out
+        centre = torch.randint(0, n, (len(chosen),), generator=generator, device=clouds.device)
+        centres = gather_points(chosen, centre[:, None])  # (E, 1, 3)
+        kept = knn(centres, chosen, num_kept, backend="torch")[1][:, 0]  # (E, K)
+        return _refill(clouds, crop, kept, generator)
