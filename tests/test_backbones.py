@@ -516,31 +516,6 @@ def test_pointnet2_without_xyz_skip_is_translation_invariant():
     assert not torch.allclose(a, b, atol=1e-3)  # absolute xyz does reach the output
 
 
-
-def test_cylindrical_skip_is_the_hand_computed_position_and_survives_rotation_about_z():
-    """(3, 4, 12): distance from the z axis 5, height 12, distance from the origin 13; a
-    rotation about z keeps all three, and the backbone's output depends on them."""
-    m = PointNet2SSGBackbone(out_channels=16, sample_ratios=[0.25, 0.0625], radii=[0.15, 0.3],
-                             num_neighbors=[8, 16], mlps=[[16, 16], [16, 32]], global_mlp=[],
-                             fp_mlps=[[32, 32], [32, 32]], skip_coords="cylindrical")
-    pos = m._absolute_position(torch.tensor([[[3.0, 4.0, 12.0], [0.0, -2.0, 0.0]]]))
-    assert torch.allclose(pos, torch.tensor([[[5.0, 12.0, 13.0], [2.0, 0.0, 2.0]]]))
-    x = _cloud(1, n=256, seed=3)
-    angle = torch.tensor(1.1)
-    c, s = torch.cos(angle), torch.sin(angle)
-    rot = torch.stack([torch.stack([c, -s, torch.tensor(0.0)]),
-                       torch.stack([s, c, torch.tensor(0.0)]), torch.tensor([0.0, 0.0, 1.0])])
-    assert torch.allclose(m._absolute_position(x @ rot.T), m._absolute_position(x), atol=1e-5)
-    _warm_bn(m)
-    with torch.no_grad():
-        assert not torch.allclose(m(x), m(x + torch.tensor([0.0, 0.0, 0.3])), atol=1e-3)
-
-
-def test_unknown_skip_coords_is_named():
-    with pytest.raises(ValueError, match="skip_coords='polar'"):
-        PointNet2SSGBackbone(out_channels=16, skip_coords="polar")
-
-
 # ------------------------------------------------------------------------------ PointCNN
 
 

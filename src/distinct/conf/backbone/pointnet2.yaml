@@ -11,5 +11,4 @@ normalize_xyz: false
 head: bn_relu              # bn_relu | elu_bn (signed, the authors' decoder) | linear
 bn_momentum: 0.1
 fps_start: farthest_from_centroid   # deterministic and permutation invariant
-xyz_skip: true             # feed the absolute position to the last feature-propagation layer
-skip_coords: xyz           # xyz | cylindrical (distance from z, z, |p|: rotation-about-z invariant)
+xyz_skip: true             # feed absolute xyz to the last feature-propagation layer

@@ -58,14 +58,8 @@ __all__ = [
     "GlobalSetAbstraction",
     "PointNet2MSGBackbone",
     "PointNet2SSGBackbone",
-    "SKIP_COORDS",
     "SetAbstraction",
 ]
-
-SKIP_COORDS = ("xyz", "cylindrical")
-"""What ``xyz_skip`` feeds the last feature-propagation layer: the absolute ``xyz``, or
-``cylindrical`` (distance from the z axis, height z, distance from the origin), which a
-rotation about z leaves unchanged."""
 
 
 def num_samples_for(ratio: float, num_input: int, num_prev: int) -> int:
@@ -216,13 +210,8 @@ class _PointNet2Backbone(nn.Module):
         bn_momentum: float,
         fps_start: str,
         xyz_skip: bool = True,
-        skip_coords: str = "xyz",
     ) -> None:
         super().__init__()
-        if skip_coords not in SKIP_COORDS:
-            raise ValueError(f"skip_coords={skip_coords!r}: choose one of "
-                             f"{', '.join(SKIP_COORDS)}")
-        self.skip_coords = skip_coords
         n_levels = len(sample_ratios)
         if not (len(radii) == len(num_neighbors) == len(mlps) == n_levels) or n_levels == 0:
             raise ValueError(
@@ -278,19 +267,10 @@ class _PointNet2Backbone(nn.Module):
             cur, cur_xyz, first = feats[-1], xyzs[-1], n_levels - 1
         for i, fp in enumerate(self.fp):
             level = first - i
-            skip = feats[level] if level > 0 else (
-                self._absolute_position(xyz) if self.xyz_skip else None)
+            skip = feats[level] if level > 0 else (xyz if self.xyz_skip else None)
             cur = fp(cur_xyz, cur, xyzs[level], skip)
             cur_xyz = xyzs[level]
         return self.head(cur)
-
-    def _absolute_position(self, xyz: Tensor) -> Tensor:
-        if self.skip_coords == "xyz":
-            return xyz
-        # height, distance from the up axis and from the centre: unchanged by the rotations
-        # about z the training augments with, so the position survives the augmentation
-        radial = xyz[..., :2].norm(dim=-1, keepdim=True)
-        return torch.cat([radial, xyz[..., 2:], xyz.norm(dim=-1, keepdim=True)], dim=-1)
 
 
 class PointNet2SSGBackbone(_PointNet2Backbone):
@@ -318,7 +298,6 @@ class PointNet2SSGBackbone(_PointNet2Backbone):
         bn_momentum: float = 0.1,
         fps_start: str = "farthest_from_centroid",
         xyz_skip: bool = True,
-        skip_coords: str = "xyz",
     ) -> None:
         super().__init__(
             out_channels=out_channels,
@@ -333,7 +312,6 @@ class PointNet2SSGBackbone(_PointNet2Backbone):
             bn_momentum=bn_momentum,
             fps_start=fps_start,
             xyz_skip=xyz_skip,
-            skip_coords=skip_coords,
         )
 
 
@@ -367,7 +345,6 @@ class PointNet2MSGBackbone(_PointNet2Backbone):
         bn_momentum: float = 0.1,
         fps_start: str = "farthest_from_centroid",
         xyz_skip: bool = True,
-        skip_coords: str = "xyz",
     ) -> None:
         super().__init__(
             out_channels=out_channels,
@@ -382,5 +359,4 @@ class PointNet2MSGBackbone(_PointNet2Backbone):
             bn_momentum=bn_momentum,
             fps_start=fps_start,
             xyz_skip=xyz_skip,
-            skip_coords=skip_coords,
         )
