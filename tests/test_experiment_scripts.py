@@ -273,3 +273,45 @@ def test_features_by_part_lengths_and_zero_shares():
     assert rows["a"] == {"body": {"feature_length": 0.5, "zero_share": 0.5},
                          "engine": {"feature_length": 5.0, "zero_share": 0.0}}
     assert rows["b"]["engine"] == {"feature_length": 0.0, "zero_share": 1.0}
+
+
+def test_feature_contrast_is_the_cluster_contrast_of_unit_feature_distances():
+    import numpy as np
+
+    feature_contrast = load_script("d_by_part").feature_contrast
+    rng = np.random.default_rng(0)
+    points, reference = rng.normal(size=(2, 5, 3)), rng.normal(size=(3, 4, 3))
+
+    def net(x):  # features = the points themselves
+        return {"refined": x, "features": x}
+
+    got = feature_contrast(net, points, np.array([0, 1]), reference, np.array([0, 1, 1]))
+    unit = lambda a: a / np.linalg.norm(a, axis=-1, keepdims=True)  # noqa: E731
+    q, r = unit(points), unit(reference)
+    nearest = np.sqrt(((q[:, :, None, None] - r[None, None]) ** 2).sum(-1)).min(-1)  # S N R
+    want = np.stack([nearest[0, :, 1:].mean(-1) - nearest[0, :, 0],
+                     nearest[1, :, 0] - nearest[1, :, 1:].mean(-1)])
+    assert got.shape == (2, 5) and got.dtype == np.float32
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5)
+
+
+def test_crop_evidence_log_probability_of_the_own_cluster():
+    import numpy as np
+    import torch
+
+    crop_evidence = load_script("d_by_part").crop_evidence
+    centroids = np.array([[1.0, 0, 0], [0, 1.0, 0]])
+
+    def net(x):  # g of a crop: the unit mean of its points
+        return {"g": torch.nn.functional.normalize(x.mean(dim=1), dim=-1)}
+
+    points = np.array([[[1.0, 0, 0], [1.0, 0.1, 0], [0.9, 0, 0], [1.0, 0, 0.1]]])
+    g = points[0].mean(0) / np.linalg.norm(points[0].mean(0))
+    logits = centroids @ g / 0.07
+    own = logits[1] - np.log(np.exp(logits).sum())  # about -12: p(cluster 1) is small
+    # every crop is the whole cloud: every point gets log p(cluster 1)
+    np.testing.assert_allclose(crop_evidence(net, points, np.array([1]), centroids, 1.0, 3),
+                               np.full((1, 4), own), rtol=1e-4)
+    # one crop of half the points: the points outside it get the shape's lowest score
+    half = crop_evidence(net, points, np.array([1]), centroids, 0.5, 1)
+    assert half.shape == (1, 4) and np.ptp(half) == 0

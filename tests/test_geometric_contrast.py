@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from distinct.distinctiveness import geometric_contrast, select_reference
+from distinct.distinctiveness import cluster_contrast, geometric_contrast, select_reference
 from distinct.evaluation.metrics import gt_auroc
 
 
@@ -36,6 +36,18 @@ def test_hand_computed() -> None:
     np.testing.assert_allclose(geometric_contrast(points, [0], reference, [0, 0, 1],
                                                   exclude=[0]), [[1.0, -1.0, 0.0]], atol=1e-6)
 
+
+
+def test_cluster_contrast_of_given_distances() -> None:
+    """Any distance: shape 0 (cluster 0) against references 0, 1 (cluster 0) and 2 (cluster 1);
+    its own copy, reference 0, is left out."""
+    dist = {0: np.array([[9.0, 9.0]]), 1: np.array([[1.0, 3.0]]), 2: np.array([[4.0, 2.0]])}
+    raw = cluster_contrast(iter(dist.items()), [0], [0, 0, 1], exclude=[0])
+    np.testing.assert_allclose(raw, [[4.0 - 1.0, 2.0 - 3.0]])
+    raw = cluster_contrast(iter(dist.items()), [0], [0, 0, 1])  # both own references count
+    np.testing.assert_allclose(raw, [[4.0 - 5.0, 2.0 - 6.0]])
+    with pytest.raises(ValueError, match="probe: scored shape 0 .* another cluster"):
+        cluster_contrast(iter(dist.items()), [0], [0, 0, 0], name="probe")
 
 def test_matches_brute_force_on_random_clouds() -> None:
     rng = np.random.default_rng(3)

@@ -4,7 +4,7 @@ geometry of the shapes in them (:func:`geometric_contrast`)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
 import torch
@@ -223,6 +223,53 @@ def reference_distances(points: np.ndarray, reference: np.ndarray,
         yield r, cKDTree(ref).query(flat, workers=workers)[0].reshape(s, n)
 
 
+def cluster_contrast(distances: Iterable[tuple[int, np.ndarray]], clusters: np.ndarray,
+                     reference_clusters: np.ndarray, exclude: np.ndarray | None = None,
+                     name: str = "cluster_contrast") -> np.ndarray:
+    """``mean_{r in other clusters} dist(p, r) - mean_{r in own cluster} dist(p, r)``.
+
+    The contrast of :func:`geometric_contrast`, for any distance between a scored point and
+    a reference shape (in space there, in a feature space elsewhere).
+
+    Args:
+        distances: ``(r, dist)`` for every reference shape r, ``dist`` (S, N) each scored
+            point's distance to r (e.g. :func:`reference_distances`).
+        clusters: (S,) cluster of each scored shape.
+        reference_clusters: (R,) cluster of each reference shape.
+        exclude: (S,) index of each scored shape's own copy among the references (left
+            out), or -1 / None.
+        name: what the error messages call the caller.
+    Returns:
+        (S, N) float32 raw scores.
+    Raises:
+        ValueError: mismatched shapes, or a scored shape without any reference shape of
+            another cluster.
+    """
+    clusters = np.asarray(clusters, dtype=np.int64).reshape(-1)
+    ref_clusters = np.asarray(reference_clusters, dtype=np.int64).reshape(-1)
+    s = len(clusters)
+    own_copy = np.full(s, -1) if exclude is None else np.asarray(exclude, dtype=np.int64)
+    if own_copy.shape != (s,):
+        raise ValueError(f"exclude must have one entry per scored shape ({s}), got "
+                         f"{own_copy.shape}")
+    sums: np.ndarray | None = None
+    counts = np.zeros((2, s))
+    for r, dist in distances:
+        if sums is None:
+            sums = np.zeros((2, *dist.shape))  # [own, other]
+        shapes = np.flatnonzero(own_copy != r)
+        side = (ref_clusters[r] != clusters[shapes]).astype(np.int64)  # 0 own, 1 other
+        sums[side, shapes] += dist[shapes]
+        counts[side, shapes] += 1
+    if sums is None or (counts[1] == 0).any():
+        bad = 0 if sums is None else int(np.flatnonzero(counts[1] == 0)[0])
+        raise ValueError(f"{name}: scored shape {bad} (cluster {clusters[bad]}) has "
+                         "no reference shape in another cluster; it needs >= 2 populated "
+                         "clusters")
+    means = sums / np.maximum(counts, 1)[..., None]
+    return (means[1] - means[0]).astype(np.float32)
+
+
 def geometric_contrast(points: np.ndarray, clusters: np.ndarray, reference: np.ndarray,
                        reference_clusters: np.ndarray, exclude: np.ndarray | None = None,
                        workers: int = 1) -> np.ndarray:
@@ -252,33 +299,17 @@ def geometric_contrast(points: np.ndarray, clusters: np.ndarray, reference: np.n
             another cluster (the contrast needs at least two populated clusters).
     """
     points = _check_clouds("points", points)
-    s, n, _ = points.shape
+    s = points.shape[0]
     clusters = np.asarray(clusters, dtype=np.int64).reshape(-1)
-    ref_clusters = np.asarray(reference_clusters, dtype=np.int64).reshape(-1)
     if clusters.shape != (s,):
         raise ValueError(f"clusters must have one entry per scored shape ({s}), got "
                          f"{clusters.shape}")
-    if len(ref_clusters) != len(reference):
+    num_labels = np.asarray(reference_clusters).size
+    if num_labels != len(reference):
         raise ValueError(f"reference_clusters must have one entry per reference shape "
-                         f"({len(reference)}), got {len(ref_clusters)}")
-    own_copy = np.full(s, -1) if exclude is None else np.asarray(exclude, dtype=np.int64)
-    if own_copy.shape != (s,):
-        raise ValueError(f"exclude must have one entry per scored shape ({s}), got "
-                         f"{own_copy.shape}")
-    sums = np.zeros((2, s, n))  # [own, other]
-    counts = np.zeros((2, s))
-    for r, dist in reference_distances(points, reference, workers):
-        shapes = np.flatnonzero(own_copy != r)
-        side = (ref_clusters[r] != clusters[shapes]).astype(np.int64)  # 0 own, 1 other
-        sums[side, shapes] += dist[shapes]
-        counts[side, shapes] += 1
-    if (counts[1] == 0).any():
-        bad = int(np.flatnonzero(counts[1] == 0)[0])
-        raise ValueError(f"geometric_contrast: scored shape {bad} (cluster {clusters[bad]}) has "
-                         "no reference shape in another cluster; it needs >= 2 populated "
-                         "clusters")
-    means = sums / np.maximum(counts, 1)[..., None]
-    return (means[1] - means[0]).astype(np.float32)
+                         f"({len(reference)}), got {num_labels}")
+    return cluster_contrast(reference_distances(points, reference, workers), clusters,
+                            reference_clusters, exclude, name="geometric_contrast")
 
 
 def nearest_centroid(g: np.ndarray, centroids: np.ndarray) -> np.ndarray:
