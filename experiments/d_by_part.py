@@ -134,9 +134,11 @@ def probes(det: Detector, held, num_points: int = 1024, reference_points: int = 
     cut = SimpleNamespace(labels=held.labels, class_names=held.class_names,
                           part_names=held.part_names, part_ids=held.part_ids[:, :num_points],
                           gt_mask=held.gt_mask[:, :num_points])
-    return {name: {"auroc": round(float(gt_auroc(d, cut.gt_mask)), 3), **d_by_part(d, cut)}
-            for name, raw in raws.items()
-            for d in [smooth_scores(points, raw, smooth_k)]}
+    out = {}
+    for name, raw in raws.items():
+        d = smooth_scores(points, raw, smooth_k)
+        out[name] = {"auroc": round(float(gt_auroc(d, cut.gt_mask)), 3), **d_by_part(d, cut)}
+    return out
 
 
 def main() -> None:
