@@ -36,6 +36,7 @@ def test_every_group_has_the_expected_options():
     assert {"pointnet", "pointnet2", "pointnet2_msg", "pointcnn", "dgcnn"} <= set(
         options("backbone"))
     assert {"cbam", "none"} <= set(options("attention"))
+    assert {"mean", "max", "gem"} <= set(options("pooling"))
     assert {"joint", "no_contrastive", "center", "supervised"} <= set(options("loss"))
     assert {"spectral", "spectral_rbf", "kmeans", "agglomerative"} <= set(options("cluster"))
     assert {"cpu", "gpu", "ddp", "default"} <= set(options("trainer"))
@@ -76,6 +77,7 @@ def test_data_options_train(tmp_path, name, monkeypatch):
 @pytest.mark.parametrize("group,name", [
     *[("backbone", b) for b in options("backbone")],
     *[("attention", a) for a in options("attention")],
+    *[("pooling", p) for p in options("pooling")],
     *[("loss", x) for x in options("loss")],
     *[("cluster", c) for c in options("cluster")],
     *[("logger", lg) for lg in options("logger")],

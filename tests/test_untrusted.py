@@ -49,11 +49,13 @@ def ckpt(run):
     return run / "checkpoints" / "last.ckpt"
 
 
-def crafted(path: Path, backbone, attention=None, key="distinct") -> Path:
+def crafted(path: Path, backbone, attention=None, key="distinct", pooling=None) -> Path:
     """A tensors-only checkpoint (passes ``weights_only``) whose config names ``backbone``."""
     config = {"backbone": backbone,
               "attention": attention or {"_target_": "distinct.models.attention.NoAttention"},
               "num_points": 128}
+    if pooling is not None:
+        config["pooling"] = pooling
     body = {"format": 1, "config": config if key == "distinct" else {"net": backbone}}
     torch.save({"state_dict": {"net.w": torch.zeros(1)}, key: body}, path)
     return path
@@ -87,7 +89,8 @@ def test_a_checkpoint_cannot_call_write_text(tmp_path):
     assert not victim.exists()
 
 
-@pytest.mark.parametrize("case", ["nested", "args", "in_distinct", "attention", "classifier"])
+@pytest.mark.parametrize("case", ["nested", "args", "in_distinct", "attention", "pooling",
+                                  "classifier"])
 def test_only_registered_blocks_anywhere_in_the_tree(tmp_path, ckpt, case):
     victim = tmp_path / "copy.ckpt"
     write = {"_target_": "shutil.copyfile", "_args_": [str(ckpt), str(victim)]}
@@ -103,7 +106,11 @@ def test_only_registered_blocks_anywhere_in_the_tree(tmp_path, ckpt, case):
         named = "distinct.checkpointing.export_inference_checkpoint"
     elif case == "attention":
         attention = write
-    if case == "classifier":
+    if case == "pooling":
+        path = crafted(tmp_path / "p.ckpt", backbone, pooling=write)
+        with pytest.raises(CheckpointError, match=r"config\.pooling\._target_='shutil"):
+            Detector.from_checkpoint(path, device="cpu")
+    elif case == "classifier":
         path = crafted(tmp_path / "c.ckpt", write, key="distinct_classifier")
         with pytest.raises(CheckpointError, match=named):
             load_classifier(path)
@@ -258,8 +265,8 @@ def test_a_bad_local_view_fraction_fails_before_any_work(tmp_path):
 
 
 def test_every_config_option_passes_the_schema(tmp_path):
-    for group in ("data", "backbone", "attention", "loss", "cluster", "callbacks", "trainer",
-                  "experiment"):
+    for group in ("data", "backbone", "attention", "pooling", "loss", "cluster", "callbacks",
+                  "trainer", "experiment"):
         for option in sorted(p.stem for p in (CONF / group).glob("*.yaml")):
             validate_config(compose_config([f"{group}={option}"], tmp_path), TRAIN_SCHEMA)
     validate_config(predict_cfg("input=x"), PREDICT_SCHEMA)
@@ -273,6 +280,9 @@ def test_every_config_option_passes_the_schema(tmp_path):
                           "'distinct.models.backbones.PointCNNBackbone', this run "
                           "'distinct.models.backbones.PointNetBackbone'"),
     ("backbone.out_channels=64", "backbone.out_channels differs: the checkpoint has 128"),
+    ("pooling=max", "pooling differs: the checkpoint has "
+                    "'distinct.models.pooling.MeanPooling', this run "
+                    "'distinct.models.pooling.MaxPooling'"),
 ])
 def test_resume_with_other_settings_names_the_option(ckpt, tmp_path, override, message):
     cfg = compose_config([*TINY, *TINY_SYNTHETIC, f"ckpt_path={ckpt}", override], tmp_path)

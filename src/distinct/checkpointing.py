@@ -63,7 +63,7 @@ def load_net_weights(net: torch.nn.Module, checkpoint: dict, path: str | Path) -
 # The only callables a checkpoint's config may name: the project's own building blocks, by
 # their ``_target_`` as the configs spell it. A checkpoint is data from anywhere; Hydra's
 # ``instantiate`` would call whatever it names (``pathlib.Path.write_text``, ``shutil.copyfile``).
-BLOCK_ROLES = ("backbone", "attention", "classifier")
+BLOCK_ROLES = ("backbone", "attention", "pooling", "classifier")
 _SPECIAL_KEYS = ("_target_", "_args_")
 _blocks: dict[str, dict[str, type]] | None = None
 
@@ -72,11 +72,13 @@ def network_blocks() -> dict[str, dict[str, type]]:
     """role -> {``_target_`` -> class} of every block a checkpoint may build."""
     global _blocks
     if _blocks is None:
-        from distinct.models import attention, backbones, classifier
+        from distinct.models import attention, backbones, classifier, pooling
 
         roles = {"backbone": [getattr(backbones, n) for n in backbones.__all__
                               if n.endswith("Backbone")],
                  "attention": [attention.CBAMAttention, attention.NoAttention],
+                 "pooling": [getattr(pooling, n) for n in pooling.__all__
+                             if n.endswith("Pooling")],
                  "classifier": [classifier.PointNetClassifier]}
         public = {"backbone": "distinct.models.backbones"}  # the configs' re-exported names
         _blocks = {role: {} for role in BLOCK_ROLES}
@@ -169,12 +171,15 @@ def build_network(config: dict, source: str | Path | None = None) -> torch.nn.Mo
         raise CheckpointError(f"{where} is a {type(config).__name__}, not a mapping")
     backbone = config.get("backbone")
     attention = config.get("attention")
-    # both checked before either is built: a bad attention must not follow a built backbone
-    for node, role in ((backbone, "backbone"), (attention, "attention")):
+    pooling = config.get("pooling")  # absent in checkpoints from before pooling was a block
+    # all checked before any is built: a bad attention must not follow a built backbone
+    for node, role in ((backbone, "backbone"), (attention, "attention"), (pooling, "pooling")):
         if isinstance(node, dict):
             _check_block_config(node, f"{where}.{role}", network_blocks()[role])
     return DistinctNet(backbone=build_block(backbone, "backbone", f"{where}.backbone"),
-                       attention=build_block(attention, "attention", f"{where}.attention"))
+                       attention=build_block(attention, "attention", f"{where}.attention"),
+                       pooling=None if pooling is None
+                       else build_block(pooling, "pooling", f"{where}.pooling"))
 
 
 def _pid_alive(pid: int) -> bool:

@@ -109,6 +109,12 @@ class ErasingSchema:
 
 
 @dataclass
+class PoolingSchema:
+    p: float = allowed(0, low_open=True)
+    eps: float = allowed(0, low_open=True)
+
+
+@dataclass
 class ReportSchema:
     contrast_reference_shapes: int = allowed(1)
     curvature_k: int = allowed(1)
@@ -139,6 +145,7 @@ class ReclusterSchema:
 TRAIN_SCHEMA: dict[str, type] = {"data": DataSchema, "loss": LossSchema,
                                  "optim": OptimSchema, "scoring": ScoringSchema,
                                  "erasing": ErasingSchema, "local_views": ErasingSchema,
+                                 "pooling": PoolingSchema,
                                  "report": ReportSchema, "callbacks.render": RenderSchema,
                                  "callbacks.checkpoint": CheckpointSchema,
                                  "callbacks.recluster": ReclusterSchema}
@@ -218,7 +225,7 @@ def _first_difference(stored: Any, current: Any, where: str) -> tuple[str, Any, 
 
 
 # the stored settings a resumed run must share (checkpoint key -> the option users type)
-RESUME_SETTINGS = {"backbone": "backbone", "attention": "attention",
+RESUME_SETTINGS = {"backbone": "backbone", "attention": "attention", "pooling": "pooling",
                    "num_points": "data.num_points"}
 
 

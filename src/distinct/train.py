@@ -46,6 +46,7 @@ def checkpoint_config(cfg: DictConfig) -> dict:
         return OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
 
     return {"backbone": part("backbone"), "attention": part("attention"),
+            "pooling": part("pooling"),
             "num_points": part("data.num_points"), "data_name": part("data.name"),
             "num_clusters": part("data.num_clusters"), "reduce": part("scoring.reduce")}
 
@@ -57,7 +58,8 @@ def build_module(cfg: DictConfig) -> L.LightningModule:
     """
     if cfg.get("module"):
         return instantiate(cfg.module)
-    net = DistinctNet(backbone=instantiate(cfg.backbone), attention=instantiate(cfg.attention))
+    net = DistinctNet(backbone=instantiate(cfg.backbone), attention=instantiate(cfg.attention),
+                      pooling=instantiate(cfg.pooling) if cfg.get("pooling") else None)
     return DistinctModule(
         net=net,
         criterion=instantiate(cfg.loss),

@@ -9,6 +9,7 @@ defaults:
   - callbacks: default
   - data: airplanes        # after the groups a data config may override (data/meshes.yaml)
   - attention: cbam
+  - pooling: mean          # F_r -> g: the paper's mean; max / gem (conf/pooling/)
   - loss: joint
   - cluster: spectral       # the bank's clustering method; callbacks/recluster.yaml runs it
   - trainer: default

@@ -6,14 +6,18 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from distinct.models.pooling import default_pooling
+
 
 class DistinctNet(nn.Module):
-    """Backbone (B, N, 3) -> F (B, N, M) -> attention -> F_r -> g = normalize(mean_N F_r).
+    """Backbone (B, N, 3) -> F (B, N, M) -> attention -> F_r -> g = normalize(pool_N F_r).
 
     Args:
         backbone: any module mapping (B, N, 3) points to (B, N, M) features with an
             ``out_channels`` attribute.
         attention: a module mapping F to ``(F_r, weights_dict)``.
+        pooling: a module mapping F_r (B, N, M) to (B, M) (:mod:`distinct.models.pooling`);
+            default the paper's mean.
         eval_chunk_points: if > 0, in eval mode without autograd a batch is run in chunks
             of ``max(1, eval_chunk_points // N)`` clouds (the clouds are independent there:
             BatchNorm uses its running statistics), which bounds the memory of the
@@ -24,12 +28,13 @@ class DistinctNet(nn.Module):
     """
 
     def __init__(self, backbone: nn.Module, attention: nn.Module,
-                 eval_chunk_points: int = 0) -> None:
+                 eval_chunk_points: int = 0, pooling: nn.Module | None = None) -> None:
         super().__init__()
         if eval_chunk_points < 0:
             raise ValueError(f"eval_chunk_points must be >= 0, got {eval_chunk_points}")
         self.backbone = backbone
         self.attention = attention
+        self.pooling = pooling if pooling is not None else default_pooling()
         self.feature_dim = int(backbone.out_channels)
         self.eval_chunk_points = int(eval_chunk_points)
 
@@ -46,5 +51,5 @@ class DistinctNet(nn.Module):
     def _forward(self, points: Tensor) -> dict[str, Tensor]:
         feats = self.backbone(points)  # (B, N, M)
         refined, weights = self.attention(feats)  # (B, N, M)
-        g = F.normalize(refined.mean(dim=1), dim=1)  # (B, M)
+        g = F.normalize(self.pooling(refined), dim=1)  # (B, M)
         return {"features": feats, "refined": refined, "g": g, **weights}
