@@ -62,6 +62,18 @@ def test_bad_settings_name_the_key(kwargs, eraser, group):
         eraser(**kwargs)
 
 
+@pytest.mark.parametrize("start", [-1, 1.5, True, "2"])
+def test_a_bad_start_epoch_names_the_key(start):
+    with pytest.raises(ValueError, match=r"^erasing\.start_epoch must be an integer >= 0"):
+        TopRegionErasing(start_epoch=start)
+
+
+def test_start_epoch_is_the_first_epoch_that_erases():
+    eraser = TopRegionErasing(start_epoch=3)
+    assert [eraser.active(e) for e in range(5)] == [False, False, False, True, True]
+    assert TopRegionErasing().active(0)
+
+
 def test_a_local_crop_keeps_the_nearest_points_of_one_of_the_cloud_s_points():
     torch.manual_seed(0)
     clouds = torch.rand(4, 30, 3)
@@ -125,6 +137,22 @@ def test_the_module_erases_only_the_anchor(tmp_path, monkeypatch):
     step_input = [x for x in fed if x.shape[0] == 3 * b][0]  # anchor, positive, negative
     assert torch.equal(step_input[:b], handed[0] + 100.0)  # the erased anchor was trained
     assert (step_input[b:] < 50).all()  # positive and negative untouched
+
+
+def test_the_module_does_not_erase_before_start_epoch(tmp_path, monkeypatch):
+    from conftest import TINY, TINY_SYNTHETIC, compose_config
+
+    from distinct.train import build_module
+
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "erasing=top_region",
+                          "erasing.start_epoch=1", "backbone=pointnet2_local"], tmp_path)
+    module = build_module(cfg)
+    assert module.erasing.start_epoch == 1
+    handed = []
+    monkeypatch.setattr(TopRegionErasing, "__call__",
+                        lambda self, net, clouds: handed.append(clouds) or clouds)
+    one_step(module, cfg, tmp_path)  # epoch 0 only
+    assert handed == []
 
 
 def test_the_module_trains_a_local_view_of_every_anchor(tmp_path, monkeypatch):

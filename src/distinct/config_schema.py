@@ -106,6 +106,7 @@ class ScoringSchema:
 class ErasingSchema:
     prob: float = allowed(0, 1)
     fraction: float = allowed(0, 1, low_open=True, high_open=True)
+    start_epoch: int = allowed(0)
 
 
 @dataclass

@@ -52,10 +52,19 @@ class TopRegionErasing:
         prob: share of the clouds erased (each independently).
         fraction: share of a cloud's points erased: those with the largest mean over the
             refined channels (the ``reduce=mean`` read-out) of an inference-mode pass.
+        start_epoch: the first epoch (0-based) whose steps erase; before it the anchors stay
+            whole, so the network can first learn the cue that clusters the shapes.
     """
 
-    def __init__(self, prob: float = 0.5, fraction: float = 0.2) -> None:
+    def __init__(self, prob: float = 0.5, fraction: float = 0.2, start_epoch: int = 0) -> None:
         self.prob, self.fraction = _checked(prob, fraction, "erasing")
+        if isinstance(start_epoch, bool) or int(start_epoch) != start_epoch or start_epoch < 0:
+            raise ValueError(f"erasing.start_epoch must be an integer >= 0, got {start_epoch!r}")
+        self.start_epoch = int(start_epoch)
+
+    def active(self, epoch: int) -> bool:
+        """Whether the steps of ``epoch`` erase."""
+        return epoch >= self.start_epoch
 
     @torch.no_grad()
     def scores(self, net: nn.Module, clouds: Tensor) -> Tensor:

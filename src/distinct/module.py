@@ -99,7 +99,7 @@ class DistinctModule(L.LightningModule):
             raise RuntimeError("no clusters yet: DistinctModule needs a ReclusterCallback")
         names = self.clouds
         b = batch["anchor"].shape[0]
-        if self.erasing is not None:
+        if self.erasing is not None and self.erasing.active(self.current_epoch):
             batch = {**batch, "anchor": self.erasing(self.net, batch["anchor"])}
         if self.local_views is not None:
             batch = {**batch, "local": self.local_views(self.net, batch["anchor"])}

@@ -4,3 +4,4 @@
 _target_: distinct.erasing.TopRegionErasing
 prob: 0.5
 fraction: 0.2
+start_epoch: 0             # the first epoch that erases (0-based)
