@@ -7,6 +7,8 @@ defaults:
   - backbone: pointcnn          # the paper's network (X-Conv encoder + interpolation decoder)
   - scheduler: staircase   # the authors' learning-rate decay (conf/scheduler/)
   - callbacks: default
+  - erasing: none          # erasing=top_region: the network's own top region taken out of
+                           # some anchor clouds (conf/erasing/)
   - data: airplanes        # after the groups a data config may override (data/meshes.yaml)
   - attention: cbam
   - pooling: mean          # F_r -> g: the paper's mean; max / gem (conf/pooling/)
@@ -15,8 +17,6 @@ defaults:
   - trainer: default
   - logger: tensorboard
   - bn_schedule: null       # bn_schedule=code: the code's BatchNorm momentum 0.5 -> 0.01
-  - erasing: null          # erasing=top_region: the network's own top region taken out of
-                           # some anchor clouds (conf/erasing/)
   - local_views: null      # local_views=crop: one more cloud per anchor, a neighbourhood of
                            # it, assigned the anchor's cluster (conf/local_views/)
   - experiment: null
