@@ -6,7 +6,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from distinct.models.pooling import default_pooling
+from distinct.models.pooling import MeanPooling
 
 
 class DistinctNet(nn.Module):
@@ -34,7 +34,7 @@ class DistinctNet(nn.Module):
             raise ValueError(f"eval_chunk_points must be >= 0, got {eval_chunk_points}")
         self.backbone = backbone
         self.attention = attention
-        self.pooling = pooling if pooling is not None else default_pooling()
+        self.pooling = pooling if pooling is not None else MeanPooling()
         self.feature_dim = int(backbone.out_channels)
         self.eval_chunk_points = int(eval_chunk_points)
 

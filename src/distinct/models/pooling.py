@@ -4,7 +4,7 @@ The paper averages (:class:`MeanPooling`, the default). A mean lets a type be to
 by what its shapes lack (a bare wing) as easily as by what they have; a max or a generalised
 mean (:class:`GeMPooling`) lets the points with the strongest features decide g instead.
 Measured on the airplane folders they do not beat the mean (docs/RESULTS.md, "Your own
-collection", session 19): they are ablations.
+collection"): they are ablations.
 """
 
 from __future__ import annotations
@@ -51,9 +51,4 @@ class GeMPooling(nn.Module):
         return f"p={self.p}, eps={self.eps}"
 
 
-def default_pooling() -> nn.Module:
-    """The paper's pooling: what a network without a ``pooling`` block uses."""
-    return MeanPooling()
-
-
-__all__ = ["GeMPooling", "MaxPooling", "MeanPooling", "default_pooling"]
+__all__ = ["GeMPooling", "MaxPooling", "MeanPooling"]
