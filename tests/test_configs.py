@@ -123,10 +123,11 @@ def test_real_data_defaults(tmp_path):
     assert meshes.backbone._target_.endswith("PointNet2SSGBackbone") and not meshes.backbone.global_mlp
     assert meshes.callbacks.recluster.init_bank == "descriptor"
     assert meshes.callbacks.recluster.hold_epochs == 0  # unclear first clusters: not held
-    assert meshes.erasing._target_.endswith("TopRegionErasing")
-    assert (meshes.erasing.fraction, meshes.erasing.start_epoch) == (0.6, 14)
-    assert compose_config(["data=meshes", "data.root=/nowhere", "erasing=none"],
-                          tmp_path).erasing is None
+    assert meshes.erasing is None  # erasing cost a one-part pair its clusters
+    late = compose_config(["data=meshes", "data.root=/nowhere", "erasing=top_region_late"],
+                          tmp_path).erasing
+    assert late._target_.endswith("TopRegionErasing")
+    assert (late.fraction, late.start_epoch, late.require_evidence) == (0.6, 14, False)
     modelnet = compose_config(["data=modelnet10"], tmp_path)
     assert (modelnet.scoring.reduce, modelnet.scoring.temperature) == ("contrast", 0.07)
     assert modelnet.erasing is None

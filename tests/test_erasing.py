@@ -52,6 +52,42 @@ def test_prob_picks_the_share_of_clouds_and_zero_is_the_identity():
     assert torch.equal(changed, expected)
 
 
+class MaxXEvidence(XScore):
+    """XScore plus g = normalize([max x, 0.5]): a cloud whose points with x > 0.5 are gone
+    is nearer the centroid (0, 1) than (1, 0)."""
+
+    def forward(self, points):
+        out = super().forward(points)
+        top = points[..., 0].amax(dim=1)
+        out["g"] = torch.nn.functional.normalize(
+            torch.stack([top, torch.full_like(top, 0.5)], dim=1), dim=1)
+        return out
+
+
+def test_require_evidence_keeps_a_cloud_whole_when_the_erased_one_changes_cluster():
+    torch.manual_seed(0)
+    clouds = torch.rand(4, 50, 3)
+    # x = 0, 1/49, ..., 1 in a random order: every intact cloud is cluster 0 by g
+    clouds[..., 0] = torch.stack([torch.randperm(50) for _ in range(4)]).float() / 49
+    centroids = torch.eye(2)
+    clusters = torch.tensor([0, 1, 0, 1])
+    eraser = TopRegionErasing(prob=1.0, fraction=0.6, require_evidence=True)
+    out = eraser(MaxXEvidence(), clouds, centroids=centroids, clusters=clusters)
+    # erasing the top 60 % of x leaves max x < 0.5, i.e. cluster 1: kept only where that is
+    # the anchor's cluster; the others stay whole
+    assert torch.equal(out[0], clouds[0]) and torch.equal(out[2], clouds[2])
+    for i in (1, 3):
+        assert out[i, :, 0].max() < 0.5
+        assert torch.isclose(out[i, :, 0].max(), torch.tensor(19 / 49))  # the 20 lowest stay
+    assert eraser.kept_share == 0.5
+    plain = TopRegionErasing(prob=1.0, fraction=0.6)(MaxXEvidence(), clouds)
+    assert (plain[:, :, 0].amax(dim=1) < 0.5).all()  # without the check every cloud is erased
+    with pytest.raises(ValueError, match="require_evidence needs the cluster centroids"):
+        eraser(MaxXEvidence(), clouds)
+    with pytest.raises(ValueError, match="erasing.require_evidence must be true or false"):
+        TopRegionErasing(require_evidence="yes")
+
+
 @pytest.mark.parametrize("kwargs", [{"prob": 1.5}, {"prob": -0.1}, {"fraction": 0.0},
                                     {"fraction": 1.0}])
 @pytest.mark.parametrize("eraser,group", [(TopRegionErasing, "erasing"),
@@ -128,7 +164,7 @@ def test_the_module_erases_only_the_anchor(tmp_path, monkeypatch):
     assert (module.erasing.prob, module.erasing.fraction) == (0.5, 0.2)
     handed, fed = [], []
     monkeypatch.setattr(TopRegionErasing, "__call__",
-                        lambda self, net, clouds: handed.append(clouds) or clouds + 100.0)
+                        lambda self, net, clouds, **kw: handed.append(clouds) or clouds + 100.0)
     forward = module.net.forward
     module.net.forward = lambda x: fed.append(x) or forward(x)
     one_step(module, cfg, tmp_path)
@@ -150,7 +186,7 @@ def test_the_module_does_not_erase_before_start_epoch(tmp_path, monkeypatch):
     assert module.erasing.start_epoch == 1
     handed = []
     monkeypatch.setattr(TopRegionErasing, "__call__",
-                        lambda self, net, clouds: handed.append(clouds) or clouds)
+                        lambda self, net, clouds, **kw: handed.append(clouds) or clouds)
     one_step(module, cfg, tmp_path)  # epoch 0 only
     assert handed == []
 

@@ -54,40 +54,69 @@ class TopRegionErasing:
             refined channels (the ``reduce=mean`` read-out) of an inference-mode pass.
         start_epoch: the first epoch (0-based) whose steps erase; before it the anchors stay
             whole, so the network can first learn the cue that clusters the shapes.
+        require_evidence: erase a cloud only where the network (an eval-mode pass) still
+            puts the erased cloud nearest its anchor's cluster centroid; a cloud whose one cue
+            was the erased region stays whole, so a pair that differs in one part is not
+            trained on clouds with nothing left to tell it by.
     """
 
-    def __init__(self, prob: float = 0.5, fraction: float = 0.2, start_epoch: int = 0) -> None:
+    def __init__(self, prob: float = 0.5, fraction: float = 0.2, start_epoch: int = 0,
+                 require_evidence: bool = False) -> None:
         self.prob, self.fraction = _checked(prob, fraction, "erasing")
         if isinstance(start_epoch, bool) or int(start_epoch) != start_epoch or start_epoch < 0:
             raise ValueError(f"erasing.start_epoch must be an integer >= 0, got {start_epoch!r}")
+        if not isinstance(require_evidence, bool):
+            raise ValueError(f"erasing.require_evidence must be true or false, got "
+                             f"{require_evidence!r}")
         self.start_epoch = int(start_epoch)
+        self.require_evidence = require_evidence
+        self.kept_share: float | None = None  # of the erased clouds, the last call's share kept
 
     def active(self, epoch: int) -> bool:
         """Whether the steps of ``epoch`` erase."""
         return epoch >= self.start_epoch
 
+    @staticmethod
     @torch.no_grad()
-    def scores(self, net: nn.Module, clouds: Tensor) -> Tensor:
-        """(B, N) mean refined channel of each point, from an eval-mode pass (BatchNorm
-        running statistics are neither used from nor written to this batch)."""
+    def _eval_pass(net: nn.Module, clouds: Tensor) -> dict[str, Tensor]:
+        """The network's outputs from an eval-mode pass (BatchNorm running statistics are
+        neither used from nor written to this batch)."""
         was_training = net.training
         net.eval()
         try:
-            return reduce_mean(net(clouds)["refined"].float())
+            return net(clouds)
         finally:
             net.train(was_training)
 
+    def scores(self, net: nn.Module, clouds: Tensor) -> Tensor:
+        """(B, N) mean refined channel of each point, from an eval-mode pass."""
+        return reduce_mean(self._eval_pass(net, clouds)["refined"].float())
+
     def __call__(self, net: nn.Module, clouds: Tensor,
-                 generator: torch.Generator | None = None) -> Tensor:
+                 generator: torch.Generator | None = None, centroids: Tensor | None = None,
+                 clusters: Tensor | None = None) -> Tensor:
         """(B, N, 3) clouds with the top ``fraction`` of points of a random ``prob`` share of
-        them replaced by random kept points of the same cloud (the point count stays N)."""
+        them replaced by random kept points of the same cloud (the point count stays N).
+
+        With ``require_evidence``, ``centroids`` (C, M) and the clouds' ``clusters`` (B,)
+        decide which erased clouds are kept (see the class)."""
         b, n, _ = clouds.shape
         erase = torch.rand(b, generator=generator, device=clouds.device) < self.prob
         num_erased = int(round(self.fraction * n))
         if not bool(erase.any()) or num_erased == 0:
             return clouds
         order = self.scores(net, clouds[erase]).argsort(dim=1, descending=True)  # (E, N)
-        return _refill(clouds, erase, order[:, num_erased:], generator)
+        out = _refill(clouds, erase, order[:, num_erased:], generator)
+        if self.require_evidence:
+            if centroids is None or clusters is None:
+                raise ValueError("erasing.require_evidence needs the cluster centroids and "
+                                 "the clouds' clusters")
+            g = self._eval_pass(net, out[erase])["g"].float()
+            kept = (g @ centroids.to(g).t()).argmax(dim=1) == clusters[erase]
+            self.kept_share = float(kept.float().mean())
+            rows = erase.nonzero()[:, 0][~kept]
+            out[rows] = clouds[rows]
+        return out
 
 
 class LocalCrop:

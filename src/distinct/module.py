@@ -100,7 +100,12 @@ class DistinctModule(L.LightningModule):
         names = self.clouds
         b = batch["anchor"].shape[0]
         if self.erasing is not None and self.erasing.active(self.current_epoch):
-            batch = {**batch, "anchor": self.erasing(self.net, batch["anchor"])}
+            batch = {**batch, "anchor": self.erasing(
+                self.net, batch["anchor"], centroids=self.centroids,
+                clusters=self.assignments[batch["index"]])}
+            if self.erasing.kept_share is not None:
+                self.log("train/erased_kept", self.erasing.kept_share, on_step=False,
+                         on_epoch=True, batch_size=b, sync_dist=True)
         if self.local_views is not None:
             batch = {**batch, "local": self.local_views(self.net, batch["anchor"])}
             names = (*names, "local")

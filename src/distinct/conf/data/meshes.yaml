@@ -8,9 +8,6 @@ defaults:
   - override /backbone@_global_.backbone: pointnet2_local
   - override /scheduler@_global_.scheduler: run_decay
   - override /callbacks@_global_.callbacks: meshes
-  # and, from epoch 14, the network's own top region erased from half of the anchors, so d
-  # marks more of the parts the types differ in (docs/RESULTS.md, "Your own collection")
-  - override /erasing@_global_.erasing: top_region_late
   - _self_
 _target_: distinct.data.datamodule.ShapeDataModule
 name: meshes
