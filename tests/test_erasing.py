@@ -80,6 +80,10 @@ def test_require_evidence_keeps_a_cloud_whole_when_the_erased_one_changes_cluste
         assert out[i, :, 0].max() < 0.5
         assert torch.isclose(out[i, :, 0].max(), torch.tensor(19 / 49))  # the 20 lowest stay
     assert eraser.kept_share == 0.5
+    eraser.prob = 0.0  # a call that erases nothing does not report the last call's share
+    assert eraser(MaxXEvidence(), clouds, centroids=centroids, clusters=clusters) is clouds
+    assert eraser.kept_share is None
+    eraser.prob = 1.0
     plain = TopRegionErasing(prob=1.0, fraction=0.6)(MaxXEvidence(), clouds)
     assert (plain[:, :, 0].amax(dim=1) < 0.5).all()  # without the check every cloud is erased
     with pytest.raises(ValueError, match="require_evidence needs the cluster centroids"):

@@ -70,7 +70,7 @@ class TopRegionErasing:
                              f"{require_evidence!r}")
         self.start_epoch = int(start_epoch)
         self.require_evidence = require_evidence
-        self.kept_share: float | None = None  # of the erased clouds, the last call's share kept
+        self.kept_share: float | None = None  # share of the last call's erased clouds kept
 
     def active(self, epoch: int) -> bool:
         """Whether the steps of ``epoch`` erase."""
@@ -100,6 +100,7 @@ class TopRegionErasing:
 
         With ``require_evidence``, ``centroids`` (C, M) and the clouds' ``clusters`` (B,)
         decide which erased clouds are kept (see the class)."""
+        self.kept_share = None  # a call that erases nothing reports nothing
         b, n, _ = clouds.shape
         erase = torch.rand(b, generator=generator, device=clouds.device) < self.prob
         num_erased = int(round(self.fraction * n))
