@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from conftest import ROOT
 
 FAST = ["data.num_shapes=24", "data.num_eval_shapes=6", "data.num_points=256",
@@ -79,6 +80,36 @@ def test_unknown_key_is_hydras_error(tmp_path):
     proc = run(["data.no_such_key=1"], tmp_path)
     assert proc.returncode != 0
     assert "no_such_key" in proc.stderr
+
+
+def test_a_group_set_to_null_means_its_none_option_or_no_entry(tmp_path):
+    proc = run(["erasing=null", "local_views=null", "--cfg", "job"], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "erasing: null" in proc.stdout
+    assert "local_views" not in proc.stdout
+    proc = run(["backbone=null"], tmp_path)
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == [
+        "error: backbone=null: the config group 'backbone' needs one of its options: dgcnn, "
+        "pointcnn, pointnet, pointnet2, pointnet2_lite, pointnet2_local, pointnet2_msg"]
+    assert not (tmp_path / "outputs").exists()
+
+
+def test_normalize_group_nulls_rewrites_only_group_nulls(tmp_path):
+    from distinct.config import normalize_group_nulls
+
+    (tmp_path / "app.yaml").write_text("defaults:\n  - _self_\n  - a: x\n  - b: null\n"
+                                       "  - override c: null\n")
+    for group, options in {"a": ["x", "none"], "b": ["y"], "c": ["z"], "d": ["w"]}.items():
+        (tmp_path / group).mkdir()
+        for option in options:
+            (tmp_path / group / f"{option}.yaml").write_text("k: 1\n")
+    argv = ["app.py", "a=null", "b=None", "c=null", "a.k=null", "e=null", "a=x", "-m"]
+    assert normalize_group_nulls(argv, "app", tmp_path) == [
+        "app.py", "a=none", "~b", "~c", "a.k=null", "e=null", "a=x", "-m"]
+    with pytest.raises(SystemExit, match=r"^error: d=null: the config group 'd' needs one of "
+                                         r"its options: w$"):
+        normalize_group_nulls(["app.py", "d=null"], "app", tmp_path)
 
 
 def test_optuna_search_runs_and_reports_best(tmp_path):

@@ -4,10 +4,48 @@ console scripts find them on any install (the repository's ``conf/`` links there
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
 
 CONFIG_DIR = os.environ.get("DISTINCT_CONFIG_DIR", str(Path(__file__).resolve().parent / "conf"))
 """The config folder (``DISTINCT_CONFIG_DIR`` overrides it)."""
 
 PROJECT_DIR = Path(__file__).resolve().parents[2]
 """The source checkout's root for an editable install (where ``pretrained/`` lies)."""
+
+
+_GROUP_NULL = re.compile(r"([A-Za-z_]\w*)=(null|None)")
+
+
+def normalize_group_nulls(argv: list[str], config_name: str,
+                          config_dir: str | Path = CONFIG_DIR) -> list[str]:
+    """``argv`` with every ``<group>=null`` made a form Hydra accepts.
+
+    Hydra rejects a config group set to null on the command line (a traceback). A group
+    with a ``none`` option gets it (``erasing=null`` -> ``erasing=none``); one whose default
+    in ``<config_name>.yaml`` is null drops its entry (``local_views=null`` ->
+    ``~local_views``). Any other group needs an option: that ends the run with one line
+    naming the group and its options.
+    """
+    root = Path(config_dir)
+    primary = OmegaConf.load(root / f"{config_name}.yaml")
+    null_defaults = {str(key).removeprefix("override ") for entry in primary.get("defaults", [])
+                     if isinstance(entry, DictConfig)
+                     for key, value in entry.items() if value is None}
+    out = list(argv[:1])
+    for arg in argv[1:]:
+        match = _GROUP_NULL.fullmatch(arg)
+        group = match[1] if match else None
+        if group is not None and (root / group).is_dir():
+            if (root / group / "none.yaml").is_file():
+                arg = f"{group}=none"
+            elif group in null_defaults:
+                arg = f"~{group}"
+            else:
+                options = sorted(p.stem for p in (root / group).glob("*.yaml"))
+                raise SystemExit(f"error: {arg}: the config group '{group}' needs one of "
+                                 f"its options: {', '.join(options)}")
+        out.append(arg)
+    return out

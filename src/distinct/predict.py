@@ -24,7 +24,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from distinct.config import CONFIG_DIR, PROJECT_DIR
+from distinct.config import CONFIG_DIR, PROJECT_DIR, normalize_group_nulls
 from distinct.config_schema import PREDICT_SCHEMA, validate_config
 from distinct.data.readers import InputError, find_inputs, read_shapes
 from distinct.data.sources import display_name
@@ -182,13 +182,21 @@ def run_prediction(cfg: DictConfig) -> dict:
 
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="predict")
-def main(cfg: DictConfig) -> None:
+def hydra_main(cfg: DictConfig) -> None:
     """Hydra app; a bad input, checkpoint or setting ends with one ``error:`` line."""
     try:
         run_prediction(cfg)
     except ValueError as err:  # InputError, CheckpointError and setting errors
         print(f"error: {err}", file=sys.stderr)
         raise SystemExit(1) from None
+
+
+
+def main() -> None:
+    """The command line: ``<group>=null`` made a form Hydra accepts
+    (:func:`~distinct.config.normalize_group_nulls`), then the Hydra app."""
+    sys.argv = normalize_group_nulls(sys.argv, "predict")
+    hydra_main()
 
 
 if __name__ == "__main__":

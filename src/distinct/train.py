@@ -23,7 +23,7 @@ from distinct.checkpointing import (
     attach_final_clustering,
     check_resume_checkpoint,
 )
-from distinct.config import CONFIG_DIR
+from distinct.config import CONFIG_DIR, normalize_group_nulls
 from distinct.config_schema import TRAIN_SCHEMA, validate_config
 from distinct.distinctiveness import select_reference
 from distinct.models.network import DistinctNet
@@ -289,7 +289,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
 
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="train")
-def main(cfg: DictConfig) -> float | None:
+def hydra_main(cfg: DictConfig) -> float | None:
     """Hydra app; returns ``cfg.optimized_metric`` for sweepers (Optuna). A bad setting,
     checkpoint or data path ends with one ``error:`` line."""
     from distinct.checkpointing import CheckpointError
@@ -303,6 +303,14 @@ def main(cfg: DictConfig) -> float | None:
         raise SystemExit(1) from None
     name = cfg.get("optimized_metric")
     return metrics.get(name) if name else None
+
+
+
+def main() -> None:
+    """The command line: ``<group>=null`` made a form Hydra accepts
+    (:func:`~distinct.config.normalize_group_nulls`), then the Hydra app."""
+    sys.argv = normalize_group_nulls(sys.argv, "train")
+    hydra_main()
 
 
 if __name__ == "__main__":

@@ -7,13 +7,14 @@ application is adding a config file and a module.
 from __future__ import annotations
 
 import logging
+import sys
 
 import hydra
 from hydra.utils import get_method
 from omegaconf import DictConfig
 
 from distinct.apps.io import Predictor
-from distinct.config import CONFIG_DIR
+from distinct.config import CONFIG_DIR, normalize_group_nulls
 from distinct.data.sources import resolve_path
 
 log = logging.getLogger(__name__)
@@ -36,10 +37,18 @@ def run_app(cfg: DictConfig) -> dict:
 
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="apps")
-def main(cfg: DictConfig) -> None:
+def hydra_main(cfg: DictConfig) -> None:
     """``distinct-apps app=<name> checkpoint=<ckpt> ...``"""
     summary = run_app(cfg)
     log.info("%s finished in %.1f s", cfg.app.name, summary.get("wall_time_s", float("nan")))
+
+
+
+def main() -> None:
+    """The command line: ``<group>=null`` made a form Hydra accepts
+    (:func:`~distinct.config.normalize_group_nulls`), then the Hydra app."""
+    sys.argv = normalize_group_nulls(sys.argv, "apps")
+    hydra_main()
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue
 
-from distinct.config import CONFIG_DIR
+from distinct.config import CONFIG_DIR, normalize_group_nulls
 from distinct.evaluation.importance import ImportanceProvider
 
 log = logging.getLogger(__name__)
@@ -134,7 +134,7 @@ def evaluate(cfg: DictConfig) -> dict:
 
 
 @hydra.main(version_base="1.3", config_path=CONFIG_DIR, config_name="evaluate")
-def main(cfg: DictConfig) -> None:
+def hydra_main(cfg: DictConfig) -> None:
     """Hydra app of ``evaluate.py`` / ``distinct-evaluate``; a bad checkpoint, input or
     setting ends with one ``error:`` line, as ``predict.py``."""
     try:
@@ -142,6 +142,14 @@ def main(cfg: DictConfig) -> None:
     except (ValueError, FileNotFoundError) as err:  # CheckpointError, InputError, settings
         print(f"error: {' '.join(str(err).split())}", file=sys.stderr)
         raise SystemExit(1) from None
+
+
+
+def main() -> None:
+    """The command line: ``<group>=null`` made a form Hydra accepts
+    (:func:`~distinct.config.normalize_group_nulls`), then the Hydra app."""
+    sys.argv = normalize_group_nulls(sys.argv, "evaluate")
+    hydra_main()
 
 
 if __name__ == "__main__":

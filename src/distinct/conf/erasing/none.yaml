@@ -1,3 +1,3 @@
 # @package _global_
-# no erasing: the default, except for data=meshes (erasing=none turns it off there)
+# no erasing (the default; `erasing=null` on the command line means the same)
 erasing: null
