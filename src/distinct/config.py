@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import os
 import re
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
@@ -49,3 +51,15 @@ def normalize_group_nulls(argv: list[str], config_name: str,
                                  f"its options: {', '.join(options)}")
         out.append(arg)
     return out
+
+
+def command_line(hydra_app: Callable[[], object], config_name: str) -> Callable[[], None]:
+    """The console entry point of a ``@hydra.main`` app reading ``<config_name>.yaml``:
+    ``sys.argv`` through :func:`normalize_group_nulls`, then the app."""
+
+    def main() -> None:
+        sys.argv = normalize_group_nulls(sys.argv, config_name)
+        hydra_app()
+
+    main.__doc__ = f"``{config_name}`` on the command line (``<group>=null`` accepted)."
+    return main

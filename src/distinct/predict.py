@@ -24,7 +24,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from distinct.config import CONFIG_DIR, PROJECT_DIR, normalize_group_nulls
+from distinct.config import CONFIG_DIR, PROJECT_DIR, command_line
 from distinct.config_schema import PREDICT_SCHEMA, validate_config
 from distinct.data.readers import InputError, find_inputs, read_shapes
 from distinct.data.sources import display_name
@@ -191,12 +191,7 @@ def hydra_main(cfg: DictConfig) -> None:
         raise SystemExit(1) from None
 
 
-
-def main() -> None:
-    """The command line: ``<group>=null`` made a form Hydra accepts
-    (:func:`~distinct.config.normalize_group_nulls`), then the Hydra app."""
-    sys.argv = normalize_group_nulls(sys.argv, "predict")
-    hydra_main()
+main = command_line(hydra_main, "predict")
 
 
 if __name__ == "__main__":

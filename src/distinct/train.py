@@ -23,7 +23,7 @@ from distinct.checkpointing import (
     attach_final_clustering,
     check_resume_checkpoint,
 )
-from distinct.config import CONFIG_DIR, normalize_group_nulls
+from distinct.config import CONFIG_DIR, command_line
 from distinct.config_schema import TRAIN_SCHEMA, validate_config
 from distinct.distinctiveness import select_reference
 from distinct.models.network import DistinctNet
@@ -305,12 +305,7 @@ def hydra_main(cfg: DictConfig) -> float | None:
     return metrics.get(name) if name else None
 
 
-
-def main() -> None:
-    """The command line: ``<group>=null`` made a form Hydra accepts
-    (:func:`~distinct.config.normalize_group_nulls`), then the Hydra app."""
-    sys.argv = normalize_group_nulls(sys.argv, "train")
-    hydra_main()
+main = command_line(hydra_main, "train")
 
 
 if __name__ == "__main__":

@@ -7,14 +7,13 @@ application is adding a config file and a module.
 from __future__ import annotations
 
 import logging
-import sys
 
 import hydra
 from hydra.utils import get_method
 from omegaconf import DictConfig
 
 from distinct.apps.io import Predictor
-from distinct.config import CONFIG_DIR, normalize_group_nulls
+from distinct.config import CONFIG_DIR, command_line
 from distinct.data.sources import resolve_path
 
 log = logging.getLogger(__name__)
@@ -43,12 +42,7 @@ def hydra_main(cfg: DictConfig) -> None:
     log.info("%s finished in %.1f s", cfg.app.name, summary.get("wall_time_s", float("nan")))
 
 
-
-def main() -> None:
-    """The command line: ``<group>=null`` made a form Hydra accepts
-    (:func:`~distinct.config.normalize_group_nulls`), then the Hydra app."""
-    sys.argv = normalize_group_nulls(sys.argv, "apps")
-    hydra_main()
+main = command_line(hydra_main, "apps")
 
 
 if __name__ == "__main__":

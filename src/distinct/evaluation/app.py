@@ -20,7 +20,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue
 
-from distinct.config import CONFIG_DIR, normalize_group_nulls
+from distinct.config import CONFIG_DIR, command_line
 from distinct.evaluation.importance import ImportanceProvider
 
 log = logging.getLogger(__name__)
@@ -144,12 +144,7 @@ def hydra_main(cfg: DictConfig) -> None:
         raise SystemExit(1) from None
 
 
-
-def main() -> None:
-    """The command line: ``<group>=null`` made a form Hydra accepts
-    (:func:`~distinct.config.normalize_group_nulls`), then the Hydra app."""
-    sys.argv = normalize_group_nulls(sys.argv, "evaluate")
-    hydra_main()
+main = command_line(hydra_main, "evaluate")
 
 
 if __name__ == "__main__":
