@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from .draws import ParameterDraw
 from .primitives import PartMesh, Piece, assemble, box, hexa, loft, mirror_y
 
 __all__ = ["AIRPLANE_PARTS", "AIRPLANE_VARIANTS", "make_airplane"]
@@ -21,8 +22,8 @@ AIRPLANE_PARTS: list[str] = [
 ]
 """Part list of every airplane (all variants index into this list; absent parts have no faces)."""
 
-AIRPLANE_VARIANTS: tuple[str, ...] = ("four_engine", "two_engine", "tail_engine")
-_DEFAULT_TAIL = {"four_engine": "low", "two_engine": "low", "tail_engine": "t"}
+AIRPLANE_VARIANTS: tuple[str, ...] = ("four_engine", "two_engine", "tail_engine", "no_engine")
+_DEFAULT_TAIL = {"four_engine": "low", "two_engine": "low", "tail_engine": "t", "no_engine": "low"}
 
 
 def _lerp(a: float | np.ndarray, b: float | np.ndarray, t: float) -> float | np.ndarray:
@@ -36,6 +37,8 @@ def _default_airplane_distinctive(variant: str, tail: str) -> list[str]:
     tails differ), two_engine with a low tail <-> four_engine (``airplanes_two``: none),
     two_engine with a T-tail <-> two_engine with a low tail (``tails``: horizontal tail).
     """
+    if variant == "no_engine":
+        return []
     if variant == "two_engine":
         return [] if tail == "low" else ["horizontal_tail"]
     if variant == "four_engine":
@@ -50,6 +53,8 @@ def make_airplane(
     rng: np.random.Generator,
     tail: str | None = None,
     distinctive_parts: Sequence[str] | None = None,
+    spread: float = 0.0,
+    ranges: Mapping[str, tuple[float, float]] | None = None,
 ) -> PartMesh:
     """A procedural airliner: fuselage, two wings, vertical fin, horizontal tail and engines.
 
@@ -61,12 +66,15 @@ def make_airplane(
     Args:
         variant: ``"four_engine"`` (4 under-wing nacelles with pylons), ``"two_engine"`` (the
             inner pair only) or ``"tail_engine"`` (no wing engines, 2 engines on the rear
-            fuselage sides).
+            fuselage sides) or ``"no_engine"`` (a glider: no engines).
         rng: the generator all parameters are drawn from.
         tail: ``"low"`` (horizontal stabiliser on the rear fuselage) or ``"t"`` (on top of the
             fin); ``None`` = the variant's default (low for four/two engine, T for tail engine).
         distinctive_parts: override of the ground-truth distinctive parts; by default the parts
             that differ from the variant's natural partner (see :mod:`distinct.data.synthetic`).
+        spread: every proportion (also the length, otherwise 1) drawn over at least +-spread
+            of its mean (:class:`ParameterDraw`); 0 keeps the default ranges.
+        ranges: replaced ranges by parameter name (``wing_sweep`` in degrees, ...).
 
     Returns:
         A :class:`PartMesh` indexing into :data:`AIRPLANE_PARTS`; length ~1 along +x, z up.
@@ -76,42 +84,43 @@ def make_airplane(
     tail = _DEFAULT_TAIL[variant] if tail is None else tail
     if tail not in ("low", "t"):
         raise ValueError(f"unknown tail {tail!r}; valid: 'low', 't'")
-    u = rng.uniform
+    u = ParameterDraw(rng, spread, ranges)
     # ---- shared parameters, always drawn in this order --------------------------------------
-    length = 1.0
-    fus_r = u(0.045, 0.065)
-    nose_len = u(0.12, 0.18)
-    tail_len = u(0.26, 0.34)
-    tail_end_r = fus_r * u(0.12, 0.22)
-    nose_drop = fus_r * u(0.1, 0.3)
-    wing_half_span = u(0.42, 0.52)
-    wing_root_chord = u(0.16, 0.22)
-    wing_taper = u(0.25, 0.4)
-    wing_sweep = np.deg2rad(u(22.0, 35.0))
-    wing_dihedral = np.deg2rad(u(3.0, 7.0))
-    wing_x = u(0.33, 0.40)
-    wing_thick = u(0.09, 0.13)
-    fin_root_chord = u(0.14, 0.20)
-    fin_height = u(0.12, 0.17)
-    fin_taper = u(0.55, 0.8)
-    fin_sweep = np.deg2rad(u(30.0, 45.0))
-    fin_gap = u(0.005, 0.03)
-    ht_half_span = u(0.15, 0.20)
-    ht_root_chord = u(0.08, 0.12)
-    ht_taper = u(0.4, 0.6)
-    ht_sweep = np.deg2rad(u(25.0, 35.0))
-    ht_dihedral = np.deg2rad(u(0.0, 5.0))
-    ht_low_gap = u(0.0, 0.025)
-    ht_t_shift = u(0.0, 0.3)
-    eng_r = u(0.022, 0.03)
-    eng_len = u(0.10, 0.14)
-    eng_gap = u(0.3, 0.6)
-    eng_inner = u(0.26, 0.36)
-    eng_outer = u(0.58, 0.70)
-    rear_r = u(0.024, 0.032)
-    rear_len = u(0.11, 0.15)
-    rear_x = u(0.0, 0.06)
-    rear_gap = u(0.4, 0.8)
+    fus_r = u(0.045, 0.065, "fus_r")
+    nose_len = u(0.12, 0.18, "nose_len")
+    tail_len = u(0.26, 0.34, "tail_len")
+    tail_end_r = fus_r * u(0.12, 0.22, "tail_end_r")
+    nose_drop = fus_r * u(0.1, 0.3, "nose_drop")
+    wing_half_span = u(0.42, 0.52, "wing_half_span")
+    wing_root_chord = u(0.16, 0.22, "wing_root_chord")
+    wing_taper = u(0.25, 0.4, "wing_taper")
+    wing_sweep = np.deg2rad(u(22.0, 35.0, "wing_sweep"))
+    wing_dihedral = np.deg2rad(u(3.0, 7.0, "wing_dihedral"))
+    wing_x = u(0.33, 0.40, "wing_x")
+    wing_thick = u(0.09, 0.13, "wing_thick")
+    fin_root_chord = u(0.14, 0.20, "fin_root_chord")
+    fin_height = u(0.12, 0.17, "fin_height")
+    fin_taper = u(0.55, 0.8, "fin_taper")
+    fin_sweep = np.deg2rad(u(30.0, 45.0, "fin_sweep"))
+    fin_gap = u(0.005, 0.03, "fin_gap")
+    ht_half_span = u(0.15, 0.20, "ht_half_span")
+    ht_root_chord = u(0.08, 0.12, "ht_root_chord")
+    ht_taper = u(0.4, 0.6, "ht_taper")
+    ht_sweep = np.deg2rad(u(25.0, 35.0, "ht_sweep"))
+    ht_dihedral = np.deg2rad(u(0.0, 5.0, "ht_dihedral"))
+    ht_low_gap = u(0.0, 0.025, "ht_low_gap")
+    ht_t_shift = u(0.0, 0.3, "ht_t_shift")
+    eng_r = u(0.022, 0.03, "eng_r")
+    eng_len = u(0.10, 0.14, "eng_len")
+    eng_gap = u(0.3, 0.6, "eng_gap")
+    eng_inner = u(0.26, 0.36, "eng_inner")
+    eng_outer = u(0.58, 0.70, "eng_outer")
+    rear_r = u(0.024, 0.032, "rear_r")
+    rear_len = u(0.11, 0.15, "rear_len")
+    rear_x = u(0.0, 0.06, "rear_x")
+    rear_gap = u(0.4, 0.8, "rear_gap")
+    length = u(1.0, 1.0, "length") if u.widens else 1.0
+    u.check_used("make_airplane")
     # ---- fuselage ----------------------------------------------------------------------------
     tail_start = length - tail_len
 

@@ -143,7 +143,9 @@ FAMILIES: dict[str, FamilySpec] = {
 """The synthetic families by name (see :mod:`distinct.data.synthetic` for the ground truth)."""
 
 
-def _family(family: str) -> FamilySpec:
+def _family(family: str | FamilySpec) -> FamilySpec:
+    if isinstance(family, FamilySpec):
+        return family
     if family not in FAMILIES:
         raise ValueError(f"unknown synthetic family {family!r}; valid families: {sorted(FAMILIES)}")
     return FAMILIES[family]
@@ -188,7 +190,7 @@ def _iter_shapes(spec: FamilySpec, num_shapes: int, seed: int,
 
 
 def make_synthetic_set(
-    family: str,
+    family: str | FamilySpec,
     num_shapes: int,
     num_points: int = 2048,
     seed: int = 0,
@@ -203,7 +205,8 @@ def make_synthetic_set(
     its own generator spawned from ``(seed, family)``, so different seeds give different shapes.
 
     Args:
-        family: a key of :data:`FAMILIES`.
+        family: a key of :data:`FAMILIES`, or a :class:`FamilySpec` (e.g. a folder of
+            :data:`~distinct.data.synthetic.benchmark.TYPE_BENCHMARK`).
         num_shapes: total number of shapes.
         num_points: points sampled per shape (uniform by area).
         seed: non-negative integer seed.
@@ -249,12 +252,12 @@ def make_synthetic_set(
         class_names=list(spec.class_names),
         names=names,
         meshes=meshes if keep_meshes else None,
-        family=family,
+        family=spec.name,
     )
 
 
 def write_mesh_folder(
-    family: str,
+    family: str | FamilySpec,
     root: str | Path,
     num_shapes: int,
     seed: int = 0,

@@ -1,0 +1,214 @@
+"""The type benchmark: does ``data=meshes`` find the types of folders it was not tuned on, and
+say "no types" on folders of one type?
+
+Writes the folders of :data:`distinct.data.synthetic.benchmark.TYPE_BENCHMARK` (22 pairs from
+airplanes, furniture and primitives that differ in a small part, a placement, a shape or
+several parts, and 6 one-type folders; every proportion drawn over at least +-20 % of its
+mean) with :func:`~distinct.data.synthetic.write_mesh_folder` as ``<root>/folders/<name>/train``
+(100 meshes, 50 per type, generator seed 0) and ``heldout`` (40 meshes, seed 1000), trains on
+each as a user would::
+
+    python train.py data=meshes data.root=<train> data.num_clusters=2 seed=<s>
+
+and writes one csv row per (folder, seed): the run's clustering (bank NMI against the types,
+``clustered``, the test that decided and its figures, the first clusters), and on the held-out
+shapes of each type that has a differing part the mean per-shape AUROC of d against it (the
+checkpoint's rule), of PCA curvature and of the geometric contrast.
+
+    python experiments/type_benchmark.py --write                  # folders only (seconds)
+    python experiments/type_benchmark.py --split choose --seeds 0 --label default
+    python experiments/type_benchmark.py --split heldout --seeds 0 1 2 --csv docs/results/type_benchmark.csv
+    python experiments/type_benchmark.py --folders air_four_vs_two_engines --clusters 4 --label c4
+    python experiments/type_benchmark.py --summary docs/results/type_benchmark.csv
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+TRAIN_SHAPES, HELDOUT_SHAPES, HELDOUT_SEED = 100, 40, 1000
+METRIC_KEYS = ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "cluster_sizes",
+               "clustered", "types_test", "types_statistic", "types_null_q95", "types_p_value",
+               "first_clustering_nmi", "first_clustering_silhouette",
+               "first_clustering_types", "first_clustering_p_value",
+               "first_clustering_held_epochs", "d_rule")
+
+
+def cpu_name() -> str:
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return platform.processor() or "unknown"
+
+
+def write_folders(root: Path, name: str) -> tuple[Path, Path]:
+    from distinct.data.synthetic import write_mesh_folder
+    from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
+
+    spec = TYPE_BENCHMARK[name].spec
+    train, heldout = root / "folders" / name / "train", root / "folders" / name / "heldout"
+    for folder, count, seed in ((train, TRAIN_SHAPES, 0), (heldout, HELDOUT_SHAPES, HELDOUT_SEED)):
+        if not (folder / ".complete").exists():
+            write_mesh_folder(spec, folder, count, seed=seed)
+            (folder / ".complete").touch()
+    return train, heldout
+
+
+def held_out_auroc(ckpt: Path, name: str) -> dict[str, float]:
+    """Per type with a differing part: AUROC of d (checkpoint rule), curvature and geometric
+    contrast on the held-out shapes of that type; ``auroc_d`` is their mean over types."""
+    from distinct.data.synthetic import make_synthetic_set
+    from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
+    from distinct.detector import Detector
+    from distinct.evaluation.baselines import surface_variation
+    from distinct.evaluation.metrics import gt_auroc
+
+    spec = TYPE_BENCHMARK[name].spec
+    held = make_synthetic_set(spec, HELDOUT_SHAPES, num_points=2048, seed=HELDOUT_SEED,
+                              frame="unit_sphere")
+    det = Detector.from_checkpoint(ckpt)
+    out = det.predict_batch(held.points, all_rules=True)
+    curv = surface_variation(held.points, 16)
+    row: dict[str, float] = {}
+    per_type = {"d": [], "curvature": [], "geometric_contrast": []}
+    for c, cls in enumerate(spec.class_names):
+        sel = held.labels == c
+        if not held.gt_mask[sel].any():
+            continue
+        for key, scores in (("d", out["d"]), ("curvature", curv),
+                            ("geometric_contrast", out.get("d_geometric_contrast"))):
+            if scores is None:
+                continue
+            value = gt_auroc(scores[sel], held.gt_mask[sel])
+            row[f"auroc_{key}_{cls}"] = value
+            per_type[key].append(value)
+    for key, values in per_type.items():
+        if values:
+            row[f"auroc_{key}"] = float(np.mean(values))
+    return row
+
+
+def run(name: str, seed: int, root: Path, label: str, clusters: int | None,
+        overrides: list[str]) -> dict:
+    from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
+
+    folder = TYPE_BENCHMARK[name]
+    train, heldout = write_folders(root, name)
+    num_clusters = clusters or max(2, folder.num_types)
+    runs = root / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    run_dir = runs / f"{label}_{name}_s{seed}"
+    row = {"label": label, "folder": name, "domain": folder.domain, "kind": folder.kind,
+           "split": folder.split, "types": folder.num_types, "num_clusters": num_clusters,
+           "seed": seed}
+    metrics_path = run_dir / "metrics.json"
+    if not metrics_path.exists():  # resumable: a finished run is only scored again
+        cmd = [sys.executable, str(ROOT / "train.py"), "data=meshes", f"data.root={train}",
+               f"data.eval_root={heldout}", f"data.num_clusters={num_clusters}",
+               f"seed={seed}", f"hydra.run.dir={run_dir}", "trainer.enable_progress_bar=false",
+               *overrides]
+        t0 = time.perf_counter()
+        with open(runs / f"{label}_{name}_s{seed}.log", "w") as log:
+            proc = subprocess.run(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+        row.update(rc=proc.returncode, wall_s=round(time.perf_counter() - t0, 1))
+    row.update(overrides=" ".join(overrides), cpu=cpu_name(), cores=os.cpu_count())
+    if metrics_path.exists():
+        m = json.loads(metrics_path.read_text())
+        row.setdefault("wall_s", m.get("wall_time_s"))
+        row.update({key: m.get(key) for key in METRIC_KEYS})
+        row.update(held_out_auroc(run_dir / "checkpoints" / "last.ckpt", name))
+    return row
+
+
+def write_csv(path: Path, rows: list[dict], append: bool) -> None:
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    if append and path.exists():
+        with open(path, newline="") as f:
+            old = list(csv.DictReader(f))
+        keys = list(dict.fromkeys([*(old[0].keys() if old else []), *keys]))
+        rows = old + rows
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def summary(path: Path) -> None:
+    """Per label and split: share of pairs at NMI >= 0.9 and reported clustered, share of
+    one-type folders reported as having no types, AUROC of d where clustered, median wall."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["label"], r["split"]), []).append(r)
+    print("| label | split | pairs NMI >= 0.9 | pairs clustered | one-type: no types "
+          "| AUROC d >= 0.85 (clustered pairs) | median AUROC d | median wall (min) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for (label, split), rs in sorted(groups.items()):
+        pairs = [r for r in rs if r["kind"] != "one_type"]
+        ones = [r for r in rs if r["kind"] == "one_type"]
+        nmi_ok = sum(float(r["nmi"] or 0) >= 0.9 for r in pairs)
+        clus = [r for r in pairs if r["clustered"] == "True"]
+        none = sum(r["clustered"] != "True" for r in ones)
+        aur = [float(r["auroc_d"]) for r in clus if r.get("auroc_d")]
+        walls = [float(r["wall_s"]) / 60 for r in rs if r.get("wall_s")]
+        print(f"| {label} | {split} | {nmi_ok}/{len(pairs)} | {len(clus)}/{len(pairs)} | "
+              f"{none}/{len(ones)} | {sum(a >= 0.85 for a in aur)}/{len(aur)} | "
+              f"{np.median(aur) if aur else float('nan'):.2f} | "
+              f"{np.median(walls) if walls else float('nan'):.1f} |")
+
+
+def main() -> None:
+    from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--folders", nargs="+", default=None, choices=list(TYPE_BENCHMARK))
+    parser.add_argument("--split", choices=("choose", "heldout", "all"), default="all")
+    parser.add_argument("--kinds", nargs="+", default=None)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--root", type=Path,
+                        default=Path.home() / ".cache/distinct-runs/type_benchmark")
+    parser.add_argument("--label", default="default")
+    parser.add_argument("--clusters", type=int, default=None,
+                        help="data.num_clusters (default: the folder's types, at least 2)")
+    parser.add_argument("--overrides", nargs="*", default=[])
+    parser.add_argument("--csv", type=Path, default=None)
+    parser.add_argument("--write", action="store_true", help="write the folders and stop")
+    parser.add_argument("--summary", type=Path, default=None, help="summarise a csv and stop")
+    args = parser.parse_args()
+    if args.summary:
+        summary(args.summary)
+        return
+    names = args.folders or [n for n, f in TYPE_BENCHMARK.items()
+                             if args.split in ("all", f.split)
+                             and (args.kinds is None or f.kind in args.kinds)]
+    if args.write:
+        for name in names:
+            print(name, *write_folders(args.root, name))
+        return
+    rows = []
+    for seed in args.seeds:
+        for name in names:
+            row = run(name, seed, args.root, args.label, args.clusters, args.overrides)
+            rows.append(row)
+            print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v)
+                              for k, v in row.items() if k not in ("cpu", "overrides")}),
+                  flush=True)
+            if args.csv:  # row by row: a stopped benchmark keeps what it finished
+                write_csv(args.csv, [row], append=True)
+
+
+if __name__ == "__main__":
+    main()
