@@ -4,6 +4,7 @@ any folder, without the source tree."""
 from __future__ import annotations
 
 import os
+import site
 import subprocess
 import sys
 import venv
@@ -14,12 +15,26 @@ import pytest
 from conftest import ROOT, TINY, TINY_SYNTHETIC
 
 
+def _site_packages() -> list[str]:
+    """The running environment's package folders (a venv's own, not its base Python's)."""
+    folders = [*site.getsitepackages(), site.getusersitepackages()]
+    return [f for f in dict.fromkeys(folders) if Path(f).is_dir()]
+
+
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory) -> Path:
-    """A fresh venv (the test environment's packages visible, so nothing downloads) with
-    ``distinct`` installed from a wheel built from this checkout."""
+    """A fresh venv with ``distinct`` installed from a wheel built from this checkout, and the
+    test environment's packages visible (so nothing downloads): its site-packages are added
+    by a ``.pth`` file, which makes their folders importable without running their own
+    ``.pth`` files, so the editable install of this checkout stays out of the venv. (A venv
+    made with ``system_site_packages`` would see the base interpreter's packages, not those
+    of a venv the tests run in.)"""
     env = tmp_path_factory.mktemp("venv")
-    venv.EnvBuilder(system_site_packages=True, with_pip=False).create(env)
+    venv.EnvBuilder(system_site_packages=False, with_pip=False).create(env)
+    purelib = subprocess.run([str(env / "bin" / "python"), "-c",
+                              "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    Path(purelib, "test_environment.pth").write_text("\n".join(_site_packages()) + "\n")
     proc = subprocess.run([sys.executable, "-m", "pip", "--python", str(env / "bin" / "python"),
                            "install", "--quiet", "--no-deps", "--no-build-isolation",
                            "--no-index", str(ROOT)], capture_output=True, text=True,
