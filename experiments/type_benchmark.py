@@ -148,11 +148,13 @@ def write_csv(path: Path, rows: list[dict], append: bool) -> None:
 def summary(path: Path) -> None:
     """Per label and split: share of pairs at NMI >= 0.9 and reported clustered, share of
     one-type folders reported as having no types, AUROC of d where clustered, median wall."""
+    from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
+
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     groups: dict[tuple[str, str], list[dict]] = {}
-    for r in rows:
-        groups.setdefault((r["label"], r["split"]), []).append(r)
+    for r in rows:  # the benchmark's split, also for rows written before a folder moved
+        groups.setdefault((r["label"], TYPE_BENCHMARK[r["folder"]].split), []).append(r)
     print("| label | split | pairs NMI >= 0.9 | pairs clustered | one-type: no types "
           "| AUROC d >= 0.85 (clustered pairs) | median AUROC d | median wall (min) |")
     print("|---|---|---|---|---|---|---|---|")

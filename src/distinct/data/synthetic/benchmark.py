@@ -55,6 +55,10 @@ class BenchmarkFolder:
         kind: one of :data:`BENCHMARK_KINDS`.
         split: ``choose`` or ``heldout``.
         spread: the nuisance spread of every proportion.
+        shared_geometry: whether the types are one builder with options, so that the parts
+            outside the masks are identical for identically seeded shapes; ``False`` for
+            types of different classes (a chair vs a table), whose mask is the parts whose
+            kind the other class lacks.
     """
 
     spec: FamilySpec
@@ -62,6 +66,7 @@ class BenchmarkFolder:
     kind: str
     split: str
     spread: float
+    shared_geometry: bool = True
 
     @property
     def name(self) -> str:
@@ -73,8 +78,8 @@ class BenchmarkFolder:
 
 
 def _folder(name: str, domain: str, kind: str, split: str, spread: float,
-            part_names: list[str], types: dict[str, Builder], description: str
-            ) -> BenchmarkFolder:
+            part_names: list[str], types: dict[str, Builder], description: str,
+            shared_geometry: bool = True) -> BenchmarkFolder:
     def build(cls: str, rng: np.random.Generator) -> PartMesh:
         pm = types[cls](rng, spread)
         pm.shape_type = cls
@@ -82,7 +87,7 @@ def _folder(name: str, domain: str, kind: str, split: str, spread: float,
 
     spec = FamilySpec(name, tuple(types), tuple(part_names), build, description,
                       frame="unit_sphere")
-    return BenchmarkFolder(spec, domain, kind, split, spread)
+    return BenchmarkFolder(spec, domain, kind, split, spread, shared_geometry)
 
 
 def _plane(variant: str, tail: str = "low", parts: tuple[str, ...] = (),
@@ -144,10 +149,11 @@ _FOLDERS = [
                                 ranges={"eng_inner": (0.58, 0.70)})},
             "two wing engines near the fuselage vs far out; mask: the engines"),
     _folder("air_straight_vs_swept", "airplanes", "shape", "heldout", 0.2, AIRPLANE_PARTS,
-            {"straight": _plane("two_engine", parts=("wing",),
+            {"straight": _plane("two_engine", parts=("wing", _ENG),
                                 ranges={"wing_sweep": (0.0, 5.0), "wing_taper": (0.8, 1.0)}),
-             "swept": _plane("two_engine", parts=("wing",))},
-            "straight rectangular vs swept tapered wing; mask: the wings"),
+             "swept": _plane("two_engine", parts=("wing", _ENG))},
+            "straight rectangular vs swept tapered wing; mask: the wings and the engines "
+            "they carry"),
     _folder("air_fin_size", "airplanes", "shape", "choose", 0.2, AIRPLANE_PARTS,
             {"short_fin": _plane("two_engine", parts=("vertical_tail",),
                                  ranges={"fin_height": (0.07, 0.09)}),
@@ -189,7 +195,7 @@ _FOLDERS = [
     _folder("chair_vs_table", "furniture", "several", "heldout", 0.2,
             list(dict.fromkeys(CHAIR_PARTS + TABLE_PARTS)),
             {"chair": _chair(("backrest",)), "table": _table(())},
-            "chairs vs tables; mask: the backrest"),
+            "chairs vs tables; mask: the backrest", shared_geometry=False),
     # ---- primitives ----------------------------------------------------------------------
     _folder("block_knob", "primitives", "small_part", "heldout", 0.25, BLOCK_PARTS,
             {"knob": _block(("knob",)), "plain": _block((), knob="none")},
@@ -204,7 +210,7 @@ _FOLDERS = [
     _folder("block_knob_shape", "primitives", "shape", "heldout", 0.2, BLOCK_PARTS,
             {"round": _block(("knob",)), "square": _block(("knob",), shape="square")},
             "a round vs a square knob; mask: the knob"),
-    _folder("block_knob_and_handle", "primitives", "several", "heldout", 0.3, BLOCK_PARTS,
+    _folder("block_knob_and_handle", "primitives", "several", "choose", 0.3, BLOCK_PARTS,
             {"fitted": _block(("knob", "handle"), handle=True),
              "plain": _block((), knob="none")},
             "a block with a knob and a handle vs a plain block; mask: knob and handle"),

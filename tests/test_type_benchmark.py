@@ -1,0 +1,88 @@
+"""The type benchmark's folders: nuisance spread, exact masks, splits (distinct.data.synthetic)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from distinct.data.synthetic import make_airplane, make_synthetic_set, write_mesh_folder
+from distinct.data.synthetic.benchmark import BENCHMARK_KINDS, TYPE_BENCHMARK
+from distinct.data.synthetic.draws import ParameterDraw
+
+PAIRS = [n for n, f in TYPE_BENCHMARK.items() if f.kind != "one_type"]
+SHARED = [n for n in PAIRS if TYPE_BENCHMARK[n].shared_geometry]
+
+
+def test_parameter_draw_without_spread_is_the_generator_itself():
+    a, b = np.random.default_rng(3), np.random.default_rng(3)
+    draw = ParameterDraw(a)
+    assert [draw(0.2, 0.5) for _ in range(5)] == [float(b.uniform(0.2, 0.5)) for _ in range(5)]
+    assert not draw.widens
+
+
+def test_parameter_draw_widens_to_the_spread_and_keeps_wider_ranges():
+    draw = ParameterDraw(np.random.default_rng(0), spread=0.25)
+    narrow = np.array([draw(0.95, 1.05) for _ in range(4000)])  # mean 1, +-5 % -> +-25 %
+    assert 0.75 <= narrow.min() < 0.76 and 1.24 < narrow.max() <= 1.25
+    wide = np.array([draw(0.0, 2.0) for _ in range(4000)])  # already +-100 %: unchanged
+    assert 0.0 <= wide.min() < 0.01 and 1.99 < wide.max() <= 2.0
+
+
+def test_parameter_draw_replaces_named_ranges_and_rejects_unknown_names():
+    draw = ParameterDraw(np.random.default_rng(0), ranges={"sweep": (40.0, 41.0)})
+    assert 40.0 <= draw(0.0, 5.0, "sweep") <= 41.0
+    assert 0.0 <= draw(0.0, 5.0, "other") <= 5.0
+    draw.check_used("b")
+    with pytest.raises(ValueError, match="unknown parameter range.*'typo'"):
+        make_airplane("two_engine", np.random.default_rng(0), ranges={"typo": (0.0, 1.0)})
+    with pytest.raises(ValueError, match="spread"):
+        ParameterDraw(np.random.default_rng(0), spread=1.5)
+
+
+def test_spread_widens_the_proportions_of_a_plane():
+    spans = []
+    for spread in (0.0, 0.3):
+        ext = [make_airplane("two_engine", np.random.default_rng(s), spread=spread).mesh.extents
+               for s in range(60)]
+        spans.append(np.ptp(np.array(ext)[:, 1] / np.array(ext)[:, 0]))  # span / length
+    assert spans[1] > 1.8 * spans[0]
+
+
+def test_the_benchmark_has_the_folders_the_issue_asks_for():
+    kinds = [f.kind for f in TYPE_BENCHMARK.values()]
+    assert len(PAIRS) >= 20 and kinds.count("one_type") >= 5
+    assert set(kinds) == set(BENCHMARK_KINDS)
+    assert {f.domain for f in TYPE_BENCHMARK.values()} == {"airplanes", "furniture",
+                                                           "primitives"}
+    for split in ("choose", "heldout"):  # both parts hold pairs and negative controls
+        part = [f for f in TYPE_BENCHMARK.values() if f.split == split]
+        assert {f.kind for f in part} == set(BENCHMARK_KINDS), split
+    assert all(f.spread >= 0.15 for f in TYPE_BENCHMARK.values())
+
+
+@pytest.mark.parametrize("name", SHARED)
+def test_a_pair_differs_only_in_its_masked_parts(name):
+    """Both types built from identically seeded generators: every part outside both masks is
+    bit-identical, and every type with a differing part has it in its mask."""
+    spec = TYPE_BENCHMARK[name].spec
+    for seed in range(3):
+        shapes = [spec.build(cls, np.random.default_rng(seed)) for cls in spec.class_names]
+        masked = set().union(*(pm.distinctive_parts for pm in shapes))
+        assert masked, name
+        for part in set(spec.part_names) - masked:
+            verts = []
+            for pm in shapes:
+                faces = pm.mesh.faces[pm.part_mask([part])]
+                verts.append(np.asarray(pm.mesh.vertices)[np.unique(faces)])
+            assert len(verts[0]) == len(verts[1]) and np.array_equal(verts[0], verts[1]), \
+                f"{name}: part {part!r} differs between the types but is not masked"
+
+
+def test_a_folder_writes_and_samples_the_same_shapes(tmp_path):
+    spec = TYPE_BENCHMARK["block_knob_place"].spec
+    paths = write_mesh_folder(spec, tmp_path, 4, seed=5)
+    assert sorted(p.parent.name for p in paths) == ["side", "side", "top", "top"]
+    sampled = make_synthetic_set(spec, 4, 256, seed=5)
+    assert sampled.family == "block_knob_place" and sampled.gt_mask.any(axis=1).all()
+    one = make_synthetic_set(TYPE_BENCHMARK["one_blocks"].spec, 3, 64, seed=0)
+    assert one.class_names == ["block"] and not one.gt_mask.any()
