@@ -153,25 +153,31 @@ def test_hold_ends_once_the_bank_reproduces_the_first_clusters(tmp_path):
     assert np.array_equal(second["callback_assign"], expected)  # re-clustered from g
 
 
-@pytest.mark.parametrize("trusted", [True, False])
-def test_well_separated_first_clusters_are_held_until_the_bank_reproduces_them(tmp_path,
-                                                                               trusted):
-    """First clusters whose descriptor silhouette reaches trusted_silhouette are held past
-    hold_epochs (up to trusted_hold_epochs) and, still held at the end, are what the run
-    reports; below the threshold the bank takes over after hold_epochs as before."""
+@pytest.mark.parametrize(("silhouette", "p_value", "trusted"),
+                         [(-1.0, 1.0, True), (1.0, 1.0, False), (-1.0, 0.0, False)])
+def test_well_separated_first_clusters_are_held_until_the_bank_reproduces_them(
+        tmp_path, monkeypatch, silhouette, p_value, trusted):
+    """First clusters whose descriptor silhouette reaches trusted_silhouette and beats the
+    Gaussian null (p <= NULL_P_VALUE) are held past hold_epochs (up to trusted_hold_epochs)
+    and, still held at the end, are what the run reports; otherwise the bank takes over
+    after hold_epochs as before."""
     from sklearn.metrics import silhouette_score
 
+    import distinct.callbacks as callbacks_module
+
+    monkeypatch.setattr(callbacks_module, "NULL_P_VALUE", p_value)
     descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
     trainer, module, dm, rc, rec = make(
         tmp_path, epochs=3, init_bank="descriptor", num_clusters=2, descriptor=descriptor,
         descriptor_method=agglomerative, hold_epochs=1,
-        trusted_silhouette=-1.0 if trusted else 1.0, trusted_hold_epochs=5)
+        trusted_silhouette=silhouette, trusted_hold_epochs=5)
     rc.network_agrees = lambda trainer: False
     trainer.fit(module, datamodule=dm)
     embedding = descriptor(dm.train_collection.points, seed=0)
     first_assign = agglomerative(embedding, 2, seed=0)
     assert rc.first_clustering["first_clustering_silhouette"] == pytest.approx(
         silhouette_score(embedding, first_assign))
+    assert 0.0 < rc.first_clustering["first_clustering_p_value"] <= 1.0
     assert rc.hold_epochs == (5 if trusted else 1)
     seen = {s["epoch"]: s["callback_assign"] for s in rec.seen}
     if trusted:

@@ -14,7 +14,14 @@ import torch
 from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 from lightning.pytorch.loggers import TensorBoardLogger
 
+from distinct.cluster_evidence import (
+    consensus,
+    null_silhouette_test,
+    types_verdict,
+    view_agreement,
+)
 from distinct.clustering import bank_silhouette, cluster_sizes, unit_centroids
+from distinct.data.triplets import FixedSampleDataset
 from distinct.distinctiveness import predict_distinctiveness
 from distinct.evaluation.metrics import cluster_metrics
 from distinct.scoring import Clustering, Scorer, ScoreSettings
@@ -25,7 +32,16 @@ log = logging.getLogger(__name__)
 SEPARATED = 0.25
 """Silhouette of the final bank clustering from which a run counts as clustered."""
 STABLE = 0.9
-"""NMI between the last two clusterings from which a run counts as clustered."""
+"""NMI between the last two clusterings from which a run counts as clustered, and the
+consensus of the final clustering with those of the last :data:`CONSENSUS_EPOCHS` epochs."""
+CONSENSUS_EPOCHS = 5
+NULL_P_VALUE = 0.05
+"""First clusters are trusted only when at most this share of Gaussian references (with the
+descriptor's principal variances) separate as well (:func:`~distinct.cluster_evidence.null_silhouette_test`)."""
+CLUSTER_FIGURES = ("cluster_silhouette", "cluster_stability", "cluster_consensus",
+                   "cluster_view_agreement")
+"""The figures ``callbacks.recluster.clustered_thresholds`` can name."""
+"""Earlier clusterings the final one is compared with (:func:`~distinct.cluster_evidence.consensus`)."""
 
 
 def _tensorboard(trainer: L.Trainer):
@@ -79,12 +95,15 @@ class ReclusterCallback(Callback):
             are only reported and the run starts from the random bank, as ``"random"``.
         trusted_silhouette, trusted_hold_epochs: first clusters that separate the
             descriptor at least this well (Euclidean silhouette in the descriptor space)
-            are trusted: held until the bank reproduces them, at most
+            and better than Gaussian references (:data:`NULL_P_VALUE`) are trusted: held until the bank reproduces them, at most
             ``trusted_hold_epochs`` (instead of ``hold_epochs``); a run that ends while
             they are held reports them.
         bank_batch_size: clouds per forward pass during the bank refresh.
         embedding_every_n_epochs: period of the bank PCA image in TensorBoard (0 = never).
         seed: seeds the random bank and the clustering.
+        clustered_thresholds: the figures of :meth:`separation` a run must reach to count
+            as clustered, ``{figure: threshold}`` (default: silhouette :data:`SEPARATED`,
+            stability :data:`STABLE`).
         dump_rank_state: write ``rank_state/rank<r>_epoch<e>.npz`` (bank, assignments,
             centroids) under the run folder on every rank after every epoch, and
             ``rank<r>_final.npz`` at the end: shows that DDP ranks agree.
@@ -107,6 +126,7 @@ class ReclusterCallback(Callback):
         embedding_every_n_epochs: int = 5,
         seed: int = 0,
         dump_rank_state: bool = False,
+        clustered_thresholds: dict[str, float] | None = None,
     ) -> None:
         if init_bank not in self.INIT_BANKS:
             raise ValueError(f"callbacks.recluster.init_bank must be one of {self.INIT_BANKS}, "
@@ -129,10 +149,18 @@ class ReclusterCallback(Callback):
         self.embedding_every_n_epochs = int(embedding_every_n_epochs)
         self.seed = int(seed)
         self.dump_rank_state = bool(dump_rank_state)
+        self.clustered_thresholds = {k: float(v) for k, v in (clustered_thresholds or {
+            "cluster_silhouette": SEPARATED, "cluster_stability": STABLE}).items()}
+        unknown = set(self.clustered_thresholds) - set(CLUSTER_FIGURES)
+        if unknown:
+            raise ValueError(f"callbacks.recluster.clustered_thresholds: unknown figure(s) "
+                             f"{sorted(unknown)}; valid: {list(CLUSTER_FIGURES)}")
         self.bank: np.ndarray | None = None
         self.assignments: np.ndarray | None = None
         self.centroids: np.ndarray | None = None
         self.history: list[dict[str, float]] = []
+        self.assignment_history: list[np.ndarray] = []
+        self.view_assignments: np.ndarray | None = None
 
     # ---------------------------------------------------------------- helpers
     def check_num_clusters(self, num_shapes: int) -> None:
@@ -144,8 +172,10 @@ class ReclusterCallback(Callback):
                              f"number of training shapes ({num_shapes})")
 
     @torch.no_grad()
-    def compute_bank(self, trainer: L.Trainer, pl_module: L.LightningModule) -> np.ndarray:
-        """g of every training shape from an eval-mode pass over the fixed clouds, (S, M).
+    def compute_bank(self, trainer: L.Trainer, pl_module: L.LightningModule,
+                     clouds: FixedSampleDataset | None = None) -> np.ndarray:
+        """g of every training shape from an eval-mode pass over the fixed clouds (``clouds``:
+        other fixed clouds of the same shapes), (S, M).
 
         Under DDP each rank embeds its shard and the shards are all-gathered (a collective:
         every rank must call this). BatchNorm statistics are first taken from rank 0, so the
@@ -160,10 +190,11 @@ class ReclusterCallback(Callback):
                 torch.distributed.broadcast(buffer.data, src=0)
         mine = shard_indices(dm.num_shapes, world, rank)
         dim = pl_module.net.feature_dim
+        clouds = clouds or dm.bank_set
         g = np.zeros((0, dim), np.float32)
         if len(mine):
             with trainer.precision_plugin.forward_context():
-                g = predict_distinctiveness(pl_module.net, dm.bank_set.points(mine),
+                g = predict_distinctiveness(pl_module.net, clouds.points(mine),
                                             batch_size=self.bank_batch_size,
                                             device=pl_module.device)["g"].astype(np.float32)
         if world == 1:
@@ -189,6 +220,9 @@ class ReclusterCallback(Callback):
         if _distributed(trainer):
             result = trainer.strategy.broadcast(result, src=0)
         self.previous_assignments = self.assignments
+        if self.assignments is not None:
+            self.assignment_history = [*self.assignment_history,
+                                       self.assignments][-CONSENSUS_EPOCHS:]
         self.assignments, self.centroids = result
         if pl_module is not None:
             pl_module.set_clusters(self.centroids, self.assignments)
@@ -216,28 +250,32 @@ class ReclusterCallback(Callback):
             q, _ = np.linalg.qr(basis) if feature_dim >= self.num_clusters else (basis, None)
             centroids = q[:, : self.num_clusters].T
             centroids /= np.linalg.norm(centroids, axis=1, keepdims=True)
-            separation = bank_silhouette(embedding, assignments, seed=self.seed,
-                                         metric="euclidean")
+            null = null_silhouette_test(embedding, self.num_clusters, self.descriptor_method,
+                                        labels=assignments, seed=self.seed)
             result = (embedding.astype(np.float32), assignments, centroids.astype(np.float32),
-                      separation)
+                      null)
         if _distributed(trainer):
             result = trainer.strategy.broadcast(result, src=0)
-        self.bank, self.assignments, self.centroids, separation = result
+        self.bank, self.assignments, self.centroids, null = result
+        separation = null["statistic"]
         self.first_clustering = {k.replace("cluster/", "first_clustering_"): v
                                  for k, v in self.metrics(collection.labels).items()}
         self.first_clustering["first_clustering_silhouette"] = float(separation)
-        trusted = separation >= self.trusted_silhouette
+        self.first_clustering["first_clustering_null_q95"] = null["null_q95"]
+        self.first_clustering["first_clustering_p_value"] = null["p_value"]
+        # trusted only when they also beat the null of a collection without types
+        trusted = separation >= self.trusted_silhouette and null["p_value"] <= NULL_P_VALUE
         if trusted:
             # clear types: the network is given time to learn them rather than losing
             # them to the clustering of a bank that has not (docs/RESULTS.md)
             self.hold_epochs = self.trusted_hold_epochs
         use = (f"held for at most {self.hold_epochs} epochs" if self.hold_epochs else
                "not used: the run starts from a random bank")
-        log.info("first clustering (training-free descriptor): %s; %s (silhouette %s "
-                 "trusted_silhouette %.2f)",
+        log.info("first clustering (training-free descriptor): %s; %s (trusted: silhouette "
+                 ">= trusted_silhouette %.2f and p_value <= %.2f against Gaussian references)",
                  ", ".join(f"{k.removeprefix('first_clustering_')} {v:.3f}"
                            for k, v in self.first_clustering.items()),
-                 use, ">=" if trusted else "<", self.trusted_silhouette)
+                 use, self.trusted_silhouette, NULL_P_VALUE)
 
     def network_agrees(self, trainer: L.Trainer | None = None) -> bool:
         """Whether clustering the bank of g reproduces the held clusters (NMI >= :data:`STABLE`):
@@ -271,21 +309,28 @@ class ReclusterCallback(Callback):
         return out
 
     def separation(self) -> dict:
-        """Whether the clusters are real, without labels: ``cluster_sizes``, the bank's
-        cosine ``cluster_silhouette``, ``cluster_stability`` (NMI between this clustering
-        and the one before it: clusters that still move have not converged) and
-        ``clustered`` (silhouette >= :data:`SEPARATED`, stability >= :data:`STABLE`, no
-        empty cluster)."""
-        from sklearn.metrics import normalized_mutual_info_score
-
+        """Whether the clusters are types, without labels (:mod:`distinct.cluster_evidence`):
+        ``cluster_sizes``, the bank's cosine ``cluster_silhouette``, ``cluster_stability``
+        (NMI between this clustering and the one before it), ``cluster_consensus`` (mean NMI
+        with the clusterings of the last :data:`CONSENSUS_EPOCHS` epochs),
+        ``cluster_view_agreement`` (NMI with the clustering of a bank from other point
+        samples, computed when training ends), and ``clustered``: every figure named in
+        ``clustered_thresholds`` at or above its threshold and no empty cluster;
+        ``types_test`` names the test that decided (``all`` when every one passed)."""
         sizes = cluster_sizes(self.assignments, self.num_clusters)
-        sil = bank_silhouette(self.bank, self.assignments, seed=self.seed)
-        stability = (float("nan") if self.previous_assignments is None else float(
-            normalized_mutual_info_score(self.previous_assignments, self.assignments)))
-        return {"cluster_sizes": sizes.tolist(), "cluster_silhouette": sil,
-                "cluster_stability": stability,
-                "clustered": bool(sil >= SEPARATED and stability >= STABLE
-                                  and (sizes > 0).all())}
+        history = self.assignment_history
+        figures = {
+            "cluster_silhouette": bank_silhouette(self.bank, self.assignments, seed=self.seed),
+            "cluster_stability": (float("nan") if self.previous_assignments is None else
+                                  view_agreement(self.previous_assignments, self.assignments)),
+            "cluster_consensus": consensus(self.assignments, history),
+            "cluster_view_agreement": (float("nan") if self.view_assignments is None else
+                                       view_agreement(self.assignments, self.view_assignments)),
+        }
+        verdict = types_verdict(figures, self.clustered_thresholds,
+                                empty_clusters=int((sizes == 0).sum()))
+        return {"cluster_sizes": sizes.tolist(), **figures, "clustered": verdict.has_types,
+                "types_test": verdict.test, "types_figures": verdict.summary()}
 
     # ---------------------------------------------------------------- hooks
     def on_fit_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
@@ -346,6 +391,11 @@ class ReclusterCallback(Callback):
     def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         if trainer.current_epoch > self.hold_epochs or self.assignments is None:
             self.recluster(pl_module, trainer)  # the clustering of the final bank is reported
+        dm = trainer.datamodule
+        view = FixedSampleDataset(dm.train_collection, dm.num_points, seed=self.seed + 1)
+        view_bank = self.compute_bank(trainer, pl_module, view)  # a collective under DDP
+        if not _distributed(trainer) or trainer.is_global_zero:
+            self.view_assignments = self.method(view_bank, self.num_clusters, seed=self.seed)
         self._dump(trainer, "final")
         tb = _tensorboard(trainer)
         if tb is not None:
@@ -365,6 +415,7 @@ class ReclusterCallback(Callback):
                 "centroids": as_t(self.centroids), "num_clusters": self.num_clusters,
                 "previous_assignments": as_t(self.previous_assignments),
                 "hold_epochs": self.hold_epochs,
+                "assignment_history": [as_t(h) for h in self.assignment_history],
                 "first_clustering": {k: float(v) for k, v in self.first_clustering.items()}}
 
     def load_state_dict(self, state_dict: dict) -> None:
@@ -380,6 +431,7 @@ class ReclusterCallback(Callback):
         self.previous_assignments = as_np(state_dict.get("previous_assignments"))
         self.hold_epochs = int(state_dict.get("hold_epochs", self.hold_epochs))
         self.first_clustering = dict(state_dict.get("first_clustering", {}))
+        self.assignment_history = [as_np(h) for h in state_dict.get("assignment_history", [])]
 
 
 def run_checkpoint(dirpath: str | Path, every_n_epochs: int = 1,

@@ -146,16 +146,18 @@ def checkpoint_score_settings(settings: ScoreSettings) -> dict:
 
 
 def report_separation(metrics: dict) -> None:
-    """Say in the console whether the run found clusters: without them d means nothing."""
-    sizes, sil = metrics.get("cluster_sizes"), metrics.get("cluster_silhouette")
-    stability = metrics.get("cluster_stability")
+    """Say in the console whether the run found types, which test decided and what to change:
+    without types d means nothing."""
     nmi = f", NMI {metrics['nmi']:.3f} against the labels" if "nmi" in metrics else ""
-    log.info("clusters: sizes %s, silhouette %.3f, stability %.3f%s", sizes, sil, stability,
-             nmi)
-    if not metrics.get("clustered"):
-        log.warning("the clusters are not separated and stable (silhouette %.3f, stability "
-                    "%.3f): d is not meaningful yet; train longer (trainer.max_epochs) or "
-                    "check data.num_clusters", sil, stability)
+    log.info("clusters: sizes %s, %s%s", metrics.get("cluster_sizes"),
+             metrics.get("types_figures", ""), nmi)
+    if metrics.get("clustered"):
+        return
+    test = metrics.get("types_test", "")
+    log.warning("no types found (%s fails: %s): d is not meaningful. If the collection has "
+                "types, train longer (trainer.max_epochs) or set data.num_clusters to their "
+                "number; a collection of one type has no distinctive regions against itself",
+                test, metrics.get("types_figures", ""))
 
 
 def instantiate_callbacks(cfg: DictConfig | None, logger_on: bool = True) -> list:
