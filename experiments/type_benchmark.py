@@ -20,6 +20,7 @@ checkpoint's rule), of PCA curvature and of the geometric contrast.
     python experiments/type_benchmark.py --split heldout --seeds 0 1 2 --csv docs/results/type_benchmark.csv
     python experiments/type_benchmark.py --folders air_four_vs_two_engines --clusters 4 --label c4
     python experiments/type_benchmark.py --summary docs/results/type_benchmark.csv
+    python experiments/type_benchmark.py --descriptors --csv docs/results/type_benchmark_descriptors.csv
 """
 
 from __future__ import annotations
@@ -38,11 +39,10 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAIN_SHAPES, HELDOUT_SHAPES, HELDOUT_SEED = 100, 40, 1000
-METRIC_KEYS = ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "cluster_sizes",
-               "clustered", "types_test", "types_statistic", "types_null_q95", "types_p_value",
-               "first_clustering_nmi", "first_clustering_silhouette",
-               "first_clustering_types", "first_clustering_p_value",
-               "first_clustering_held_epochs", "d_rule")
+METRIC_KEYS = ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "cluster_consensus",
+               "cluster_view_agreement", "cluster_sizes", "clustered", "types_test",
+               "types_figures", "first_clustering_nmi", "first_clustering_silhouette",
+               "first_clustering_p_value", "first_clustering_held_epochs", "d_rule")
 
 
 def cpu_name() -> str:
@@ -131,6 +131,33 @@ def run(name: str, seed: int, root: Path, label: str, clusters: int | None,
     return row
 
 
+def descriptor_row(root: Path, name: str) -> dict:
+    """The training-free first clustering of a folder's training meshes, as ``init_bank=
+    descriptor`` computes it, against the types and against the Gaussian null."""
+    from sklearn.metrics import normalized_mutual_info_score
+
+    from distinct.cluster_evidence import null_silhouette_test
+    from distinct.clustering import agglomerative
+    from distinct.data.sources import load_mesh_folder
+    from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
+    from distinct.descriptors import occupancy_embedding
+
+    folder = TYPE_BENCHMARK[name]
+    train, _ = write_folders(root, name)
+    collection = load_mesh_folder(train, pool_size=2048,
+                                  cache_dir=Path.home() / ".cache/distinct/meshes")
+    embedding = occupancy_embedding(collection.points, resolution=16, sigma=0.7, dims=32)
+    labels = agglomerative(embedding, 2)
+    null = null_silhouette_test(embedding, 2, agglomerative, labels=labels)
+    types = folder.num_types > 1
+    return {"folder": name, "domain": folder.domain, "kind": folder.kind, "split": folder.split,
+            "nmi": (round(normalized_mutual_info_score(collection.labels, labels), 3)
+                    if types else None),
+            "silhouette": round(null["statistic"], 3), "null_mean": round(null["null_mean"], 3),
+            "null_q95": round(null["null_q95"], 3), "p_value": null["p_value"],
+            "beats_null": null["p_value"] <= 0.05, "cpu": cpu_name()}
+
+
 def write_csv(path: Path, rows: list[dict], append: bool) -> None:
     keys = list(dict.fromkeys(k for r in rows for k in r))
     if append and path.exists():
@@ -151,7 +178,9 @@ def summary(path: Path) -> None:
     from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
 
     with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
+        latest = {(r["label"], r["folder"], r["seed"], r["num_clusters"]): r
+                  for r in csv.DictReader(f)}  # a rescored run: its last row
+    rows = list(latest.values())
     groups: dict[tuple[str, str], list[dict]] = {}
     for r in rows:  # the benchmark's split, also for rows written before a folder moved
         groups.setdefault((r["label"], TYPE_BENCHMARK[r["folder"]].split), []).append(r)
@@ -189,6 +218,9 @@ def main() -> None:
     parser.add_argument("--csv", type=Path, default=None)
     parser.add_argument("--write", action="store_true", help="write the folders and stop")
     parser.add_argument("--summary", type=Path, default=None, help="summarise a csv and stop")
+    parser.add_argument("--descriptors", action="store_true",
+                        help="the first clusters of init_bank=descriptor against the null, "
+                             "one row per folder (seconds; no training)")
     args = parser.parse_args()
     if args.summary:
         summary(args.summary)
@@ -196,6 +228,13 @@ def main() -> None:
     names = args.folders or [n for n, f in TYPE_BENCHMARK.items()
                              if args.split in ("all", f.split)
                              and (args.kinds is None or f.kind in args.kinds)]
+    if args.descriptors:
+        rows = [descriptor_row(args.root, name) for name in names]
+        for row in rows:
+            print(json.dumps({k: v for k, v in row.items() if k != "cpu"}))
+        if args.csv:
+            write_csv(args.csv, rows, append=False)
+        return
     if args.write:
         for name in names:
             print(name, *write_folders(args.root, name))

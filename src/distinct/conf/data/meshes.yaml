@@ -7,7 +7,9 @@ defaults:
   # rate that decays over the run so the clusters settle (docs/RESULTS.md, "Your own collection")
   - override /backbone@_global_.backbone: pointnet2_local
   - override /scheduler@_global_.scheduler: run_decay
-  - override /callbacks@_global_.callbacks: meshes
+  # the first clusters come from the random bank, as in the authors' code: training-free
+  # descriptors of a folder split it by its proportions, and no null tells such a split
+  # from types (docs/RESULTS.md, "Does a folder have types?")
   - _self_
 _target_: distinct.data.datamodule.ShapeDataModule
 name: meshes
