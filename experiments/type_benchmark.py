@@ -201,6 +201,34 @@ def summary(path: Path) -> None:
               f"{np.median(walls) if walls else float('nan'):.1f} |")
 
 
+def table(path: Path, labels: list[str] | None = None) -> None:
+    """One markdown row per run of ``path`` (the last row of a rescored run)."""
+    from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
+
+    with open(path, newline="") as f:
+        latest = {(r["label"], r["folder"], r["seed"], r["num_clusters"]): r
+                  for r in csv.DictReader(f)}
+
+    def num(r: dict, key: str) -> str:
+        return f"{float(r[key]):.2f}" if r.get(key) not in (None, "") else "-"
+
+    print("| folder | kind | split | label | C | seed | NMI | clustered (test) | stability | "
+          "consensus | view agreement | AUROC d | curvature | geometric contrast | wall (min) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    order = list(TYPE_BENCHMARK)
+    for r in sorted(latest.values(), key=lambda r: (order.index(r["folder"]), r["label"],
+                                                    int(r["num_clusters"]), int(r["seed"]))):
+        if labels and r["label"] not in labels:
+            continue
+        wall = f"{float(r['wall_s']) / 60:.1f}" if r.get("wall_s") else "-"
+        print(f"| {r['folder']} | {r['kind']} | {TYPE_BENCHMARK[r['folder']].split} | "
+              f"{r['label']} | {r['num_clusters']} | {r['seed']} | {num(r, 'nmi')} | "
+              f"{r['clustered']} ({r.get('types_test') or '-'}) | {num(r, 'cluster_stability')} | "
+              f"{num(r, 'cluster_consensus')} | {num(r, 'cluster_view_agreement')} | "
+              f"{num(r, 'auroc_d')} | {num(r, 'auroc_curvature')} | "
+              f"{num(r, 'auroc_geometric_contrast')} | {wall} |")
+
+
 def main() -> None:
     from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
 
@@ -218,12 +246,18 @@ def main() -> None:
     parser.add_argument("--csv", type=Path, default=None)
     parser.add_argument("--write", action="store_true", help="write the folders and stop")
     parser.add_argument("--summary", type=Path, default=None, help="summarise a csv and stop")
+    parser.add_argument("--table", type=Path, default=None,
+                        help="one markdown row per run of a csv and stop")
+    parser.add_argument("--labels", nargs="+", default=None, help="with --table: only these")
     parser.add_argument("--descriptors", action="store_true",
                         help="the first clusters of init_bank=descriptor against the null, "
                              "one row per folder (seconds; no training)")
     args = parser.parse_args()
     if args.summary:
         summary(args.summary)
+        return
+    if args.table:
+        table(args.table, args.labels)
         return
     names = args.folders or [n for n, f in TYPE_BENCHMARK.items()
                              if args.split in ("all", f.split)

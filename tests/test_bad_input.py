@@ -75,10 +75,9 @@ def test_broken_files_are_skipped_listed_and_the_rest_trains(mesh_folder, tmp_pa
     with pytest.warns(UserWarning, match="skipping mesh"):
         metrics = train(mesh_cfg(mesh_folder, run_dir))
     assert metrics["skipped_inputs"] == len(BROKEN) + 1 and metrics["epochs"] == 1
-    # the first clusters of a folder: how well they separate and how long they were held
-    assert -1 <= metrics["first_clustering_silhouette"] <= 1
-    trusted = metrics["first_clustering_silhouette"] >= 0.3  # held while trusted, else unused
-    assert metrics["first_clustering_held_epochs"] == (1 if trusted else 0)
+    # a folder starts from the random bank: no first clustering, a verdict on its types
+    assert "first_clustering_silhouette" not in metrics
+    assert metrics["types_test"] in ("all", "cluster_silhouette", "cluster_stability")
     listed = dict(line.split("\t") for line in
                   (run_dir / "skipped_inputs.txt").read_text().splitlines())
     assert sorted(Path(p).name for p in listed) == sorted(

@@ -24,7 +24,9 @@ from distinct.clustering import bank_silhouette, cluster_sizes, unit_centroids
 from distinct.data.triplets import FixedSampleDataset
 from distinct.distinctiveness import predict_distinctiveness
 from distinct.evaluation.metrics import cluster_metrics
+from distinct.rendering import render_embedding, render_point_views
 from distinct.scoring import Clustering, Scorer, ScoreSettings
+from distinct.viewer import add_point_clouds
 
 log = logging.getLogger(__name__)
 
@@ -378,8 +380,6 @@ class ReclusterCallback(Callback):
                              trainer.current_epoch)
             if self.embedding_every_n_epochs and \
                     trainer.current_epoch % self.embedding_every_n_epochs == 0:
-                from distinct.rendering import render_embedding
-
                 tb.add_figure("bank/pca", render_embedding(self.bank, self.assignments,
                                                            dm.train_collection.labels),
                               trainer.current_epoch)
@@ -506,8 +506,6 @@ class DistinctivenessRenderCallback(Callback):
         tb = _tensorboard(trainer)
         if tb is None or self.every_n_epochs <= 0:
             return
-        from distinct.rendering import render_point_views
-
         dm = trainer.datamodule
         ds = dm.eval_set or dm.bank_set
         n = min(self.num_shapes, len(ds))
@@ -533,9 +531,6 @@ class DistinctivenessRenderCallback(Callback):
         tb = _tensorboard(trainer)
         if tb is None or self.num_shapes <= 0:
             return
-        from distinct.rendering import render_point_views
-        from distinct.viewer import add_point_clouds
-
         n = min(self.num_shapes, len(arrays["points"]))
         for i in np.linspace(0, len(arrays["points"]) - 1, n).round().astype(int):
             name = str(arrays["names"][i])

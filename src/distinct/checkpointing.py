@@ -19,7 +19,13 @@ import numpy as np
 import torch
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 
-from distinct.module import CHECKPOINT_KEY, SCORING_KEY
+from distinct.checkpoint_keys import CHECKPOINT_KEY, SCORING_KEY
+from distinct.config_schema import resume_mismatch
+from distinct.models import attention as attention_blocks
+from distinct.models import backbones
+from distinct.models import classifier as classifier_blocks
+from distinct.models import pooling as pooling_blocks
+from distinct.models.network import DistinctNet
 from distinct.scoring import Clustering, ScoreSettings
 
 RESUME_KEYS = ("state_dict", "optimizer_states", "loops", "callbacks")
@@ -72,14 +78,12 @@ def network_blocks() -> dict[str, dict[str, type]]:
     """role -> {``_target_`` -> class} of every block a checkpoint may build."""
     global _blocks
     if _blocks is None:
-        from distinct.models import attention, backbones, classifier, pooling
-
         roles = {"backbone": [getattr(backbones, n) for n in backbones.__all__
                               if n.endswith("Backbone")],
-                 "attention": [attention.CBAMAttention, attention.NoAttention],
-                 "pooling": [getattr(pooling, n) for n in pooling.__all__
+                 "attention": [attention_blocks.CBAMAttention, attention_blocks.NoAttention],
+                 "pooling": [getattr(pooling_blocks, n) for n in pooling_blocks.__all__
                              if n.endswith("Pooling")],
-                 "classifier": [classifier.PointNetClassifier]}
+                 "classifier": [classifier_blocks.PointNetClassifier]}
         public = {"backbone": "distinct.models.backbones"}  # the configs' re-exported names
         _blocks = {role: {} for role in BLOCK_ROLES}
         for role, classes in roles.items():
@@ -164,8 +168,6 @@ def build_network(config: dict, source: str | Path | None = None) -> torch.nn.Mo
     """The :class:`~distinct.models.network.DistinctNet` of a ``train.py`` checkpoint's
     config (``checkpoint["distinct"]["config"]``), from registered blocks only; errors
     name ``source`` (the file)."""
-    from distinct.models.network import DistinctNet
-
     where = f"{source}: config" if source else "config"
     if not isinstance(config, dict):
         raise CheckpointError(f"{where} is a {type(config).__name__}, not a mapping")
@@ -258,8 +260,6 @@ def check_resume_checkpoint(path: str | Path, run_config: dict | None = None) ->
     stored = checkpoint[CHECKPOINT_KEY].get("config") if isinstance(
         checkpoint[CHECKPOINT_KEY], dict) else None
     if run_config is not None and isinstance(stored, dict):
-        from distinct.config_schema import resume_mismatch
-
         differs = resume_mismatch(stored, run_config)
         if differs:
             raise CheckpointError(f"ckpt_path={path}: {differs}")

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from distinct.checkpoint_keys import CHECKPOINT_KEY
 from distinct.checkpointing import (
     CheckpointError,
     build_network,
@@ -26,9 +27,9 @@ from distinct.checkpointing import (
     read_score_settings,
 )
 from distinct.data.readers import InputError, InputShape, check_points, read_shapes
-from distinct.data.sources import sample_mesh_surface, unit_sphere_transform
+from distinct.data.sources import sample_mesh_surface
+from distinct.data.unit_sphere import unit_sphere_transform
 from distinct.distinctiveness import minmax_normalize
-from distinct.module import CHECKPOINT_KEY
 from distinct.projection import project_to_vertices
 from distinct.runtime import check_bf16_speed
 from distinct.scoring import PRECISIONS, Clustering, Scorer, ScoreSettings

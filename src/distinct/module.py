@@ -13,12 +13,10 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from distinct.checkpoint_keys import CHECKPOINT_FORMAT, CHECKPOINT_KEY, SCORING_KEY
 from distinct.erasing import LocalCrop, TopRegionErasing
 from distinct.optim import lightning_optimizers, run_steps
 
-CHECKPOINT_KEY = "distinct"
-CHECKPOINT_FORMAT = 1
-SCORING_KEY = "scoring"  # checkpoint["distinct"]["scoring"]: the run's ScoreSettings
 _OUTPUT_NAME = {"anchor": "g", "positive": "g_pos", "negative": "g_neg", "local": "g_local"}
 
 

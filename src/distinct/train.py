@@ -18,16 +18,21 @@ from hydra.utils import instantiate
 from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
+from distinct.callbacks import CLUSTER_FIGURES, DistinctivenessRenderCallback, ReclusterCallback
 from distinct.checkpointing import (
     AtomicCheckpointIO,
+    CheckpointError,
     attach_final_clustering,
     check_resume_checkpoint,
 )
 from distinct.config import CONFIG_DIR, command_line
-from distinct.config_schema import TRAIN_SCHEMA, validate_config
+from distinct.config_schema import TRAIN_SCHEMA, ConfigError, validate_config
+from distinct.data.sources import ShapeLoadError
 from distinct.distinctiveness import select_reference
+from distinct.evaluation.report import final_report
 from distinct.models.network import DistinctNet
 from distinct.module import DistinctModule, NonFiniteLossError
+from distinct.runtime import check_bf16_speed, keep_freed_memory
 from distinct.scoring import Clustering, Scorer, ScoreSettings
 
 log = logging.getLogger(__name__)
@@ -84,8 +89,6 @@ def instantiate_data(cfg: DictConfig):
     config key and the file, so that is what the user sees.
     """
     from hydra.errors import InstantiationException
-
-    from distinct.data.sources import ShapeLoadError
 
     try:
         return instantiate(cfg.data)
@@ -149,8 +152,9 @@ def report_separation(metrics: dict) -> None:
     """Say in the console whether the run found types, which test decided and what to change:
     without types d means nothing."""
     nmi = f", NMI {metrics['nmi']:.3f} against the labels" if "nmi" in metrics else ""
-    log.info("clusters: sizes %s, %s%s", metrics.get("cluster_sizes"),
-             metrics.get("types_figures", ""), nmi)
+    figures = ", ".join(f"{k.removeprefix('cluster_')} {metrics[k]:.3f}" for k in
+                        CLUSTER_FIGURES if k in metrics)
+    log.info("clusters: sizes %s, %s%s", metrics.get("cluster_sizes"), figures, nmi)
     if metrics.get("clustered"):
         return
     test = metrics.get("types_test", "")
@@ -195,13 +199,8 @@ def fit_or_explain(trainer: L.Trainer, module: DistinctModule, datamodule, ckpt_
 
 def train(cfg: DictConfig) -> dict[str, float]:
     """Train, checkpoint, report. Returns the final metrics (also written to metrics.json)."""
-    from distinct.callbacks import DistinctivenessRenderCallback, ReclusterCallback
-    from distinct.evaluation.report import final_report
-
     validate_config(cfg, TRAIN_SCHEMA)  # types and ranges, before any work
     t0 = time.perf_counter()
-    from distinct.runtime import check_bf16_speed, keep_freed_memory
-
     if cfg.get("keep_freed_memory"):
         keep_freed_memory()
     run_dir = Path(cfg.paths.output_dir)
@@ -294,10 +293,6 @@ def train(cfg: DictConfig) -> dict[str, float]:
 def hydra_main(cfg: DictConfig) -> float | None:
     """Hydra app; returns ``cfg.optimized_metric`` for sweepers (Optuna). A bad setting,
     checkpoint or data path ends with one ``error:`` line."""
-    from distinct.checkpointing import CheckpointError
-    from distinct.config_schema import ConfigError
-    from distinct.data.sources import ShapeLoadError
-
     try:
         metrics = train(cfg)
     except (ConfigError, CheckpointError, ShapeLoadError, FileNotFoundError) as err:

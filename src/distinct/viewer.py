@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from distinct.geometry import surface_variation
+from distinct.projection import project_to_vertices
 from distinct.rendering import CMAP, UP_AXIS_TO_Z, values_to_colors
 
 PLOTLY_JS = "plotly.min.js"
@@ -89,9 +91,6 @@ def display_geometry(pred, max_faces: int = 6000, max_points: int = 6000, seed: 
                      ) -> tuple[np.ndarray, np.ndarray | None, dict[str, np.ndarray]]:
     """``index`` (into the npz's ``vertices`` for a mesh, ``points`` for a cloud), display
     faces (None for a cloud) and the fields d, raw and curvature at the display points."""
-    from distinct.evaluation.baselines import surface_variation
-    from distinct.projection import project_to_vertices
-
     curvature = np.maximum(surface_variation(pred.points, CURVATURE_K), 0.0)  # round-off
     if pred.is_mesh:
         vertices = np.asarray(pred.mesh.vertices, dtype=np.float64)

@@ -12,22 +12,9 @@ import hydra
 from hydra.utils import get_method
 from omegaconf import DictConfig
 
-from distinct.apps.io import Predictor
 from distinct.config import CONFIG_DIR, command_line
-from distinct.data.sources import resolve_path
 
 log = logging.getLogger(__name__)
-
-
-def load_predictor(cfg: DictConfig) -> Predictor:
-    """The :class:`~distinct.detector.Detector` of ``cfg.checkpoint``."""
-    from distinct.checkpointing import CheckpointError
-    from distinct.detector import Detector
-
-    if cfg.get("checkpoint") in (None, ""):
-        raise CheckpointError("checkpoint=<path to last.ckpt> is required (train one with "
-                              "`python train.py`)")
-    return Detector.from_checkpoint(resolve_path(cfg.checkpoint), device=cfg.get("device"))
 
 
 def run_app(cfg: DictConfig) -> dict:

@@ -14,17 +14,21 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+from omegaconf import DictConfig
 
+from distinct.checkpointing import CheckpointError
 from distinct.data.readers import H5_EXTENSIONS, TEXT_EXTENSIONS
 from distinct.data.sources import (
     MESH_EXTENSIONS,
     ShapeCollection,
     load_h5,
     load_mesh_folder,
-    normalize_unit_sphere,
     resolve_path,
 )
 from distinct.data.triplets import random_subset
+from distinct.data.unit_sphere import normalize_unit_sphere
+from distinct.detector import Detector
+from distinct.rendering import CMAP
 
 POINT_EXTENSIONS = (".npy", *TEXT_EXTENSIONS)
 
@@ -40,6 +44,14 @@ class Predictor(Protocol):
 
     def predict(self, shape: np.ndarray, reduce: str | None = None, seed: int = 0,
                 batch_size: int = 32) -> Any: ...
+
+
+def load_predictor(cfg: DictConfig) -> Predictor:
+    """The :class:`~distinct.detector.Detector` of ``cfg.checkpoint``."""
+    if cfg.get("checkpoint") in (None, ""):
+        raise CheckpointError("checkpoint=<path to last.ckpt> is required (train one with "
+                              "`python train.py`)")
+    return Detector.from_checkpoint(resolve_path(cfg.checkpoint), device=cfg.get("device"))
 
 
 def read_shape_points(path: str | Path, num_points: int, seed: int = 0) -> np.ndarray:
@@ -137,8 +149,6 @@ def write_point_ply(path: Path, points: np.ndarray, values: np.ndarray) -> Path:
     """A PLY point cloud coloured by ``values`` in [0, 1] (red = most distinctive)."""
     import matplotlib
     import trimesh
-
-    from distinct.rendering import CMAP
 
     colors = (matplotlib.colormaps[CMAP](np.clip(values, 0, 1)) * 255).astype(np.uint8)
     trimesh.PointCloud(np.asarray(points, dtype=np.float64), colors=colors).export(path)

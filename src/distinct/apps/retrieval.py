@@ -29,12 +29,15 @@ from scipy.spatial.distance import cdist
 from distinct.apps.io import (
     Predictor,
     fit_points,
+    load_predictor,
     load_shapes,
     read_shape_points,
     save_image_row,
 )
-from distinct.data.sources import ShapeCollection, normalize_unit_sphere, resolve_path
+from distinct.data.sources import ShapeCollection, resolve_path
+from distinct.data.unit_sphere import normalize_unit_sphere
 from distinct.outputs import to_jsonable, write_csv, write_json
+from distinct.rendering import figure_to_array, render_point_views
 
 log = logging.getLogger(__name__)
 
@@ -254,8 +257,6 @@ def make_query(query: str, index: RetrievalIndex, predictor_factory, cfg_retriev
 def render_strip(query: Query, index: RetrievalIndex, order: np.ndarray, dist: np.ndarray,
                  path: Path, view: tuple[float, float] = (20.0, -60.0)) -> Path:
     """Query and its top-k side by side, coloured by d."""
-    from distinct.rendering import figure_to_array, render_point_views
-
     panels = [figure_to_array(render_point_views(query.points, query.d, views=[view],
                                                  title=f"query: {query.name}"))]
     for r, (i, dd) in enumerate(zip(order, dist, strict=True), start=1):
@@ -267,8 +268,6 @@ def render_strip(query: Query, index: RetrievalIndex, order: np.ndarray, dist: n
 
 def run(cfg: DictConfig, predictor: Predictor | None = None) -> dict:
     """``app=retrieval``: index, evaluate against labels, answer a query. Returns a summary."""
-    from distinct.apps.cli import load_predictor
-
     rc = cfg.retrieval
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

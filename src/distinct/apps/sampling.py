@@ -24,6 +24,7 @@ from scipy.spatial import cKDTree
 
 from distinct.apps.io import (
     Predictor,
+    load_predictor,
     load_shapes,
     predict_points,
     read_shape_points,
@@ -32,6 +33,7 @@ from distinct.apps.io import (
 )
 from distinct.data.sources import resolve_path
 from distinct.outputs import write_json
+from distinct.rendering import figure_to_array, render_point_views
 
 log = logging.getLogger(__name__)
 
@@ -236,8 +238,6 @@ def load_candidates(source: str, predictor: Predictor, num_candidates: int,
 def render_comparison(cand: Candidates, adaptive: np.ndarray, uniform: np.ndarray,
                       path: Path, view: tuple[float, float] = (20.0, -60.0)) -> Path:
     """Candidates coloured by d | adaptive samples | uniform samples, side by side."""
-    from distinct.rendering import figure_to_array, render_point_views
-
     panels = [(cand.points, cand.d, f"candidates ({len(cand.points)}), d", 1.0),
               (cand.points[adaptive], cand.d[adaptive], f"adaptive ({len(adaptive)})", 8.0),
               (cand.points[uniform], cand.d[uniform], f"uniform ({len(uniform)})", 8.0)]
@@ -248,8 +248,6 @@ def render_comparison(cand: Candidates, adaptive: np.ndarray, uniform: np.ndarra
 
 def run(cfg: DictConfig, predictor: Predictor | None = None) -> dict:
     """``app=sampling``: adaptive and uniform Poisson-disk samples of one shape."""
-    from distinct.apps.cli import load_predictor
-
     sc = cfg.sampling
     if sc.input in (None, ""):
         raise ValueError("sampling.input is required: a mesh or point file, or an HDF5 file / "

@@ -17,6 +17,7 @@ import numpy as np
 import trimesh
 
 from distinct.data.sources import resolve_path
+from distinct.data.synthetic import FAMILIES
 
 DEFAULT_OBJECTS = ("synthetic_mix/chair", "synthetic_mix/table", "synthetic_mix/lamp",
                    "airplanes/four_engine", "synthetic_mix/mug", "airplanes/tail_engine")
@@ -38,8 +39,6 @@ class Scene:
 
 def _object_mesh(spec: str, rng: np.random.Generator) -> tuple[trimesh.Trimesh, np.ndarray]:
     """(mesh, distinctive-face mask) of ``family/class`` or of a mesh file."""
-    from distinct.data.synthetic import FAMILIES
-
     family, _, cls = spec.partition("/")
     if family in FAMILIES and cls in FAMILIES[family].class_names:
         part_mesh = FAMILIES[family].build(cls, rng)

@@ -28,11 +28,13 @@ import trimesh
 from omegaconf import DictConfig
 from scipy.spatial import cKDTree
 
-from distinct.apps.io import Predictor, write_point_ply
+from distinct.apps.io import Predictor, load_predictor, write_point_ply
 from distinct.apps.scenes import Scene, build_synthetic_scene, load_scene
-from distinct.data.sources import normalize_unit_sphere
+from distinct.data.unit_sphere import normalize_unit_sphere
 from distinct.distinctiveness import minmax_normalize
+from distinct.memory_guard import check_allocation
 from distinct.outputs import write_json
+from distinct.rendering import CMAP
 
 log = logging.getLogger(__name__)
 
@@ -199,8 +201,6 @@ def occluded_rays(triangles: np.ndarray, camera: Camera, dirs: np.ndarray, max_t
     ``memory_budget_mb`` at a time, so memory is bounded whatever the scene; trimesh's
     fallback engine instead builds every ray's candidates at once.
     """
-    from distinct.memory_guard import check_allocation
-
     num_rays = len(dirs)
     hit_any = np.zeros(num_rays, dtype=bool)
     if num_rays == 0 or len(triangles) == 0:
@@ -388,8 +388,6 @@ def render_view(points: np.ndarray, d: np.ndarray, view: ViewScore, title: str, 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from distinct.rendering import CMAP
-
     vis = view.visible
     xy, depth = project(view.camera, points[vis])
     order = np.argsort(-depth)
@@ -419,8 +417,6 @@ SCENE_BYTES_PER_POINT = 1024
 def check_scene_memory(num_points: int, num_visibility_points: int, num_cameras: int,
                        limit_bytes: float | None = None) -> None:
     """Stop with the setting to change when the scene samples would not fit in memory."""
-    from distinct.memory_guard import check_allocation
-
     vis = min(num_visibility_points, num_points)
     need = num_points * SCENE_BYTES_PER_POINT + vis * (num_cameras + 200)
     check_allocation(need, f"views.num_points={num_points} scene samples "
@@ -440,8 +436,6 @@ def make_scene(vc: DictConfig, seed: int) -> Scene:
 
 def run(cfg: DictConfig, predictor: Predictor | None = None) -> dict:
     """``app=views``: per-point d of a scene, 50 scored cameras, best and worst renders."""
-    from distinct.apps.cli import load_predictor
-
     vc = cfg.views
     out_dir = Path(cfg.paths.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -17,6 +17,12 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from distinct.data.synthetic import make_synthetic_set
+from distinct.data.unit_sphere import (  # noqa: F401 - unit_sphere_transform: re-exported
+    normalize_unit_sphere,
+    unit_sphere_transform,
+)
+
 log = logging.getLogger(__name__)
 
 MESH_EXTENSIONS = (".off", ".obj", ".ply", ".stl", ".glb", ".gltf")
@@ -97,32 +103,6 @@ def load_with_trimesh(path: str | Path, **kwargs):
                                 resolver=trimesh.resolvers.FilePathResolver(path.parent),
                                 **kwargs)
     return trimesh.load(path, **kwargs)
-
-
-def unit_sphere_transform(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """``(centre, scale)`` such that ``(points - centre) / scale`` lies in the unit sphere.
-
-    The centre is the mean and the scale the largest distance from it (1 for a single point),
-    so ``normalized * scale + centre`` maps network coordinates back to the input's.
-    """
-    centre = points.mean(axis=0)
-    scale = float(np.linalg.norm(points - centre, axis=1).max())
-    return centre, (scale if scale > 0 else 1.0)
-
-
-def normalize_unit_sphere(points: np.ndarray) -> np.ndarray:
-    """Centre on the mean and scale so the largest norm is 1 (PointNet ModelNet h5 convention).
-
-    Works on (P, 3) or batched (..., P, 3) arrays (each cloud independently); keeps float dtypes.
-    """
-    pts = np.asarray(points)
-    if not np.issubdtype(pts.dtype, np.floating):
-        pts = pts.astype(np.float32)
-    work = pts.astype(np.float64)
-    work = work - work.mean(axis=-2, keepdims=True)
-    scale = np.linalg.norm(work, axis=-1).max(axis=-1)[..., None, None]
-    work = work / np.where(scale > 0, scale, 1.0)
-    return work.astype(pts.dtype)
 
 
 def resolve_path(path: str | Path) -> Path:
@@ -352,8 +332,6 @@ def load_synthetic(
 
     ``frame`` picks the normalisation (``shared`` | ``unit_sphere``; ``None``: the family's).
     """
-    from distinct.data.synthetic import make_synthetic_set
-
     s = make_synthetic_set(family, num_shapes, num_points=pool_size, seed=seed,
                            proportions=proportions, frame=frame)
     return ShapeCollection(points=s.points.astype(np.float32), names=list(s.names),

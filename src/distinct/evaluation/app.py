@@ -20,7 +20,9 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import MissingMandatoryValue
 
+from distinct.classifier import load_classifier
 from distinct.config import CONFIG_DIR, command_line
+from distinct.data.sources import resolve_path
 from distinct.evaluation.importance import ImportanceProvider
 
 log = logging.getLogger(__name__)
@@ -108,9 +110,6 @@ def evaluate(cfg: DictConfig) -> dict:
                 raise ValueError(f"task={task.name}: set task.{role}=<checkpoint path>")
             kwargs[role] = build_provider(distinct_config(cfg, role, task[role]))
         if "classifier" in task:
-            from distinct.classifier import load_classifier
-            from distinct.data.sources import resolve_path
-
             if not task.classifier and task.get("classifier_optional"):
                 kwargs["classifier"] = None
             elif not task.classifier:

@@ -22,7 +22,9 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from distinct.classifier import load_classifier
 from distinct.data.sources import resolve_path
+from distinct.detector import Detector
 from distinct.evaluation.baselines import population_rarity, surface_variation
 from distinct.ops import farthest_point_sample, weighted_farthest_point_sample
 
@@ -71,8 +73,6 @@ class DistinctImportance(ImportanceProvider):
     def __init__(self, ckpt: str | Path, name: str = "distinct", reduce: str | None = None,
                  batch_size: int = 16, device: str = "cpu", passes: int | None = None,
                  smooth_k: int | None = None, d_rule: str | None = None) -> None:
-        from distinct.detector import Detector
-
         self.name = name
         self.batch_size = int(batch_size)
         self.detector = Detector.from_checkpoint(resolve_path(ckpt), device=device)
@@ -202,8 +202,6 @@ class _ClassifierProvider(ImportanceProvider):
 
     def __init__(self, classifier: str | Path, name: str, batch_size: int = 32,
                  device: str = "cpu") -> None:
-        from distinct.classifier import load_classifier
-
         if classifier in (None, ""):
             raise ValueError(f"importance {name}: needs the reference classifier: set "
                              "classifier.ckpt=<outputs/.../last.ckpt> (train it with "

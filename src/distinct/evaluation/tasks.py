@@ -18,13 +18,17 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from sklearn.metrics import average_precision_score  # noqa: E402
 
-from distinct.data.sources import ShapeCollection  # noqa: E402
+from distinct.checkpointing import CheckpointError, read_checkpoint, read_clustering  # noqa: E402
+from distinct.data.sources import ShapeCollection, resolve_path  # noqa: E402
 from distinct.data.triplets import random_subset  # noqa: E402
+from distinct.detector import Detector  # noqa: E402
 from distinct.evaluation.downsample import classify, downsample_accuracy  # noqa: E402
 from distinct.evaluation.importance import ImportanceProvider  # noqa: E402
 from distinct.evaluation.keypoints import detector_fne_fpe  # noqa: E402
-from distinct.evaluation.metrics import cluster_metrics, per_shape_auroc  # noqa: E402
+from distinct.evaluation.metrics import cluster_metrics, gt_auroc, per_shape_auroc  # noqa: E402
+from distinct.evaluation.quality import quality_row  # noqa: E402
 from distinct.outputs import write_csv  # noqa: E402
+from distinct.viewer import add_point_clouds  # noqa: E402
 
 log = logging.getLogger(__name__)
 
@@ -196,8 +200,6 @@ def run_gt(
         t0 = time.perf_counter()
         scores = provider(points, labels, seed=seed)
         if writer is not None:  # a few shapes' importance as coloured clouds (mesh plugin)
-            from distinct.viewer import add_point_clouds
-
             shown = range(min(4, len(shapes)))
             add_point_clouds(writer, f"gt_3d/{provider.name}", points[:len(shown)],
                              scores[:len(shown)], [collection.names[shapes[s]] for s in shown],
@@ -315,10 +317,6 @@ def run_clusters(
     With ``eval_collection``, held-out shapes are assigned to the nearest centroid (cosine on
     g) and scored as well. Writes ``clusters.md``.
     """
-    from distinct.checkpointing import CheckpointError, read_checkpoint, read_clustering
-    from distinct.data.sources import resolve_path
-    from distinct.detector import Detector
-
     path = resolve_path(ckpt)
     clustering = read_clustering(read_checkpoint(path))
     if clustering is None or clustering.assignments is None:
@@ -375,9 +373,6 @@ def run_quality(
 
     Writes ``quality.csv`` and ``quality.md``.
     """
-    from distinct.evaluation.metrics import gt_auroc
-    from distinct.evaluation.quality import quality_row
-
     shapes = _subset_shapes(collection, num_shapes, seed)
     pools = collection.points[shapes]
     labels = None if collection.labels is None else collection.labels[shapes]

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from distinct.data.sources import normalize_unit_sphere
+from distinct.data.unit_sphere import normalize_unit_sphere
 
 from .airplanes import AIRPLANE_PARTS, make_airplane
 from .frames import FRAMES, sample_part_points, shared_part_frame
