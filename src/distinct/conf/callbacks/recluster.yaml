@@ -27,3 +27,8 @@ recluster:
   bank_batch_size: 64
   embedding_every_n_epochs: 5
   seed: ${seed}
+  clustered_thresholds:    # a run has found types when every figure reaches its threshold
+    cluster_silhouette: 0.25   # cosine silhouette of the final bank clustering
+    cluster_stability: 0.9     # NMI with the clustering before it
+    cluster_consensus: 0.9     # mean NMI with the clusterings of the last 5 epochs: a split
+                               # of a continuum drifts (docs/RESULTS.md, "Does a folder have types?")
