@@ -141,6 +141,19 @@ def steps() -> list[Step]:
              "docs/results/gt_backbones_airplanes.md"),
         Step("gallery", "gallery of the 150 real meshes (item 7) with the shipped model",
              [f"{PY} experiments/gallery.py --samplings 4"], "docs/gallery.md"),
+        Step("type_benchmark", "does a folder have types? the type benchmark's first clusters "
+             "and the default on every folder, seeds 0-2, C = 2, 4, 8 (about 6 min a run)",
+             [f"{PY} experiments/type_benchmark.py --descriptors "
+              "--csv docs/results/type_benchmark_descriptors.csv",
+              f"{PY} experiments/type_benchmark.py --seeds 0 1 2 --label default "
+              "--csv docs/results/type_benchmark.csv",
+              f"{PY} experiments/type_benchmark.py --folders air_two_vs_no_engines --seeds 0 "
+              "--clusters 4 --label c4 --csv docs/results/type_benchmark.csv",
+              f"{PY} experiments/type_benchmark.py --folders air_two_vs_no_engines "
+              "one_four_engine_planes --seeds 0 --clusters 8 --label c8 "
+              "--csv docs/results/type_benchmark.csv",
+              f"{PY} experiments/type_benchmark.py --summary docs/results/type_benchmark.csv"],
+             "docs/results/type_benchmark.csv"),
     ]
 
 

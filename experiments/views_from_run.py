@@ -13,8 +13,9 @@ import sys
 
 import numpy as np
 
+from distinct.apps.cameras import Camera
 from distinct.apps.scenes import DEFAULT_OBJECTS, build_synthetic_scene
-from distinct.apps.views import Camera, score_views
+from distinct.apps.view_scores import score_views
 from distinct.evaluation.metrics import per_shape_auroc
 
 run = sys.argv[1]

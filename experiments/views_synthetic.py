@@ -22,8 +22,10 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from distinct.apps.cameras import hemisphere_cameras
+from distinct.apps.patches import predict_scene
 from distinct.apps.scenes import build_synthetic_scene
-from distinct.apps.views import hemisphere_cameras, predict_scene, score_views, target_region
+from distinct.apps.view_scores import score_views, target_region
 from distinct.detector import Detector
 from distinct.evaluation.metrics import per_shape_auroc
 

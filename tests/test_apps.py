@@ -12,7 +12,16 @@ from hydra.utils import instantiate
 from scipy.spatial.distance import pdist, squareform
 from sklearn.metrics import average_precision_score
 
-from distinct.apps import retrieval, sampling, scenes, views
+from distinct.apps import (
+    cameras,
+    patches,
+    raycast,
+    retrieval,
+    sampling,
+    scenes,
+    view_scores,
+    views,
+)
 from distinct.apps.io import fit_points, predict_points
 from distinct.data.sources import ShapeCollection
 from distinct.data.synthetic import make_synthetic_set
@@ -191,7 +200,7 @@ def test_predict_points_scores_every_point_once(detector):
 
 
 def test_hemisphere_directions_uniform():
-    v = views.hemisphere_directions(50)
+    v = cameras.hemisphere_directions(50)
     assert v.shape == (50, 3)
     np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0)
     assert (v[:, 2] > 0).all()
@@ -216,12 +225,12 @@ def wall_scene():
 @pytest.mark.parametrize("engine", ["auto", "numpy"])
 def test_visibility_respects_occlusion(engine):
     mesh, _ = wall_scene()
-    cam = views.Camera(np.array([-4.0, 0, 1.0]), np.array([0.0, 0, 1.0]), 90.0)
+    cam = cameras.Camera(np.array([-4.0, 0, 1.0]), np.array([0.0, 0, 1.0]), 90.0)
     pts = np.array([[-0.05, 0, 1.0],    # front face of the wall: visible
                     [1.0, 0, 0.5],      # top of the object behind the wall: hidden
                     [-2.0, 0, 0.0],     # floor in front: visible
                     [-3.5, 3.0, 3.0]])  # outside the field of view
-    assert views.visible_mask(mesh, pts, cam, 1e-3, engine).tolist() == [True, False, True, False]
+    assert raycast.visible_mask(mesh, pts, cam, 1e-3, engine).tolist() == [True, False, True, False]
 
 
 def reference_visible(mesh, points, camera, tolerance):
@@ -243,15 +252,15 @@ def reference_visible(mesh, points, camera, tolerance):
 
 def test_point_behind_a_box_is_hidden_in_front_visible():
     box = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
-    cam = views.Camera(np.array([-5.0, 0, 0]), np.zeros(3), 60.0)
+    cam = cameras.Camera(np.array([-5.0, 0, 0]), np.zeros(3), 60.0)
     pts = np.array([[-0.5, 0.1, 0.2],   # on the face towards the camera
                     [0.5, 0.1, 0.2],    # on the far face: behind the box
                     [-2.0, 0.0, 0.0],   # in front of the box, in the air
                     [2.0, 0.0, 0.0],    # behind it
                     [2.0, 0.0, 1.5]])   # behind, but above the box's shadow
     expected = [True, False, True, False, True]
-    for budget in (256.0, 12 * views.PAIR_BYTES / 2**20):  # one chunk; one ray per chunk
-        assert views.visible_mask(box, pts, cam, 1e-3, "numpy", budget).tolist() == expected
+    for budget in (256.0, 12 * raycast.PAIR_BYTES / 2**20):  # one chunk; one ray per chunk
+        assert raycast.visible_mask(box, pts, cam, 1e-3, "numpy", budget).tolist() == expected
     assert reference_visible(box, pts, cam, 1e-3).tolist() == expected
 
 
@@ -269,14 +278,14 @@ def test_numpy_visibility_equals_brute_force_rays():
     mesh = trimesh.util.concatenate(parts)
     pts, _ = trimesh.sample.sample_surface(mesh, 1500, seed=1)
     look = np.array([0.0, 0, 0.5])
-    cams = views.hemisphere_cameras(look, 3.0, 4) + [
-        views.Camera(np.array([0.3, -0.2, 0.8]), np.array([2.0, 1.0, 0.3]), 90.0),
-        views.Camera(np.array([-2.9, 0.0, 0.5]), look, 100.0)]
+    cams = cameras.hemisphere_cameras(look, 3.0, 4) + [
+        cameras.Camera(np.array([0.3, -0.2, 0.8]), np.array([2.0, 1.0, 0.3]), 90.0),
+        cameras.Camera(np.array([-2.9, 0.0, 0.5]), look, 100.0)]
     tol = 1e-3 * float(np.linalg.norm(mesh.extents))
     agree, total = 0, 0
     for cam in cams:
         ref = reference_visible(mesh, pts, cam, tol)
-        ours = views.visible_mask(mesh, pts, cam, tol, "numpy", memory_budget_mb=0.5)
+        ours = raycast.visible_mask(mesh, pts, cam, tol, "numpy", memory_budget_mb=0.5)
         assert ref.any() and (~ref).any()
         agree += int((ours == ref).sum())
         total += len(pts)
@@ -288,16 +297,16 @@ def test_visibility_engine_and_budget_errors():
     from distinct.memory_guard import MemoryBudgetError
 
     box = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
-    cam = views.Camera(np.array([-5.0, 0, 0]), np.zeros(3), 60.0)
+    cam = cameras.Camera(np.array([-5.0, 0, 0]), np.zeros(3), 60.0)
     pts = np.array([[-0.5, 0.1, 0.2]])
     with pytest.raises(ValueError, match="views.ray_engine must be one of"):
-        views.visible_mask(box, pts, cam, 1e-3, "optix")
-    if not views.has_embree():
+        raycast.visible_mask(box, pts, cam, 1e-3, "optix")
+    if not raycast.has_embree():
         with pytest.raises(ValueError, match="needs embreex"):
-            views.visible_mask(box, pts, cam, 1e-3, "embree")
+            raycast.visible_mask(box, pts, cam, 1e-3, "embree")
     # one ray's candidates do not fit: one line naming the setting, not an OOM kill
     with pytest.raises(MemoryBudgetError, match="views.memory_budget_mb"):
-        views.occluded_rays(box.triangles, cam, np.array([[1.0, 0, 0]]), np.array([10.0]),
+        raycast.occluded_rays(box.triangles, cam, np.array([[1.0, 0, 0]]), np.array([10.0]),
                             memory_budget_mb=1e-6)
     # the scene samples are checked before they are drawn
     with pytest.raises(MemoryBudgetError, match="lower views.num_points"):
@@ -310,32 +319,32 @@ def test_camera_seeing_planted_object_ranks_above_one_facing_away():
     pts, faces = trimesh.sample.sample_surface(mesh, 8000, seed=0)
     d = (face_obj[faces] == 0).astype(float)
     look = np.array([0.0, 0, 0.5])
-    sees = views.Camera(np.array([4.0, 0, 2.0]), look, 60.0)
-    away = views.Camera(np.array([-4.0, 0, 2.0]), look, 60.0)
-    ranked = views.score_views(mesh, pts, d, [away, sees])
+    sees = cameras.Camera(np.array([4.0, 0, 2.0]), look, 60.0)
+    away = cameras.Camera(np.array([-4.0, 0, 2.0]), look, 60.0)
+    ranked = view_scores.score_views(mesh, pts, d, [away, sees])
     assert ranked[0].camera is sees and ranked[0].score > 0.02
     assert ranked[1].score == 0.0  # the wall hides every high-d point
     # over the 50 hemisphere cameras, the best looks from the object's side of the wall
-    cams = views.hemisphere_cameras(look, 3.0, 50)
-    best = views.score_views(mesh, pts, d, cams)[0]
+    cams = cameras.hemisphere_cameras(look, 3.0, 50)
+    best = view_scores.score_views(mesh, pts, d, cams)[0]
     assert best.camera.eye[0] > 0
 
 
 def test_local_best_view_box():
     mesh, face_obj = wall_scene()
     pts, faces = trimesh.sample.sample_surface(mesh, 4000, seed=0)
-    scored, look, radius = views.target_region(pts, [0.5, -0.5, 0, 1.5, 0.5, 1.0])
+    scored, look, radius = view_scores.target_region(pts, [0.5, -0.5, 0, 1.5, 0.5, 1.0])
     assert scored.any() and np.allclose(look, [1.0, 0, 0.5]) and radius == pytest.approx(np.sqrt(3) / 2)
     with pytest.raises(ValueError, match="views.target"):
-        views.target_region(pts, [1, 1, 1, 0, 0, 0])
+        view_scores.target_region(pts, [1, 1, 1, 0, 0, 0])
     with pytest.raises(ValueError, match="no point"):
-        views.target_region(pts, [10, 10, 10, 11, 11, 11])
+        view_scores.target_region(pts, [10, 10, 10, 11, 11, 11])
 
 
 def test_patch_merge_averages_overlapping_patches():
     rng = np.random.default_rng(0)
     pts = np.c_[rng.uniform(0, 3, (3000, 2)), np.zeros(3000)]
-    sd = views.predict_scene(pts, PatchIndexPredictor(), patch_diameter=1.0, points_per_patch=64,
+    sd = patches.predict_scene(pts, PatchIndexPredictor(), patch_diameter=1.0, points_per_patch=64,
                              cover=0.6, scene_normalize=False)
     num = len(sd.centres)
     inside = np.linalg.norm(pts[:, None] - sd.centres[None], axis=2) <= 0.5
@@ -344,7 +353,7 @@ def test_patch_merge_averages_overlapping_patches():
     expected = (inside * (np.arange(num) / (num - 1))[None]).sum(1) / inside.sum(1)
     np.testing.assert_allclose(sd.d, expected, atol=1e-6)
     # the default: raw scores averaged, then one min-max over the scene
-    scene = views.predict_scene(pts, PatchIndexPredictor(), 1.0, 64, 0.6)
+    scene = patches.predict_scene(pts, PatchIndexPredictor(), 1.0, 64, 0.6)
     raw = 3 * expected + 1
     np.testing.assert_allclose(scene.d, (raw - raw.min()) / (raw.max() - raw.min()), atol=1e-5)
 
@@ -373,8 +382,8 @@ def test_no_stray_warnings_when_threshold_passes(detector):
 
 
 def test_projection_orientation():
-    cam = views.Camera(np.array([4.0, 0, 0]), np.array([0.0, 0, 0]), 90.0)
-    xy, depth = views.project(cam, np.array([[0.0, 0, 0], [0, 1, 0], [0, 0, 1], [2, 0, 0]]))
+    cam = cameras.Camera(np.array([4.0, 0, 0]), np.array([0.0, 0, 0]), 90.0)
+    xy, depth = cameras.project(cam, np.array([[0.0, 0, 0], [0, 1, 0], [0, 0, 1], [2, 0, 0]]))
     np.testing.assert_allclose(xy[0], [0, 0], atol=1e-12)
     # looking down -x with z up: +y is to the right, +z up; tan(45 deg) = 1 at depth 4
     np.testing.assert_allclose(xy[1], [0.25, 0], atol=1e-12)

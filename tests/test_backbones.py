@@ -226,7 +226,8 @@ def test_first_layer_decomposition_matches_concat_formulation():
 
 @pytest.mark.parametrize("training", [True, False])
 def test_fused_bn_relu_max_matches_reference(training):
-    from distinct.models.layers import bn_act, bn_relu_max
+    from distinct.models.fused import bn_relu_max
+    from distinct.models.layers import bn_act
 
     torch.manual_seed(5)
     y = torch.randn(3, 5, 6, 4, dtype=torch.float64)
@@ -262,7 +263,8 @@ def test_fused_linear_bn_relu_max_matches_unfused_layers(training):
     gradient among the copies, whose sum is unchanged."""
     import torch.nn.functional as F
 
-    from distinct.models.layers import bn_act, linear_bn_relu_max
+    from distinct.models.fused import linear_bn_relu_max
+    from distinct.models.layers import bn_act
 
     torch.manual_seed(6)
     x = torch.randn(2, 4, 9, 5, dtype=torch.float64).relu()
@@ -305,7 +307,7 @@ def test_max_with_index_matches_torch_max(dtype):
     """The channels-last max_pool2d path (float32 / bf16) and the fallback give torch.max's
     values and first-maximum indices, ties and all-negative channels included; the arg-min
     of mixed-sign BatchNorm channels likewise."""
-    from distinct.models.layers import max_with_index, select_extremes
+    from distinct.models.fused import max_with_index, select_extremes
 
     torch.manual_seed(7)
     y = torch.randn(37, 11, 19).to(dtype)
@@ -681,7 +683,7 @@ def test_dgcnn_errors():
 
 def test_fold_batchnorm_matches_eval_batchnorm_by_hand():
     """x W'^T + b == BN_eval(x W^T) for hand-set statistics, affine and not."""
-    from distinct.models.layers import fold_batchnorm
+    from distinct.models.fused import fold_batchnorm
 
     w = torch.tensor([[1.0, 2.0], [-1.0, 0.5], [0.0, 3.0]])
     x = torch.tensor([[1.0, -1.0], [2.0, 0.5]])
@@ -798,7 +800,7 @@ def test_linear_relu_matches_linear_then_relu():
     leading shape, non-contiguous input) and falls back to autograd-able ops under grad."""
     import torch.nn.functional as F
 
-    from distinct.models.layers import linear_relu
+    from distinct.models.fused import linear_relu
 
     g = torch.Generator().manual_seed(0)
     w, b = torch.randn(5, 4, generator=g), torch.randn(5, generator=g)

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import torch
 
-from distinct.callbacks import ReclusterCallback
 from distinct.clustering import agglomerative, kmeans
 from distinct.data.augment import NoAugmentation
 from distinct.data.datamodule import ShapeDataModule
@@ -21,6 +20,7 @@ from distinct.models.attention import CBAMAttention
 from distinct.models.backbones import PointNetBackbone
 from distinct.models.network import DistinctNet
 from distinct.module import DistinctModule
+from distinct.recluster import ReclusterCallback
 
 
 class Recorder(L.Callback):
@@ -163,9 +163,9 @@ def test_well_separated_first_clusters_are_held_until_the_bank_reproduces_them(
     after hold_epochs as before."""
     from sklearn.metrics import silhouette_score
 
-    import distinct.callbacks as callbacks_module
+    import distinct.first_clusters as first_clusters
 
-    monkeypatch.setattr(callbacks_module, "NULL_P_VALUE", p_value)
+    monkeypatch.setattr(first_clusters, "NULL_P_VALUE", p_value)
     descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
     trainer, module, dm, rc, rec = make(
         tmp_path, epochs=3, init_bank="descriptor", num_clusters=2, descriptor=descriptor,

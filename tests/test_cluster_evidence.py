@@ -7,7 +7,6 @@ import functools
 import numpy as np
 import pytest
 
-from distinct.callbacks import ReclusterCallback
 from distinct.cluster_evidence import (
     consensus,
     null_silhouette_test,
@@ -15,6 +14,7 @@ from distinct.cluster_evidence import (
     view_agreement,
 )
 from distinct.clustering import agglomerative, kmeans
+from distinct.recluster import ReclusterCallback
 
 
 def test_two_separate_blobs_beat_the_gaussian_null_and_one_blob_does_not():

@@ -121,8 +121,9 @@ def test_real_data_defaults(tmp_path):
     assert (meshes.scoring.rule, meshes.scoring.reduce) == ("network", "mean")
     assert (meshes.scoring.passes, meshes.scoring.smooth_k) == (8, 64)
     assert meshes.backbone._target_.endswith("PointNet2SSGBackbone") and not meshes.backbone.global_mlp
-    assert meshes.callbacks.recluster.init_bank == "descriptor"
-    assert meshes.callbacks.recluster.hold_epochs == 0  # unclear first clusters: not held
+    assert meshes.callbacks.recluster.init_bank == "random"  # grids split by proportions
+    assert list(meshes.callbacks.recluster.clustered_thresholds) == [
+        "cluster_silhouette", "cluster_stability", "cluster_consensus"]
     assert meshes.erasing is None  # erasing cost a one-part pair its clusters
     late = compose_config(["data=meshes", "data.root=/nowhere", "erasing=top_region_late"],
                           tmp_path).erasing

@@ -15,7 +15,7 @@ import torch
 from conftest import ROOT, compose_config
 from hydra.utils import instantiate
 
-from distinct.callbacks import shard_indices
+from distinct.ddp import shard_indices
 from distinct.detector import Detector
 from distinct.distinctiveness import predict_distinctiveness
 

@@ -142,7 +142,7 @@ def one_step(module, cfg, tmp_path):
     """Train ``module`` for one step on ``cfg``'s data (clusters: shape index mod 2)."""
     import lightning as L
 
-    from distinct.callbacks import ReclusterCallback
+    from distinct.recluster import ReclusterCallback
     from distinct.train import instantiate_data
 
     trainer = L.Trainer(max_epochs=1, limit_train_batches=1, logger=False,

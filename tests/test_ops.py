@@ -132,7 +132,7 @@ def test_knn_matches_cdist_sort():
 def test_knn_chunking_and_k1(monkeypatch):
     q, r = _cloud(b=2, n=50, seed=7), _cloud(b=2, n=64, seed=8)
     full = ops.knn(q, r, 5)
-    monkeypatch.setattr(ops, "_MAX_BLOCK_ELEMENTS", 2 * 64 * 3)  # chunks of 3 queries
+    monkeypatch.setattr(ops.neighbours, "_MAX_BLOCK_ELEMENTS", 2 * 64 * 3)  # chunks of 3 queries
     chunked = ops.knn(q, r, 5)
     assert torch.equal(full[1], chunked[1]) and torch.equal(full[0], chunked[0])
     d1, i1 = ops.knn(q, r, 1)
@@ -377,10 +377,10 @@ def test_backend_selection_and_errors():
         ops.knn(xyz, xyz, 2, backend="cuda")
     with pytest.raises(ValueError, match="backend"), ops.use_backend("nope"):
         pass
-    assert ops._numpy_path(xyz, "auto") is True  # CPU tensors take the numpy path
+    assert ops.backend._numpy_path(xyz, "auto") is True  # CPU tensors take the numpy path
     with ops.use_backend("torch"):
-        assert ops._numpy_path(xyz, None) is False
-        assert ops._numpy_path(xyz, "numpy") is True
+        assert ops.backend._numpy_path(xyz, None) is False
+        assert ops.backend._numpy_path(xyz, "numpy") is True
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")

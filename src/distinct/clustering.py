@@ -3,7 +3,7 @@
 Every method has the signature ``method(bank, num_clusters, seed) -> labels`` with ``bank``
 an (S, D) float array and labels (S,) int64 in ``[0, num_clusters)``. Configs in
 ``conf/cluster/*.yaml`` pick one with ``_target_`` + ``_partial_`` and hand it to
-:class:`distinct.callbacks.ReclusterCallback`.
+:class:`distinct.recluster.ReclusterCallback`.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def choose_eigen_solver(num_shapes: int, num_clusters: int) -> str:
 
 NEIGHBOR_SEARCHES = ("auto", "exact", "ivf")
 # From this many shapes the kNN graph comes from the inverted-file search: the exact brute
-# force is quadratic (100,000 x 128: 66 s of the 88 s re-clustering on a 2-core AVX2 CPU).
+# force is quadratic in the number of shapes and then takes most of the re-clustering.
 IVF_MIN_SHAPES = 20000
 
 
@@ -107,12 +107,11 @@ def ivf_knn(bank: np.ndarray, n_neighbors: int, num_cells: int | None = None,
     (float32 GEMM) with every row of the ``num_probes`` cells whose centres are nearest to
     that cell's centre (itself first), so the cost is ``S * num_probes * S / num_cells``
     distances instead of ``S^2``. A neighbour is missed only when it lies outside those
-    cells. Recall of the true 10 nearest on 100,000 clustered 128-d unit vectors: 1.00 with
-    12 probes (0.98 with 8), and the re-clustering takes 25 s instead of 82 s with the exact
-    graph (same run, 2-core AVX2 CPU; ``benchmarks/bench_clustering.py`` reports both). On
-    unstructured data (uniform random) recall drops (0.5 in 32 dims), which only matters
-    where there are no clusters to find. Scores are computed ``working_memory_mb`` at a time,
-    so memory stays linear in S even when one cell holds most rows.
+    cells: on clustered data the default probes find nearly all true neighbours, in a
+    fraction of the exact graph's time (``benchmarks/bench_clustering.py`` reports recall
+    and time of both). On unstructured data (uniform random) recall drops, which only
+    matters where there are no clusters to find. Scores are computed ``working_memory_mb``
+    at a time, so memory stays linear in S even when one cell holds most rows.
     """
     x = np.ascontiguousarray(bank, dtype=np.float32)
     num, k = len(x), int(n_neighbors)

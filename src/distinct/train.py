@@ -18,13 +18,14 @@ from hydra.utils import instantiate
 from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
-from distinct.callbacks import CLUSTER_FIGURES, DistinctivenessRenderCallback, ReclusterCallback
+from distinct.callbacks import DistinctivenessRenderCallback
 from distinct.checkpointing import (
     AtomicCheckpointIO,
     CheckpointError,
     attach_final_clustering,
     check_resume_checkpoint,
 )
+from distinct.cluster_quality import CLUSTER_FIGURES
 from distinct.config import CONFIG_DIR, command_line
 from distinct.config_schema import TRAIN_SCHEMA, ConfigError, validate_config
 from distinct.data.sources import ShapeLoadError
@@ -32,6 +33,7 @@ from distinct.distinctiveness import select_reference
 from distinct.evaluation.report import final_report
 from distinct.models.network import DistinctNet
 from distinct.module import DistinctModule, NonFiniteLossError
+from distinct.recluster import ReclusterCallback
 from distinct.runtime import check_bf16_speed, keep_freed_memory
 from distinct.scoring import Clustering, Scorer, ScoreSettings
 

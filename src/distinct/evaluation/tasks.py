@@ -20,56 +20,22 @@ from sklearn.metrics import average_precision_score  # noqa: E402
 
 from distinct.checkpointing import CheckpointError, read_checkpoint, read_clustering  # noqa: E402
 from distinct.data.sources import ShapeCollection, resolve_path  # noqa: E402
-from distinct.data.triplets import random_subset  # noqa: E402
 from distinct.detector import Detector  # noqa: E402
 from distinct.evaluation.downsample import classify, downsample_accuracy  # noqa: E402
 from distinct.evaluation.importance import ImportanceProvider  # noqa: E402
 from distinct.evaluation.keypoints import detector_fne_fpe  # noqa: E402
 from distinct.evaluation.metrics import cluster_metrics, gt_auroc, per_shape_auroc  # noqa: E402
 from distinct.evaluation.quality import quality_row  # noqa: E402
+from distinct.evaluation.tables import markdown_table, mean_std  # noqa: E402
+from distinct.evaluation.task_inputs import (  # noqa: E402
+    _clouds,
+    _require_labels,
+    _subset_shapes,
+)
 from distinct.outputs import write_csv  # noqa: E402
 from distinct.viewer import add_point_clouds  # noqa: E402
 
 log = logging.getLogger(__name__)
-
-
-def markdown_table(header: Sequence[str], rows: list[Sequence[str]]) -> str:
-    """A GitHub markdown table."""
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
-
-
-def mean_std(values: Sequence[float], scale: float = 100.0, digits: int = 1) -> str:
-    """``mean ± std`` (population std over seeds) of values, scaled (percent by default)."""
-    v = np.asarray(values, dtype=np.float64) * scale
-    return f"{v.mean():.{digits}f} ± {v.std():.{digits}f}"
-
-
-def _subset_shapes(collection: ShapeCollection, num_shapes: int | None,
-                   seed: int) -> np.ndarray:
-    """Indices of ``num_shapes`` random shapes (all, in order, when None)."""
-    if num_shapes is None or num_shapes >= len(collection):
-        return np.arange(len(collection))
-    return np.sort(np.random.default_rng(seed).choice(len(collection), num_shapes,
-                                                      replace=False))
-
-
-def _clouds(collection: ShapeCollection, num_points: int | None, seed: int,
-            shapes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(S, N, 3) clouds of the chosen shapes and the pool indices they use."""
-    if num_points is None:
-        idx = np.broadcast_to(np.arange(collection.pool_size), (len(shapes),
-                                                                collection.pool_size))
-    else:
-        idx = np.stack([random_subset(collection.pool_size, num_points,
-                                      np.random.default_rng((seed, int(s)))) for s in shapes])
-    return np.take_along_axis(collection.points[shapes], idx[..., None], axis=1), idx
-
-
-def _require_labels(collection: ShapeCollection, task: str) -> None:
-    if not collection.has_labels:
-        raise ValueError(f"task={task}: task.collection has no class label for every shape")
 
 
 # --------------------------------------------------------------------------- downsample

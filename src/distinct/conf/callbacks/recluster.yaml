@@ -1,6 +1,6 @@
 # The memory bank and its clusters: the clustering method is the cluster group's
 recluster:
-  _target_: distinct.callbacks.ReclusterCallback
+  _target_: distinct.recluster.ReclusterCallback
   num_clusters: ${data.num_clusters}
   method: ${cluster}
   every_n_epochs: 1

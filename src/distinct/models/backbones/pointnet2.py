@@ -29,9 +29,9 @@ Efficiency (same function and parameters as the textbook layers):
   interpolation (interpolation is linear, so they commute) and adds the skip
   projection, so the concat is never materialised either;
 * the last layer of every pooled MLP fuses Linear + BatchNorm + ReLU + max-pool
-  (:func:`~distinct.models.layers.linear_bn_relu_max`): only the arg-max
+  (:func:`~distinct.models.fused.linear_bn_relu_max`): only the arg-max
   neighbour per channel is kept, the ``(B, S, K, C)`` pre-activation is neither saved for
-  backward nor its gradient written (:func:`~distinct.models.layers.bn_relu_max`
+  backward nor its gradient written (:func:`~distinct.models.fused.bn_relu_max`
   when that layer is the MLP's first, or under autocast).
 """
 

@@ -1,0 +1,73 @@
+"""The figures of a bank clustering: sizes and agreement with labels where the collection has
+them, and, without labels, how well the clusters separate and how stable they are (the
+verdict on whether they are types is :mod:`distinct.cluster_evidence`'s)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from distinct.cluster_evidence import consensus, types_verdict, view_agreement
+from distinct.clustering import bank_silhouette, cluster_sizes
+from distinct.evaluation.metrics import cluster_metrics
+
+SEPARATED = 0.25
+"""Silhouette of the final bank clustering from which a run counts as clustered."""
+STABLE = 0.9
+"""NMI between the last two clusterings from which a run counts as clustered, and the
+consensus of the final clustering with those of the last :data:`CONSENSUS_EPOCHS` epochs."""
+CONSENSUS_EPOCHS = 5
+"""Earlier clusterings the final one is compared with
+(:func:`~distinct.cluster_evidence.consensus`)."""
+CLUSTER_FIGURES = ("cluster_silhouette", "cluster_stability", "cluster_consensus",
+                   "cluster_view_agreement")
+"""The figures ``callbacks.recluster.clustered_thresholds`` can name."""
+
+
+def resolve_thresholds(thresholds: dict[str, float] | None) -> dict[str, float]:
+    """``{figure: threshold}`` a run must reach to count as clustered (default: silhouette
+    :data:`SEPARATED`, stability :data:`STABLE`); every figure one of :data:`CLUSTER_FIGURES`."""
+    out = {k: float(v) for k, v in (thresholds or {
+        "cluster_silhouette": SEPARATED, "cluster_stability": STABLE}).items()}
+    unknown = set(out) - set(CLUSTER_FIGURES)
+    if unknown:
+        raise ValueError(f"callbacks.recluster.clustered_thresholds: unknown figure(s) "
+                         f"{sorted(unknown)}; valid: {list(CLUSTER_FIGURES)}")
+    return out
+
+
+def cluster_summary(assignments: np.ndarray, num_clusters: int,
+                    labels: np.ndarray | None) -> dict[str, float]:
+    """Cluster sizes and, when labels exist, NMI / ARI / Hungarian accuracy."""
+    sizes = cluster_sizes(assignments, num_clusters)
+    out = {"cluster/min_size": float(sizes.min()), "cluster/max_size": float(sizes.max()),
+           "cluster/empty": float((sizes == 0).sum())}
+    if labels is not None and (labels >= 0).all():
+        out.update({f"cluster/{k}": v for k, v in cluster_metrics(labels, assignments).items()})
+    return out
+
+
+def separation_figures(bank: np.ndarray, assignments: np.ndarray, num_clusters: int,
+               thresholds: dict[str, float], previous: np.ndarray | None = None,
+               history: Sequence[np.ndarray] = (), view_assignments: np.ndarray | None = None,
+               seed: int = 0) -> dict:
+    """Whether the clusters ``assignments`` of ``bank`` are types, without labels:
+    ``cluster_sizes``, the bank's cosine ``cluster_silhouette``, ``cluster_stability`` (NMI
+    with the clustering before it, ``previous``), ``cluster_consensus`` (mean NMI with the
+    earlier clusterings ``history``), ``cluster_view_agreement`` (NMI with
+    ``view_assignments``, the clustering of a bank from other point samples), and
+    ``clustered``: every figure named in ``thresholds`` at or above its threshold and no empty
+    cluster; ``types_test`` names the test that decided (``all`` when every one passed)."""
+    sizes = cluster_sizes(assignments, num_clusters)
+    figures = {
+        "cluster_silhouette": bank_silhouette(bank, assignments, seed=seed),
+        "cluster_stability": (float("nan") if previous is None else
+                              view_agreement(previous, assignments)),
+        "cluster_consensus": consensus(assignments, history),
+        "cluster_view_agreement": (float("nan") if view_assignments is None else
+                                   view_agreement(assignments, view_assignments)),
+    }
+    verdict = types_verdict(figures, thresholds, empty_clusters=int((sizes == 0).sum()))
+    return {"cluster_sizes": sizes.tolist(), **figures, "clustered": verdict.has_types,
+            "types_test": verdict.test, "types_figures": verdict.summary()}

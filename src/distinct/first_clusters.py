@@ -1,0 +1,89 @@
+"""A run's first clusters from a training-free descriptor (``init_bank="descriptor"``), and
+the rules that decide how long they are held: trusted when they separate the descriptor well
+and better than Gaussian references, handed over once the bank of g reproduces them.
+
+:class:`~distinct.recluster.ReclusterCallback` calls these on rank 0 and broadcasts.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+
+import numpy as np
+
+from distinct.cluster_evidence import null_silhouette_test
+from distinct.cluster_quality import STABLE
+
+log = logging.getLogger(__name__)
+
+NULL_P_VALUE = 0.05
+"""First clusters are trusted only when at most this share of Gaussian references (with the
+descriptor's principal variances) separate as well
+(:func:`~distinct.cluster_evidence.null_silhouette_test`)."""
+
+
+def orthonormal_centroids(feature_dim: int, num_clusters: int, seed: int) -> np.ndarray:
+    """(C, M) orthonormal random directions of the g space (as the means of a random bank
+    are, nearly): the centroids the cluster loss pulls the first clusters' g towards."""
+    rng = np.random.default_rng(seed)
+    basis = rng.normal(size=(feature_dim, max(feature_dim, num_clusters)))
+    q, _ = np.linalg.qr(basis) if feature_dim >= num_clusters else (basis, None)
+    centroids = q[:, :num_clusters].T
+    centroids /= np.linalg.norm(centroids, axis=1, keepdims=True)
+    return centroids
+
+
+def descriptor_clusters(descriptor: Callable[..., np.ndarray],
+                        method: Callable[..., np.ndarray], points: np.ndarray,
+                        num_clusters: int, feature_dim: int, seed: int
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+    """First clusters of the training pools ``points`` from ``descriptor`` clustered by
+    ``method``: ``(embedding (S, D), assignments (S,), centroids (C, feature_dim), null)``
+    with :func:`orthonormal_centroids` and ``null`` the descriptor's silhouette against
+    Gaussian references (:func:`~distinct.cluster_evidence.null_silhouette_test`)."""
+    embedding = descriptor(points, seed=seed)
+    assignments = np.asarray(method(embedding, num_clusters, seed=seed), dtype=np.int64)
+    centroids = orthonormal_centroids(feature_dim, num_clusters, seed)
+    null = null_silhouette_test(embedding, num_clusters, method, labels=assignments, seed=seed)
+    return embedding.astype(np.float32), assignments, centroids.astype(np.float32), null
+
+
+def first_clustering_figures(metrics: dict[str, float], null: dict) -> dict[str, float]:
+    """The ``first_clustering_*`` figures a run reports: the cluster metrics of the first
+    clusters (``cluster/<name>`` keys), the descriptor silhouette, the Gaussian references'
+    95th percentile and the p-value."""
+    figures = {k.replace("cluster/", "first_clustering_"): v for k, v in metrics.items()}
+    figures["first_clustering_silhouette"] = float(null["statistic"])
+    figures["first_clustering_null_q95"] = null["null_q95"]
+    figures["first_clustering_p_value"] = null["p_value"]
+    return figures
+
+
+def trusted(null: dict, trusted_silhouette: float) -> bool:
+    """Whether first clusters are clear types: they separate the descriptor at least
+    ``trusted_silhouette`` well and also beat the null of a collection without types
+    (p-value at most :data:`NULL_P_VALUE`)."""
+    return null["statistic"] >= trusted_silhouette and null["p_value"] <= NULL_P_VALUE
+
+
+def log_first_clustering(figures: dict[str, float], hold_epochs: int,
+                         trusted_silhouette: float) -> None:
+    """One log line: the first clustering's figures and how long it is held."""
+    use = (f"held for at most {hold_epochs} epochs" if hold_epochs else
+           "not used: the run starts from a random bank")
+    log.info("first clustering (training-free descriptor): %s; %s (trusted: silhouette "
+             ">= trusted_silhouette %.2f and p_value <= %.2f against Gaussian references)",
+             ", ".join(f"{k.removeprefix('first_clustering_')} {v:.3f}"
+                       for k, v in figures.items()),
+             use, trusted_silhouette, NULL_P_VALUE)
+
+
+def reproduces(method: Callable[..., np.ndarray], bank: np.ndarray, assignments: np.ndarray,
+               num_clusters: int, seed: int) -> bool:
+    """Whether clustering ``bank`` with ``method`` reproduces the held clusters
+    ``assignments`` (NMI >= :data:`~distinct.cluster_quality.STABLE`)."""
+    from sklearn.metrics import normalized_mutual_info_score
+
+    own = method(bank, num_clusters, seed=seed)
+    return bool(normalized_mutual_info_score(assignments, own) >= STABLE)

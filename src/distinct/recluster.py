@@ -1,0 +1,363 @@
+"""The memory bank of shape features and its re-clustering: :class:`ReclusterCallback`."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from lightning.pytorch.callbacks import Callback
+
+from distinct.cluster_quality import (
+    CONSENSUS_EPOCHS,
+    cluster_summary,
+    resolve_thresholds,
+    separation_figures,
+)
+from distinct.clustering import cluster_sizes, unit_centroids
+from distinct.data.triplets import FixedSampleDataset
+from distinct.ddp import distributed, shard_indices, tensorboard
+from distinct.distinctiveness import predict_distinctiveness
+from distinct.first_clusters import (
+    descriptor_clusters,
+    first_clustering_figures,
+    log_first_clustering,
+    reproduces,
+    trusted,
+)
+from distinct.rendering import render_embedding
+
+log = logging.getLogger(__name__)
+
+
+class ReclusterCallback(Callback):
+    """Owns the memory bank (one g per training shape) and the clusters derived from it.
+
+    At the start of every ``every_n_epochs``-th epoch it clusters the bank into
+    ``num_clusters`` clusters with ``method(bank, num_clusters, seed)``, computes unit
+    centroids and hands assignments + centroids to the module (``set_clusters``) and to the
+    triplet dataset (negatives come from other clusters). At the end of every epoch it
+    recomputes the whole bank with an eval-mode pass over one fixed cloud per shape.
+
+    Under DDP every rank embeds only its shard of the shapes and the rows are all-gathered,
+    so every rank holds the same complete bank; rank 0 clusters it and broadcasts
+    assignments + centroids, so every rank trains against the same clusters and draws
+    negatives from the whole dataset.
+
+    Args:
+        num_clusters: C.
+        method: a clustering function from :mod:`distinct.clustering` (partial).
+        every_n_epochs: re-clustering period.
+        init_bank: where the first clustering comes from: ``"descriptor"`` (``descriptor``
+            embeds the training pools without any training, ``descriptor_method`` clusters
+            them, :mod:`distinct.descriptors`), ``"random"`` (random unit vectors, the
+            authors' code) or ``"network"`` (g of the untrained network).
+        descriptor: ``descriptor(points (S, P, 3), seed=...) -> (S, D)`` for
+            ``init_bank="descriptor"``.
+        descriptor_method: the clustering of the descriptor (default: ``method``).
+        hold_epochs: with ``init_bank="descriptor"``, at most this many epochs the
+            descriptor's clusters are trained before the bank of g is clustered; the hand-over
+            comes earlier once clustering the bank reproduces them (:meth:`network_agrees`),
+            so a partition the network has learnt is not lost to a half-trained bank. 0: they
+            are only reported and the run starts from the random bank, as ``"random"``.
+        trusted_silhouette, trusted_hold_epochs: first clusters that separate the
+            descriptor at least this well (Euclidean silhouette in the descriptor space)
+            and better than Gaussian references
+            (:data:`~distinct.first_clusters.NULL_P_VALUE`) are trusted: held until the bank
+            reproduces them, at most ``trusted_hold_epochs`` (instead of ``hold_epochs``); a
+            run that ends while they are held reports them.
+        bank_batch_size: clouds per forward pass during the bank refresh.
+        embedding_every_n_epochs: period of the bank PCA image in TensorBoard (0 = never).
+        seed: seeds the random bank and the clustering.
+        clustered_thresholds: the figures of :meth:`separation` a run must reach to count
+            as clustered, ``{figure: threshold}`` (one of
+            :data:`~distinct.cluster_quality.CLUSTER_FIGURES`; default: silhouette
+            :data:`~distinct.cluster_quality.SEPARATED`, stability
+            :data:`~distinct.cluster_quality.STABLE`).
+        dump_rank_state: write ``rank_state/rank<r>_epoch<e>.npz`` (bank, assignments,
+            centroids) under the run folder on every rank after every epoch, and
+            ``rank<r>_final.npz`` at the end: shows that DDP ranks agree.
+    """
+
+    INIT_BANKS = ("descriptor", "random", "network")
+
+    def __init__(
+        self,
+        num_clusters: int,
+        method: Callable[..., np.ndarray],
+        every_n_epochs: int = 1,
+        init_bank: str = "random",
+        descriptor: Callable[..., np.ndarray] | None = None,
+        descriptor_method: Callable[..., np.ndarray] | None = None,
+        hold_epochs: int = 0,
+        trusted_silhouette: float = 1.0,
+        trusted_hold_epochs: int = 0,
+        bank_batch_size: int = 64,
+        embedding_every_n_epochs: int = 5,
+        seed: int = 0,
+        dump_rank_state: bool = False,
+        clustered_thresholds: dict[str, float] | None = None,
+    ) -> None:
+        if init_bank not in self.INIT_BANKS:
+            raise ValueError(f"callbacks.recluster.init_bank must be one of {self.INIT_BANKS}, "
+                             f"got {init_bank!r}")
+        if init_bank == "descriptor" and descriptor is None:
+            raise ValueError("callbacks.recluster.init_bank=descriptor needs "
+                             "callbacks.recluster.descriptor")
+        self.descriptor = descriptor
+        self.descriptor_method = descriptor_method or method
+        self.hold_epochs = max(0, int(hold_epochs)) if init_bank == "descriptor" else 0
+        self.trusted_silhouette = float(trusted_silhouette)
+        self.trusted_hold_epochs = max(self.hold_epochs, int(trusted_hold_epochs))
+        self.first_clustering: dict[str, float] = {}
+        self.previous_assignments: np.ndarray | None = None
+        self.num_clusters = int(num_clusters)
+        self.method = method
+        self.every_n_epochs = max(1, int(every_n_epochs))
+        self.init_bank = init_bank
+        self.bank_batch_size = int(bank_batch_size)
+        self.embedding_every_n_epochs = int(embedding_every_n_epochs)
+        self.seed = int(seed)
+        self.dump_rank_state = bool(dump_rank_state)
+        self.clustered_thresholds = resolve_thresholds(clustered_thresholds)
+        self.bank: np.ndarray | None = None
+        self.assignments: np.ndarray | None = None
+        self.centroids: np.ndarray | None = None
+        self.history: list[dict[str, float]] = []
+        self.assignment_history: list[np.ndarray] = []
+        self.view_assignments: np.ndarray | None = None
+
+    # ---------------------------------------------------------------- helpers
+    def check_num_clusters(self, num_shapes: int) -> None:
+        """Clear error before training when C is impossible for the data."""
+        if self.num_clusters < 2:
+            raise ValueError(f"data.num_clusters must be >= 2, got {self.num_clusters}")
+        if self.num_clusters > num_shapes:
+            raise ValueError(f"data.num_clusters={self.num_clusters} is larger than the "
+                             f"number of training shapes ({num_shapes})")
+
+    @torch.no_grad()
+    def compute_bank(self, trainer: L.Trainer, pl_module: L.LightningModule,
+                     clouds: FixedSampleDataset | None = None) -> np.ndarray:
+        """g of every training shape from an eval-mode pass over the fixed clouds (``clouds``:
+        other fixed clouds of the same shapes), (S, M).
+
+        Under DDP each rank embeds its shard and the shards are all-gathered (a collective:
+        every rank must call this). BatchNorm statistics are first taken from rank 0, so the
+        bank is what one process computes from the checkpointed weights. The pass runs in
+        the trainer's precision (``bf16-mixed``: under bf16 autocast, as the training
+        steps, and faster), which Lightning does not apply to callbacks.
+        """
+        dm = trainer.datamodule
+        world, rank = (trainer.world_size, trainer.global_rank) if distributed(trainer) else (1, 0)
+        if world > 1:
+            for buffer in pl_module.net.buffers():  # DDP syncs weights, not BN running stats
+                torch.distributed.broadcast(buffer.data, src=0)
+        mine = shard_indices(dm.num_shapes, world, rank)
+        dim = pl_module.net.feature_dim
+        clouds = clouds or dm.bank_set
+        g = np.zeros((0, dim), np.float32)
+        if len(mine):
+            with trainer.precision_plugin.forward_context():
+                g = predict_distinctiveness(pl_module.net, clouds.points(mine),
+                                            batch_size=self.bank_batch_size,
+                                            device=pl_module.device)["g"].astype(np.float32)
+        if world == 1:
+            return g
+        rows = max(len(shard_indices(dm.num_shapes, world, r)) for r in range(world))
+        padded = torch.zeros(rows, dim, device=pl_module.device)
+        padded[: len(g)] = torch.from_numpy(g)
+        gathered = pl_module.all_gather(padded).cpu().numpy()  # (world, rows, M)
+        return np.concatenate([gathered[r][: len(shard_indices(dm.num_shapes, world, r))]
+                               for r in range(world)]).astype(np.float32)
+
+    def recluster(self, pl_module: L.LightningModule | None = None,
+                  trainer: L.Trainer | None = None) -> None:
+        """Cluster the current bank and publish assignments + centroids.
+
+        Under DDP only rank 0 clusters; the result is broadcast to the other ranks.
+        """
+        assert self.bank is not None
+        result = None
+        if not distributed(trainer) or trainer.is_global_zero:
+            assignments = self.method(self.bank, self.num_clusters, seed=self.seed)
+            result = (assignments, unit_centroids(self.bank, assignments, self.num_clusters))
+        if distributed(trainer):
+            result = trainer.strategy.broadcast(result, src=0)
+        self.previous_assignments = self.assignments
+        if self.assignments is not None:
+            self.assignment_history = [*self.assignment_history,
+                                       self.assignments][-CONSENSUS_EPOCHS:]
+        self.assignments, self.centroids = result
+        if pl_module is not None:
+            pl_module.set_clusters(self.centroids, self.assignments)
+
+    def random_bank(self, num_shapes: int, feature_dim: int) -> np.ndarray:
+        """(S, M) random unit vectors drawn with ``seed``: the authors' initial bank."""
+        bank = np.random.default_rng(self.seed).normal(size=(num_shapes, feature_dim))
+        return (bank / np.linalg.norm(bank, axis=1, keepdims=True)).astype(np.float32)
+
+    def cluster_descriptor(self, collection, feature_dim: int,
+                           trainer: L.Trainer | None = None) -> None:
+        """First clusters from the training-free descriptor of the training pools
+        (:func:`~distinct.first_clusters.descriptor_clusters`), held for
+        ``trusted_hold_epochs`` when :func:`~distinct.first_clusters.trusted`.
+
+        The centroids the cluster loss pulls each cluster's g towards are orthonormal random
+        directions of the g space; the bank holds the descriptor until the first refresh
+        replaces it with g.
+        """
+        result = None
+        if not distributed(trainer) or trainer.is_global_zero:
+            result = descriptor_clusters(self.descriptor, self.descriptor_method,
+                                         collection.points, self.num_clusters, feature_dim,
+                                         self.seed)
+        if distributed(trainer):
+            result = trainer.strategy.broadcast(result, src=0)
+        self.bank, self.assignments, self.centroids, null = result
+        self.first_clustering = first_clustering_figures(self.metrics(collection.labels), null)
+        # trusted only when they also beat the null of a collection without types
+        if trusted(null, self.trusted_silhouette):
+            # clear types: the network is given time to learn them rather than losing
+            # them to the clustering of a bank that has not (docs/RESULTS.md)
+            self.hold_epochs = self.trusted_hold_epochs
+        log_first_clustering(self.first_clustering, self.hold_epochs, self.trusted_silhouette)
+
+    def network_agrees(self, trainer: L.Trainer | None = None) -> bool:
+        """Whether clustering the bank of g reproduces the held clusters
+        (:func:`~distinct.first_clusters.reproduces`): the network has learnt them, so
+        handing over to the bank keeps them."""
+        agrees = False
+        if not distributed(trainer) or trainer.is_global_zero:
+            agrees = reproduces(self.method, self.bank, self.assignments, self.num_clusters,
+                                self.seed)
+        if distributed(trainer):
+            agrees = trainer.strategy.broadcast(agrees, src=0)
+        return agrees
+
+    def _dump(self, trainer: L.Trainer, tag: str) -> None:
+        if not self.dump_rank_state:
+            return
+        folder = Path(trainer.default_root_dir) / "rank_state"
+        folder.mkdir(parents=True, exist_ok=True)
+        np.savez(folder / f"rank{trainer.global_rank}_{tag}.npz", bank=self.bank,
+                 assignments=self.assignments, centroids=self.centroids)
+
+    def metrics(self, labels: np.ndarray | None) -> dict[str, float]:
+        """Cluster sizes and, when labels exist, NMI / ARI / Hungarian accuracy
+        (:func:`~distinct.cluster_quality.cluster_summary`)."""
+        return cluster_summary(self.assignments, self.num_clusters, labels)
+
+    def separation(self) -> dict:
+        """Whether the clusters are types, without labels
+        (:func:`~distinct.cluster_quality.separation_figures`): stability against the
+        clustering before this one, consensus with those of the last
+        :data:`~distinct.cluster_quality.CONSENSUS_EPOCHS` epochs, view agreement with the
+        clustering of a bank from other point samples (computed when training ends), and
+        the verdict ``clustered`` on ``clustered_thresholds``."""
+        return separation_figures(self.bank, self.assignments, self.num_clusters,
+                                  self.clustered_thresholds, self.previous_assignments,
+                                  self.assignment_history, self.view_assignments, self.seed)
+
+    # ---------------------------------------------------------------- hooks
+    def on_fit_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        dm = trainer.datamodule
+        self.check_num_clusters(dm.num_shapes)
+        dm.with_negative = "negative" in pl_module.clouds
+        if self.bank is None:  # fresh run (a resumed one restored its bank)
+            if self.init_bank == "descriptor":
+                self.cluster_descriptor(dm.train_collection, pl_module.net.feature_dim,
+                                        trainer)
+                if self.hold_epochs == 0:  # not held: only reported; the run starts as
+                    self.bank = self.random_bank(dm.num_shapes, pl_module.net.feature_dim)
+            elif self.init_bank == "network":
+                self.bank = self.compute_bank(trainer, pl_module)
+            else:
+                self.bank = self.random_bank(dm.num_shapes, pl_module.net.feature_dim)
+        elif len(self.bank) != dm.num_shapes:
+            raise ValueError(f"the checkpoint's memory bank has {len(self.bank)} shapes but the "
+                             f"data has {dm.num_shapes}: resume with the same data config")
+        if self.assignments is not None:
+            pl_module.set_clusters(self.centroids, self.assignments)
+            dm.train_set.set_assignments(self.assignments)
+
+    def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        dm = trainer.datamodule
+        dm.train_set.set_epoch(trainer.current_epoch)
+        held = trainer.current_epoch < self.hold_epochs and self.assignments is not None
+        if held and trainer.current_epoch > 0 and self.network_agrees(trainer):
+            log.info("epoch %d: the bank's own clusters reproduce the first clustering: "
+                     "re-clustering from g from now on", trainer.current_epoch)
+            self.hold_epochs, held = trainer.current_epoch, False
+        if self.assignments is None or (not held and
+                                        trainer.current_epoch % self.every_n_epochs == 0):
+            self.recluster(pl_module, trainer)
+            dm.train_set.set_assignments(self.assignments)
+        metrics = self.metrics(dm.train_collection.labels)
+        self.history.append({"epoch": trainer.current_epoch, **metrics})
+        for name, value in metrics.items():
+            pl_module.log(name, value, on_step=False, on_epoch=True, batch_size=1,
+                          sync_dist=True)  # identical on every rank under DDP
+        tb = tensorboard(trainer)
+        if tb is not None:
+            sizes = cluster_sizes(self.assignments, self.num_clusters)
+            tb.add_histogram("cluster/sizes", np.repeat(np.arange(len(sizes)), sizes),
+                             trainer.current_epoch)
+            if self.embedding_every_n_epochs and \
+                    trainer.current_epoch % self.embedding_every_n_epochs == 0:
+                tb.add_figure("bank/pca", render_embedding(self.bank, self.assignments,
+                                                           dm.train_collection.labels),
+                              trainer.current_epoch)
+
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        self.bank = self.compute_bank(trainer, pl_module)
+        self._dump(trainer, f"epoch{trainer.current_epoch}")
+
+    def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if trainer.current_epoch > self.hold_epochs or self.assignments is None:
+            self.recluster(pl_module, trainer)  # the clustering of the final bank is reported
+        dm = trainer.datamodule
+        view = FixedSampleDataset(dm.train_collection, dm.num_points, seed=self.seed + 1)
+        view_bank = self.compute_bank(trainer, pl_module, view)  # a collective under DDP
+        if not distributed(trainer) or trainer.is_global_zero:
+            self.view_assignments = self.method(view_bank, self.num_clusters, seed=self.seed)
+        self._dump(trainer, "final")
+        tb = tensorboard(trainer)
+        if tb is not None:
+            labels = trainer.datamodule.train_collection.labels
+            names = trainer.datamodule.train_collection.names
+            meta = [[n, str(c), str(labels[i]) if labels is not None else "-"]
+                    for i, (n, c) in enumerate(zip(names, self.assignments, strict=True))]
+            tb.add_embedding(torch.from_numpy(self.bank), metadata=meta,
+                             metadata_header=["name", "cluster", "label"],
+                             global_step=trainer.current_epoch, tag="memory_bank")
+
+    # ---------------------------------------------------------------- checkpointing
+    def state_dict(self) -> dict:
+        def as_t(a):
+            return (None if a is None else torch.from_numpy(np.asarray(a)))
+        return {"bank": as_t(self.bank), "assignments": as_t(self.assignments),
+                "centroids": as_t(self.centroids), "num_clusters": self.num_clusters,
+                "previous_assignments": as_t(self.previous_assignments),
+                "hold_epochs": self.hold_epochs,
+                "assignment_history": [as_t(h) for h in self.assignment_history],
+                "first_clustering": {k: float(v) for k, v in self.first_clustering.items()}}
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        def as_np(t):
+            return (None if t is None else t.cpu().numpy())
+        if state_dict.get("num_clusters", self.num_clusters) != self.num_clusters:
+            raise ValueError(f"checkpoint was trained with data.num_clusters="
+                             f"{state_dict['num_clusters']}, config asks {self.num_clusters}")
+        self.bank = as_np(state_dict["bank"])
+        self.assignments = as_np(state_dict["assignments"])
+        self.centroids = as_np(state_dict["centroids"])
+        # a resumed run keeps the hand-over point and reports the same first clustering
+        self.previous_assignments = as_np(state_dict.get("previous_assignments"))
+        self.hold_epochs = int(state_dict.get("hold_epochs", self.hold_epochs))
+        self.first_clustering = dict(state_dict.get("first_clustering", {}))
+        self.assignment_history = [as_np(h) for h in state_dict.get("assignment_history", [])]
+
