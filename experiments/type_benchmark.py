@@ -172,6 +172,30 @@ def write_csv(path: Path, rows: list[dict], append: bool) -> None:
         writer.writerows(rows)
 
 
+def default_thresholds() -> dict[str, float]:
+    """The ``clustered_thresholds`` of the current default (conf/callbacks/recluster.yaml)."""
+    from omegaconf import OmegaConf
+
+    conf = OmegaConf.load(ROOT / "conf" / "callbacks" / "recluster.yaml")
+    return dict(OmegaConf.to_container(conf.recluster.clustered_thresholds))
+
+
+def verdict(row: dict, thresholds: dict[str, float]) -> str:
+    """The current default's verdict on a csv row's figures (rows of runs made before a
+    threshold was added are judged again): ``True``, ``False (<test>)``, or ``- (no <figure>)``
+    for a run made before that figure was reported."""
+    from distinct.cluster_evidence import types_verdict
+
+    missing = [k for k in thresholds if row.get(k) in (None, "")]
+    if missing:  # a run made before the figure existed
+        return f"- (no {missing[0].removeprefix('cluster_')})"
+    figures = {k: float(row[k]) if row.get(k) not in (None, "") else float("nan")
+               for k in thresholds}
+    sizes = json.loads(row["cluster_sizes"]) if row.get("cluster_sizes") else []
+    result = types_verdict(figures, thresholds, empty_clusters=sum(s == 0 for s in sizes))
+    return "True" if result.has_types else f"False ({result.test})"
+
+
 def summary(path: Path) -> None:
     """Per label and split: share of pairs at NMI >= 0.9 and reported clustered, share of
     one-type folders reported as having no types, AUROC of d where clustered, median wall."""
@@ -191,8 +215,9 @@ def summary(path: Path) -> None:
         pairs = [r for r in rs if r["kind"] != "one_type"]
         ones = [r for r in rs if r["kind"] == "one_type"]
         nmi_ok = sum(float(r["nmi"] or 0) >= 0.9 for r in pairs)
-        clus = [r for r in pairs if r["clustered"] == "True"]
-        none = sum(r["clustered"] != "True" for r in ones)
+        thresholds = default_thresholds()
+        clus = [r for r in pairs if verdict(r, thresholds) == "True"]
+        none = sum(verdict(r, thresholds) != "True" for r in ones)
         aur = [float(r["auroc_d"]) for r in clus if r.get("auroc_d")]
         walls = [float(r["wall_s"]) / 60 for r in rs if r.get("wall_s")]
         print(f"| {label} | {split} | {nmi_ok}/{len(pairs)} | {len(clus)}/{len(pairs)} | "
@@ -212,7 +237,8 @@ def table(path: Path, labels: list[str] | None = None) -> None:
     def num(r: dict, key: str) -> str:
         return f"{float(r[key]):.2f}" if r.get(key) not in (None, "") else "-"
 
-    print("| folder | kind | split | label | C | seed | NMI | clustered (test) | stability | "
+    thresholds = default_thresholds()
+    print("| folder | kind | split | label | C | seed | NMI | types found (failed test) | stability | "
           "consensus | view agreement | AUROC d | curvature | geometric contrast | wall (min) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     order = list(TYPE_BENCHMARK)
@@ -223,7 +249,7 @@ def table(path: Path, labels: list[str] | None = None) -> None:
         wall = f"{float(r['wall_s']) / 60:.1f}" if r.get("wall_s") else "-"
         print(f"| {r['folder']} | {r['kind']} | {TYPE_BENCHMARK[r['folder']].split} | "
               f"{r['label']} | {r['num_clusters']} | {r['seed']} | {num(r, 'nmi')} | "
-              f"{r['clustered']} ({r.get('types_test') or '-'}) | {num(r, 'cluster_stability')} | "
+              f"{verdict(r, thresholds)} | {num(r, 'cluster_stability')} | "
               f"{num(r, 'cluster_consensus')} | {num(r, 'cluster_view_agreement')} | "
               f"{num(r, 'auroc_d')} | {num(r, 'auroc_curvature')} | "
               f"{num(r, 'auroc_geometric_contrast')} | {wall} |")

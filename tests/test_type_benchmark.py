@@ -86,3 +86,42 @@ def test_a_folder_writes_and_samples_the_same_shapes(tmp_path):
     assert sampled.family == "block_knob_place" and sampled.gt_mask.any(axis=1).all()
     one = make_synthetic_set(TYPE_BENCHMARK["one_blocks"].spec, 3, 64, seed=0)
     assert one.class_names == ["block"] and not one.gt_mask.any()
+
+
+def test_the_benchmark_summary_judges_rows_with_the_current_thresholds(tmp_path, capsys):
+    import csv
+    import importlib.util
+
+    from conftest import ROOT
+
+    spec = importlib.util.spec_from_file_location(
+        "type_benchmark", ROOT / "experiments" / "type_benchmark.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    thresholds = bench.default_thresholds()
+    assert thresholds == {"cluster_silhouette": 0.25, "cluster_stability": 0.9,
+                          "cluster_consensus": 0.9}
+    base = {"label": "default", "seed": "0", "num_clusters": "2", "cluster_sizes": "[50, 50]",
+            "cluster_silhouette": "0.8", "cluster_stability": "1.0", "wall_s": "300"}
+    rows = [
+        {**base, "folder": "air_four_vs_two_engines", "kind": "small_part", "nmi": "0.95",
+         "cluster_consensus": "1.0", "auroc_d": "0.9"},
+        {**base, "folder": "chair_arms", "kind": "small_part", "nmi": "0.2",
+         "cluster_consensus": "0.7", "auroc_d": "0.5"},
+        {**base, "folder": "one_chairs", "kind": "one_type", "nmi": "0.0",
+         "cluster_consensus": "0.5"},
+        {**base, "folder": "one_tables", "kind": "one_type", "nmi": "0.0",
+         "cluster_consensus": ""},  # a run from before consensus was reported
+    ]
+    assert bench.verdict(rows[0], thresholds) == "True"
+    assert bench.verdict(rows[1], thresholds) == "False (cluster_consensus)"
+    assert bench.verdict(rows[3], thresholds) == "- (no consensus)"
+    path = tmp_path / "rows.csv"
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    bench.summary(path)
+    line = [r for r in capsys.readouterr().out.splitlines() if "| heldout |" in r][0]
+    # 1 of 2 pairs at NMI >= 0.9 and found; both one-type folders not reported as types
+    assert line.split(" | ")[2:6] == ["1/2", "1/2", "2/2", "1/1"]
