@@ -16,6 +16,7 @@ shapes of each type that has a differing part the mean per-shape AUROC of d agai
 checkpoint's rule), of PCA curvature and of the geometric contrast.
 
     python experiments/type_benchmark.py --write                  # folders only (seconds)
+    python experiments/type_benchmark.py --figure docs/figures/type_benchmark.png
     python experiments/type_benchmark.py --split choose --seeds 0 --label default
     python experiments/type_benchmark.py --split heldout --seeds 0 1 2 --csv docs/results/type_benchmark.csv
     python experiments/type_benchmark.py --folders air_four_vs_two_engines --clusters 4 --label c4
@@ -158,6 +159,40 @@ def descriptor_row(root: Path, name: str) -> dict:
             "beats_null": null["p_value"] <= 0.05, "cpu": cpu_name()}
 
 
+def figure(path: Path) -> None:
+    """One held-out shape of every type of every folder, its differing parts in red."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from distinct.data.synthetic import make_synthetic_set
+    from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
+
+    panels = []
+    for name, folder in TYPE_BENCHMARK.items():
+        shapes = make_synthetic_set(folder.spec, folder.num_types, 1500, seed=HELDOUT_SEED,
+                                    frame="unit_sphere")
+        panels += [(f"{name}\n{cls}", shapes.points[c], shapes.gt_mask[c])
+                   for c, cls in enumerate(shapes.class_names)]
+    cols = 8
+    rows = -(-len(panels) // cols)
+    fig = plt.figure(figsize=(2.2 * cols, 2.3 * rows))
+    for i, (title, points, mask) in enumerate(panels):
+        ax = fig.add_subplot(rows, cols, i + 1, projection="3d")
+        ax.scatter(*points.T, s=0.4, c=np.where(mask, "#d62728", "#7f7f7f"))
+        ax.set_title(title, fontsize=6)
+        ax.view_init(elev=25, azim=-60)
+        ax.set_box_aspect((1, 1, 1))
+        ax.set_axis_off()
+        lim = np.abs(points).max()
+        ax.set(xlim=(-lim, lim), ylim=(-lim, lim), zlim=(-lim, lim))
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=70)
+    plt.close(fig)
+
+
 def write_csv(path: Path, rows: list[dict], append: bool) -> None:
     keys = list(dict.fromkeys(k for r in rows for k in r))
     if append and path.exists():
@@ -275,12 +310,17 @@ def main() -> None:
     parser.add_argument("--table", type=Path, default=None,
                         help="one markdown row per run of a csv and stop")
     parser.add_argument("--labels", nargs="+", default=None, help="with --table: only these")
+    parser.add_argument("--figure", type=Path, default=None,
+                        help="draw one shape of every type of every folder and stop")
     parser.add_argument("--descriptors", action="store_true",
                         help="the first clusters of init_bank=descriptor against the null, "
                              "one row per folder (seconds; no training)")
     args = parser.parse_args()
     if args.summary:
         summary(args.summary)
+        return
+    if args.figure:
+        figure(args.figure)
         return
     if args.table:
         table(args.table, args.labels)
