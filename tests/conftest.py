@@ -47,6 +47,17 @@ def _chdir_root(monkeypatch):
 
 
 @pytest.fixture(scope="session")
+def tiny_checkpoint(tmp_path_factory) -> Path:
+    """``last.ckpt`` of one tiny synthetic run with the default settings (shared by the tests
+    that only need some trained model)."""
+    from distinct.train import train
+
+    out = tmp_path_factory.mktemp("tiny_run")
+    train(compose_config([*TINY, *TINY_SYNTHETIC], out))
+    return out / "checkpoints" / "last.ckpt"
+
+
+@pytest.fixture(scope="session")
 def modelnet10() -> Path:
     """The real ModelNet10 copy (``../shared/data/modelnet10``); skips the test when absent.
 

@@ -39,12 +39,13 @@ RANKS: dict[str, int] = {
     "distinct.optim": 0,
     "distinct.outputs": 0,
     "distinct.projection": 0,
-    "distinct.rendering": 0,
+    "distinct.rendering": 14,  # draws in the z-up frame of data.up_axis
     "distinct.runtime": 0,
     # 10-13: data
     "distinct.data": 10,
     "distinct.data.augment": 10,
     "distinct.data.unit_sphere": 10,
+    "distinct.data.up_axis": 10,
     "distinct.data.synthetic": 11,
     "distinct.data.synthetic.airplanes": 11,
     "distinct.data.synthetic.benchmark": 11,

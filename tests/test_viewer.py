@@ -12,7 +12,7 @@ from urllib.parse import unquote, urlsplit
 import numpy as np
 import pytest
 import trimesh
-from conftest import MODELNET, TINY, TINY_SYNTHETIC, compose_config
+from conftest import MODELNET
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
@@ -74,12 +74,8 @@ def gallery(tmp_path_factory, ckpt_path):
 
 
 @pytest.fixture(scope="module")
-def ckpt_path(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    from distinct.train import train
-
-    train(compose_config([*TINY, *TINY_SYNTHETIC], out))
-    return out / "checkpoints" / "last.ckpt"
+def ckpt_path(tiny_checkpoint):
+    return tiny_checkpoint
 
 
 def test_gallery_references_only_local_files_that_exist(gallery):

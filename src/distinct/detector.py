@@ -29,6 +29,7 @@ from distinct.checkpointing import (
 from distinct.data.readers import InputError, InputShape, check_points, read_shapes
 from distinct.data.sources import sample_mesh_surface
 from distinct.data.unit_sphere import unit_sphere_transform
+from distinct.data.up_axis import UP_AXIS_TO_Z, check_up_axis
 from distinct.distinctiveness import minmax_normalize
 from distinct.projection import project_to_vertices
 from distinct.runtime import check_bf16_speed
@@ -126,6 +127,10 @@ class Detector:
         self.net = net.to(self.device).eval()
         self.num_points = int(num_points)
         self.config = config or {}
+        # the frame of the model's training files: inputs of predict() come in it and are
+        # scored in the z-up frame the network was trained in
+        self.up_axis = check_up_axis(self.config.get("up_axis") or "z", "checkpoint up_axis")
+        self._to_z_up = UP_AXIS_TO_Z[self.up_axis].astype(np.float32)
         self.scorer = Scorer(self.net, settings, clustering, self.device, precision)
 
     @classmethod
@@ -221,7 +226,10 @@ class Detector:
         :class:`~distinct.data.readers.InputShape`.
 
         The shape is put into the unit sphere as in training (centre on the mean, farthest
-        point at 1) and scored in clouds of ``num_points`` (default: the checkpoint's).
+        point at 1), rotated from the training files' frame (the checkpoint's ``up_axis``)
+        into the z-up frame the network was trained in, and scored in clouds of
+        ``num_points`` (default: the checkpoint's); the returned points stay in the input's
+        frame.
         A mesh is sampled uniformly by area ``samplings`` times (seeds ``seed, seed + 1,
         ...``); each vertex gets the mean over passes of the average raw score of the
         ``neighbors`` nearest samples (or of those within ``radius``, in unit-sphere units). A point
@@ -285,7 +293,7 @@ class Detector:
             pts, _ = sample_mesh_surface(item.mesh, num_points, seed + k)
             centre, scale = unit_sphere_transform(pts)
             samples.append(pts)
-            clouds.append((pts - centre) / scale)
+            clouds.append(((pts - centre) / scale) @ self._to_z_up.T)
             scales.append(scale)
         out = self.predict_batch(np.stack(clouds), groups=np.zeros(samplings, int), **run)
         vertices = np.asarray(item.mesh.vertices, dtype=np.float64)
@@ -305,7 +313,7 @@ class Detector:
                        run: dict) -> Prediction:
         points = item.points
         centre, scale = unit_sphere_transform(points)
-        unit = ((points - centre) / scale).astype(np.float32)
+        unit = (((points - centre) / scale) @ self._to_z_up.T).astype(np.float32)
         rng = np.random.default_rng(seed)
         idx = np.concatenate([cover_indices(len(points), num_points, rng)
                               for _ in range(samplings)])

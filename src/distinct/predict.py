@@ -26,11 +26,12 @@ from omegaconf import DictConfig, OmegaConf
 
 from distinct.config import CONFIG_DIR, PROJECT_DIR, command_line
 from distinct.config_schema import PREDICT_SCHEMA, validate_config
-from distinct.data.readers import InputError, find_inputs, read_shapes
+from distinct.data.readers import InputError, InputShape, find_inputs, read_shapes
 from distinct.data.sources import display_name
 from distinct.detector import PRECISIONS, Detector
 from distinct.distinctiveness import D_RULES, RULES
 from distinct.export import OUTPUT_KINDS, write_gallery, write_prediction
+from distinct.rendering import Y_UP_EVIDENCE, y_up_evidence
 
 log = logging.getLogger(__name__)
 
@@ -89,6 +90,22 @@ def _check_settings(cfg: DictConfig) -> None:
                          f"{list(OUTPUT_KINDS)}")
 
 
+def warn_other_frame(item: InputShape, up_axis: str) -> bool:
+    """Warn when an input of a y-up model looks z-up (:func:`~distinct.rendering.y_up_evidence`;
+    a z-up model's y-up-looking inputs are warned about when they are drawn); returns whether
+    it warned."""
+    if up_axis != "y":
+        return False
+    evidence = y_up_evidence(item.mesh if item.mesh is not None else item.points)
+    if evidence >= -Y_UP_EVIDENCE:
+        return False
+    log.warning("%s looks z-up (y-up evidence %.2f < -%.2f) but the model was trained on y-up "
+                "files (data.up_axis=y), so it takes z for a side axis: rotate the input to "
+                "y up or use a model trained with data.up_axis=z", item.name, evidence,
+                Y_UP_EVIDENCE)
+    return True
+
+
 def resolve_checkpoint(path: str | Path) -> Path:
     """A checkpoint path as given; a relative one missing from the working directory is
     looked up in the project folder too (so the shipped ``pretrained/`` model is found when
@@ -143,10 +160,12 @@ def run_prediction(cfg: DictConfig) -> dict:
         for item in items:
             item.name = _unique(item.name, taken)
             t0 = time.perf_counter()
+            warn_other_frame(item, detector.up_axis)
             pred = detector.predict(item, **settings)
             t1 = time.perf_counter()
             written = write_prediction(pred, out_dir, kinds=list(cfg.export.outputs),
-                                       txt_value=cfg.export.txt_value, up=cfg.export.up,
+                                       txt_value=cfg.export.txt_value,
+                                       up=cfg.export.up or detector.up_axis,
                                        max_faces=int(cfg.export.max_faces),
                                        view_faces=int(cfg.export.view_faces),
                                        view_points=int(cfg.export.view_points))

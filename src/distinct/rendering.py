@@ -18,11 +18,11 @@ from matplotlib.colors import Normalize  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
+from distinct.data.up_axis import UP_AXIS_TO_Z  # noqa: E402
+
 DEFAULT_VIEWS: tuple[tuple[float, float], ...] = ((20.0, -60.0), (20.0, 60.0), (90.0, -90.0))
 CMAP = "coolwarm"
-# display axes for data whose up axis is not z (matplotlib's up): a rotation, not a mirror
-UP_AXIS_TO_Z = {"z": np.eye(3), "y": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
-                "x": np.array([[0, 1.0, 0], [0, 0, 1], [1, 0, 0]])}
+# display axes for data whose up axis is not z (matplotlib's up): data.up_axis's rotation
 UP_AXES = (*UP_AXIS_TO_Z, "auto")
 # y_up_evidence above this: the shape looks y-up. On the 150 z-up ModelNet10 meshes of
 # ../shared/data/modelnet10/meshes, 3 of 150 score above it and 84 of the same 150 turned
@@ -97,9 +97,10 @@ def resolve_up_axis(geometry, up: str = "z", name: str = "") -> str:
         return "y" if evidence > Y_UP_EVIDENCE else "z"
     if evidence > Y_UP_EVIDENCE:
         log.warning("%s looks y-up (y-up evidence %.2f > %.2f: more surface and a flat base "
-                    "facing along y than z) but export.up=z, so its views show it on its "
-                    "side; set export.up=y (or export.up=auto) if y is its up axis",
-                    name or "input", evidence, Y_UP_EVIDENCE)
+                    "facing along y than z) but is drawn z-up, so its views show it on its "
+                    "side; set export.up=y (or export.up=auto) if y is its up axis, and score "
+                    "it with a model trained with data.up_axis=y (a z-up model takes y for a "
+                    "side axis)", name or "input", evidence, Y_UP_EVIDENCE)
     return up
 
 

@@ -55,7 +55,8 @@ def checkpoint_config(cfg: DictConfig) -> dict:
     return {"backbone": part("backbone"), "attention": part("attention"),
             "pooling": part("pooling"),
             "num_points": part("data.num_points"), "data_name": part("data.name"),
-            "num_clusters": part("data.num_clusters"), "reduce": part("scoring.reduce")}
+            "num_clusters": part("data.num_clusters"), "reduce": part("scoring.reduce"),
+            "up_axis": part("data.up_axis") or "z"}
 
 
 def build_module(cfg: DictConfig) -> L.LightningModule:

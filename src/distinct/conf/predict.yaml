@@ -30,9 +30,10 @@ projection:                # sampled points -> mesh vertices
 export:
   outputs: [npz, txt, ply, png, html]  # html: <name>.html 3-D view + plotly.min.js once
   txt_value: d             # d (normalised) | raw (the authors' .txt files hold raw)
-  up: z                    # the data's up axis for the PNG and 3-D views (ModelNet: z);
-                           # z | y | x | auto (y when the shape looks y-up); with z, a
-                           # shape that looks y-up is logged as a warning
+  up: null                 # the data's up axis for the PNG and 3-D views: null = the
+                           # model's (its training data.up_axis; ModelNet: z) | z | y | x |
+                           # auto (y when the shape looks y-up); drawn z-up, a shape that
+                           # looks y-up is logged as a warning
   max_faces: 40000         # triangles drawn per PNG view (long ones split for display)
   view_faces: 6000         # triangles of a mesh's 3-D view (decimated for display)
   view_points: 6000        # points of a cloud's 3-D view (subsampled for display)

@@ -22,6 +22,7 @@ from distinct.data.unit_sphere import (  # noqa: F401 - unit_sphere_transform: r
     normalize_unit_sphere,
     unit_sphere_transform,
 )
+from distinct.data.up_axis import check_up_axis, to_z_up
 
 log = logging.getLogger(__name__)
 
@@ -119,13 +120,16 @@ def load_h5(
     path: str | Path,
     max_shapes: int | None = None,
     class_names_file: str | Path | None = None,
+    up_axis: str = "z",
 ) -> ShapeCollection:
     """Load a PointNet-style HDF5 file: ``data`` (S, P, 3), optional ``label``, ``name``.
 
     ``class_names_file`` (one name per line) defaults to ``shape_names.txt`` beside the file.
     ``max_shapes`` keeps an evenly spaced subset (files are often sorted by class, so the
-    first N shapes would be one or two classes only).
+    first N shapes would be one or two classes only). ``up_axis``: the files' up axis; the
+    points are rotated into the z-up frame (:func:`~distinct.data.up_axis.to_z_up`).
     """
+    check_up_axis(up_axis)
     path = resolve_path(path)
     if not path.is_file():
         raise FileNotFoundError(f"data.path: HDF5 file not found: {path}")
@@ -138,8 +142,8 @@ def load_h5(
                              f"({type(err).__name__}: {err})") from err
     names_file = resolve_path(class_names_file) if class_names_file else path.parent / "shape_names.txt"
     class_names = names_file.read_text().split() if names_file.is_file() else []
-    return ShapeCollection(points=points, names=names, labels=labels, class_names=class_names,
-                           sources=[str(path)] * len(points))
+    return ShapeCollection(points=to_z_up(points, up_axis), names=names, labels=labels,
+                           class_names=class_names, sources=[str(path)] * len(points))
 
 
 def _read_h5(path: Path, max_shapes: int | None
@@ -243,6 +247,7 @@ def load_mesh_folder(
     strict: bool = False,
     max_shapes: int | None = None,
     seed: int = 0,
+    up_axis: str = "z",
 ) -> ShapeCollection:
     """Sample every mesh under ``root`` (any depth) uniformly by area.
 
@@ -254,8 +259,10 @@ def load_mesh_folder(
     NaN meshes are skipped with a warning and listed in ``collection.skipped``
     (``strict=True`` raises instead). File names need not be UTF-8: ``sources`` and
     ``skipped`` hold the exact paths, ``names`` and ``class_names`` printable forms
-    (:func:`display_name`).
+    (:func:`display_name`). ``up_axis``: the files' up axis; the samples are rotated into
+    the z-up frame (:func:`~distinct.data.up_axis.to_z_up`; the cache holds them unrotated).
     """
+    check_up_axis(up_axis)
     root = resolve_path(root)
     if not root.exists():
         raise FileNotFoundError(f"data.root: folder not found: {root}")
@@ -316,8 +323,9 @@ def load_mesh_folder(
     labels = None
     if class_names:
         labels = np.array([class_names.index(c) if c else -1 for c in classes], dtype=np.int64)
-    return ShapeCollection(points=np.stack(clouds), names=names, labels=labels,
-                           class_names=class_names, sources=sources, skipped=skipped)
+    return ShapeCollection(points=to_z_up(np.stack(clouds), up_axis), names=names,
+                           labels=labels, class_names=class_names, sources=sources,
+                           skipped=skipped)
 
 
 def load_synthetic(
@@ -339,9 +347,11 @@ def load_synthetic(
                            class_names=list(s.class_names), gt_mask=np.asarray(s.gt_mask))
 
 
-def maybe_load_h5(path: str | Path | None, max_shapes: int | None = None) -> ShapeCollection | None:
+def maybe_load_h5(path: str | Path | None, max_shapes: int | None = None,
+                  up_axis: str = "z") -> ShapeCollection | None:
     """:func:`load_h5`, or ``None`` when no path is given (an optional held-out set)."""
-    return None if path in (None, "") else load_h5(path, max_shapes=max_shapes)
+    return None if path in (None, "") else load_h5(path, max_shapes=max_shapes,
+                                                    up_axis=up_axis)
 
 
 def maybe_load_mesh_folder(root: str | Path | None, **kwargs) -> ShapeCollection | None:

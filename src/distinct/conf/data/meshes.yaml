@@ -27,6 +27,8 @@ batch_size: 16
 num_workers: 0
 num_classes: 40            # only used by loss=supervised
 num_clusters: 8
+up_axis: z                 # the files' up axis (x | y | z; ShapeNet: y): points are rotated
+                           # to z up for training, and the model keeps it for predict.py
 seed: ${seed}
 train:
   _target_: distinct.data.sources.load_mesh_folder
@@ -36,6 +38,7 @@ train:
   cache_dir: ${..cache_dir}
   strict: ${..strict}
   max_shapes: ${..max_shapes}
+  up_axis: ${..up_axis}
 eval:
   _target_: distinct.data.sources.maybe_load_mesh_folder
   root: ${..eval_root}
@@ -43,6 +46,7 @@ eval:
   split: ${..eval_split}
   cache_dir: ${..cache_dir}
   strict: ${..strict}
+  up_axis: ${..up_axis}
 augmentation:
   _target_: distinct.data.augment.Augmentation
   rotation: z              # files in a shared upright frame (z up); so3 for arbitrarily

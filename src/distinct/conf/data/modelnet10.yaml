@@ -12,15 +12,19 @@ batch_size: 16
 num_workers: 0
 num_classes: 10
 num_clusters: 10
+up_axis: z                 # the files' up axis (x | y | z; ShapeNet: y): points are rotated
+                           # to z up for training, and the model keeps it for predict.py
 seed: ${seed}
 train:
   _target_: distinct.data.sources.load_h5
   path: ${..path}
   max_shapes: ${..max_shapes}
+  up_axis: ${..up_axis}
 eval:
   _target_: distinct.data.sources.maybe_load_h5
   path: ${..eval_path}
   max_shapes: ${..max_shapes}
+  up_axis: ${..up_axis}
 augmentation:
   _target_: distinct.data.augment.Augmentation
   rotation: z              # ModelNet is upright: keep the up axis
