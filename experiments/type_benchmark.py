@@ -233,7 +233,8 @@ def verdict(row: dict, thresholds: dict[str, float]) -> str:
 
 def summary(path: Path) -> None:
     """Per label and split: share of pairs at NMI >= 0.9 and reported clustered, share of
-    one-type folders reported as having no types, AUROC of d where clustered, median wall."""
+    one-type folders reported as having no types, AUROC of d where clustered, median wall
+    (the verdicts count only runs that report every thresholded figure)."""
     from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
 
     with open(path, newline="") as f:
@@ -251,11 +252,13 @@ def summary(path: Path) -> None:
         ones = [r for r in rs if r["kind"] == "one_type"]
         nmi_ok = sum(float(r["nmi"] or 0) >= 0.9 for r in pairs)
         thresholds = default_thresholds()
-        clus = [r for r in pairs if verdict(r, thresholds) == "True"]
+        judged = [r for r in pairs if not verdict(r, thresholds).startswith("-")]
+        ones = [r for r in ones if not verdict(r, thresholds).startswith("-")]
+        clus = [r for r in judged if verdict(r, thresholds) == "True"]
         none = sum(verdict(r, thresholds) != "True" for r in ones)
         aur = [float(r["auroc_d"]) for r in clus if r.get("auroc_d")]
         walls = [float(r["wall_s"]) / 60 for r in rs if r.get("wall_s")]
-        print(f"| {label} | {split} | {nmi_ok}/{len(pairs)} | {len(clus)}/{len(pairs)} | "
+        print(f"| {label} | {split} | {nmi_ok}/{len(pairs)} | {len(clus)}/{len(judged)} | "
               f"{none}/{len(ones)} | {sum(a >= 0.85 for a in aur)}/{len(aur)} | "
               f"{np.median(aur) if aur else float('nan'):.2f} | "
               f"{np.median(walls) if walls else float('nan'):.1f} |")

@@ -123,5 +123,6 @@ def test_the_benchmark_summary_judges_rows_with_the_current_thresholds(tmp_path,
         writer.writerows(rows)
     bench.summary(path)
     line = [r for r in capsys.readouterr().out.splitlines() if "| heldout |" in r][0]
-    # 1 of 2 pairs at NMI >= 0.9 and found; both one-type folders not reported as types
-    assert line.split(" | ")[2:6] == ["1/2", "1/2", "2/2", "1/1"]
+    # 1 of 2 pairs at NMI >= 0.9 and found; the one-type folder judged is not reported as
+    # types, the one without a consensus figure is not counted
+    assert line.split(" | ")[2:6] == ["1/2", "1/2", "1/1", "1/1"]
