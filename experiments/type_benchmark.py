@@ -100,6 +100,19 @@ def held_out_auroc(ckpt: Path, name: str) -> dict[str, float]:
     return row
 
 
+def purity(arrays: Path) -> float | None:
+    """Share of the training shapes in their cluster's majority type (with C larger than the
+    number of types, whether the clusters split the types further or mix them)."""
+    if not arrays.exists():
+        return None
+    data = np.load(arrays)
+    if "labels" not in data or (data["labels"] < 0).any():
+        return None
+    clusters, labels = data["clusters"], data["labels"]
+    majority = sum(np.bincount(labels[clusters == k]).max() for k in np.unique(clusters))
+    return round(float(majority) / len(labels), 3)
+
+
 def run(name: str, seed: int, root: Path, label: str, clusters: int | None,
         overrides: list[str]) -> dict:
     from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
@@ -128,6 +141,7 @@ def run(name: str, seed: int, root: Path, label: str, clusters: int | None,
         m = json.loads(metrics_path.read_text())
         row.setdefault("wall_s", m.get("wall_time_s"))
         row.update({key: m.get(key) for key in METRIC_KEYS})
+        row["purity"] = purity(run_dir / "distinctiveness.npz")
         row.update(held_out_auroc(run_dir / "checkpoints" / "last.ckpt", name))
     return row
 
@@ -276,9 +290,9 @@ def table(path: Path, labels: list[str] | None = None) -> None:
         return f"{float(r[key]):.2f}" if r.get(key) not in (None, "") else "-"
 
     thresholds = default_thresholds()
-    print("| folder | kind | split | label | C | seed | NMI | types found (failed test) | stability | "
+    print("| folder | kind | split | label | C | seed | NMI | purity | types found (failed test) | stability | "
           "consensus | view agreement | AUROC d | curvature | geometric contrast | wall (min) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     order = list(TYPE_BENCHMARK)
     for r in sorted(latest.values(), key=lambda r: (order.index(r["folder"]), r["label"],
                                                     int(r["num_clusters"]), int(r["seed"]))):
@@ -287,6 +301,7 @@ def table(path: Path, labels: list[str] | None = None) -> None:
         wall = f"{float(r['wall_s']) / 60:.1f}" if r.get("wall_s") else "-"
         print(f"| {r['folder']} | {r['kind']} | {TYPE_BENCHMARK[r['folder']].split} | "
               f"{r['label']} | {r['num_clusters']} | {r['seed']} | {num(r, 'nmi')} | "
+              f"{num(r, 'purity')} | "
               f"{verdict(r, thresholds)} | {num(r, 'cluster_stability')} | "
               f"{num(r, 'cluster_consensus')} | {num(r, 'cluster_view_agreement')} | "
               f"{num(r, 'auroc_d')} | {num(r, 'auroc_curvature')} | "
