@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import statistics
 import sys
 import time
@@ -31,15 +30,9 @@ def machine(bench: str) -> None:
     """The first line of every benchmark: what ran it."""
     import torch
 
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    from distinct.runtime import native_cpu_bf16
+    from distinct.runtime import cpu_name, native_cpu_bf16
+
+    cpu = cpu_name()
 
     preload = os.environ.get("LD_PRELOAD", "")
     emit(bench=bench, kind="machine", date=time.strftime("%Y-%m-%d"), cpu=cpu,

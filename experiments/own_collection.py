@@ -28,13 +28,14 @@ import argparse
 import csv
 import json
 import os
-import platform
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from distinct.runtime import cpu_name
 
 ROOT = Path(__file__).resolve().parents[1]
 FAMILIES = ("airplanes", "airplanes_two", "tails", "synthetic_mix")
@@ -43,13 +44,6 @@ TRAIN_SHAPES, HELDOUT_SHAPES, HELDOUT_SEED = 100, 40, 1000
 METRIC_KEYS = ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "cluster_sizes",
                "clustered", "first_clustering_nmi", "first_clustering_silhouette",
                "first_clustering_held_epochs", "d_rule", "d_seed_stability")
-
-
-def cpu_name() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor() or "unknown"
 
 
 def write_folders(root: Path, family: str) -> tuple[Path, Path]:

@@ -30,7 +30,6 @@ import argparse
 import csv
 import json
 import os
-import platform
 import subprocess
 import sys
 import time
@@ -38,19 +37,14 @@ from pathlib import Path
 
 import numpy as np
 
+from distinct.runtime import cpu_name
+
 ROOT = Path(__file__).resolve().parents[1]
 TRAIN_SHAPES, HELDOUT_SHAPES, HELDOUT_SEED = 100, 40, 1000
 METRIC_KEYS = ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "cluster_consensus",
                "cluster_view_agreement", "cluster_sizes", "clustered", "types_test",
                "types_figures", "first_clustering_nmi", "first_clustering_silhouette",
                "first_clustering_p_value", "first_clustering_held_epochs", "d_rule")
-
-
-def cpu_name() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor() or "unknown"
 
 
 def write_folders(root: Path, name: str) -> tuple[Path, Path]:
@@ -149,21 +143,25 @@ def run(name: str, seed: int, root: Path, label: str, clusters: int | None,
 def descriptor_row(root: Path, name: str) -> dict:
     """The training-free first clustering of a folder's training meshes, as ``init_bank=
     descriptor`` computes it, against the types and against the Gaussian null."""
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
     from sklearn.metrics import normalized_mutual_info_score
 
     from distinct.cluster_evidence import null_silhouette_test
-    from distinct.clustering import agglomerative
     from distinct.data.sources import load_mesh_folder
     from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
-    from distinct.descriptors import occupancy_embedding
 
+    # the descriptor and its clustering as callbacks.recluster.init_bank=descriptor builds them
+    recluster = OmegaConf.load(ROOT / "conf" / "callbacks" / "recluster.yaml").recluster
+    descriptor = instantiate(recluster.descriptor)
+    method = instantiate(recluster.descriptor_method)
     folder = TYPE_BENCHMARK[name]
     train, _ = write_folders(root, name)
     collection = load_mesh_folder(train, pool_size=2048,
                                   cache_dir=Path.home() / ".cache/distinct/meshes")
-    embedding = occupancy_embedding(collection.points, resolution=16, sigma=0.7, dims=32)
-    labels = agglomerative(embedding, 2)
-    null = null_silhouette_test(embedding, 2, agglomerative, labels=labels)
+    embedding = descriptor(collection.points, seed=0)
+    labels = method(embedding, 2, seed=0)
+    null = null_silhouette_test(embedding, 2, method, labels=labels)
     types = folder.num_types > 1
     return {"folder": name, "domain": folder.domain, "kind": folder.kind, "split": folder.split,
             "nmi": (round(normalized_mutual_info_score(collection.labels, labels), 3)
@@ -261,11 +259,11 @@ def summary(path: Path) -> None:
     print("| label | split | pairs NMI >= 0.9 | pairs clustered | one-type: no types "
           "| AUROC d >= 0.85 (clustered pairs) | median AUROC d | median wall (min) |")
     print("|---|---|---|---|---|---|---|---|")
+    thresholds = default_thresholds()
     for (label, split), rs in sorted(groups.items()):
         pairs = [r for r in rs if r["kind"] != "one_type"]
         ones = [r for r in rs if r["kind"] == "one_type"]
         nmi_ok = sum(float(r["nmi"] or 0) >= 0.9 for r in pairs)
-        thresholds = default_thresholds()
         judged = [r for r in pairs if not verdict(r, thresholds).startswith("-")]
         ones = [r for r in ones if not verdict(r, thresholds).startswith("-")]
         clus = [r for r in judged if verdict(r, thresholds) == "True"]

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from distinct.cluster_evidence import (
+    agreement,
     consensus,
     null_silhouette_test,
     types_verdict,
-    view_agreement,
 )
 from distinct.clustering import agglomerative, kmeans
 from distinct.recluster import ReclusterCallback
@@ -43,12 +43,12 @@ def test_null_test_keeps_unit_rows_on_the_sphere_and_subsamples_large_embeddings
     assert np.allclose(np.linalg.norm(seen[-1], axis=1), 1.0, atol=1e-5)
 
 
-def test_consensus_and_view_agreement_are_nmi_up_to_relabelling():
+def test_consensus_and_agreement_are_nmi_up_to_relabelling():
     a = np.repeat([0, 1], 5)
     assert consensus(a, [1 - a, a]) == pytest.approx(1.0)
-    assert view_agreement(a, 1 - a) == pytest.approx(1.0)
+    assert agreement(a, 1 - a) == pytest.approx(1.0)
     b = np.repeat([0, 1], 4)  # independent of its own alternation
-    assert view_agreement(b, np.tile([0, 1], 4)) == pytest.approx(0.0, abs=1e-12)
+    assert agreement(b, np.tile([0, 1], 4)) == pytest.approx(0.0, abs=1e-12)
     assert np.isnan(consensus(a, []))
 
 
@@ -78,7 +78,7 @@ def test_separation_reports_every_figure_and_decides_by_the_configured_threshold
     sep = rc.separation()
     assert sep["cluster_stability"] == pytest.approx(1.0)
     assert sep["cluster_consensus"] == pytest.approx(0.5)
-    expected = view_agreement(rc.assignments, rc.view_assignments)
+    expected = agreement(rc.assignments, rc.view_assignments)
     assert sep["cluster_view_agreement"] == pytest.approx(expected) and expected < 0.9
     assert (sep["clustered"], sep["types_test"]) == (False, "cluster_view_agreement")
     rc.view_assignments = rc.assignments.copy()

@@ -8,7 +8,7 @@ Three kinds of evidence are computed, each against what it would be without type
   gap statistic's reference distribution);
 - :func:`consensus`: agreement of the final clustering with those of the last epochs (a
   split of a continuum drifts from epoch to epoch, types stay);
-- :func:`view_agreement`: agreement of the clusterings of two banks computed from
+- view agreement: :func:`agreement` of the clusterings of two banks computed from
   independent point samples of every shape (a shape near an arbitrary boundary changes side
   with its sample, a shape of a type does not).
 
@@ -25,8 +25,7 @@ from sklearn.metrics import normalized_mutual_info_score
 
 from distinct.clustering import bank_silhouette
 
-__all__ = ["TypesVerdict", "consensus", "null_silhouette_test", "types_verdict",
-           "view_agreement"]
+__all__ = ["TypesVerdict", "agreement", "consensus", "null_silhouette_test", "types_verdict"]
 
 
 def null_silhouette_test(embedding: np.ndarray, num_clusters: int,
@@ -79,16 +78,17 @@ def null_silhouette_test(embedding: np.ndarray, num_clusters: int,
             "p_value": float((1 + np.sum(null >= observed)) / (len(null) + 1))}
 
 
+def agreement(labels: np.ndarray, other: np.ndarray) -> float:
+    """NMI between two clusterings of the same shapes (1: the same partition, whatever the
+    cluster ids)."""
+    return float(normalized_mutual_info_score(labels, other))
+
+
 def consensus(final: np.ndarray, history: Sequence[np.ndarray]) -> float:
-    """Mean NMI between the final clustering and each earlier one of ``history`` (NaN when
-    there is none)."""
-    scores = [normalized_mutual_info_score(final, h) for h in history]
+    """Mean :func:`agreement` of the final clustering with each earlier one of ``history``
+    (NaN when there is none)."""
+    scores = [agreement(final, h) for h in history]
     return float(np.mean(scores)) if scores else float("nan")
-
-
-def view_agreement(labels: np.ndarray, view_labels: np.ndarray) -> float:
-    """NMI between the clusterings of the bank and of a bank from other point samples."""
-    return float(normalized_mutual_info_score(labels, view_labels))
 
 
 @dataclass

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from distinct.cluster_evidence import consensus, types_verdict, view_agreement
+from distinct.cluster_evidence import agreement, consensus, types_verdict
 from distinct.clustering import bank_silhouette, cluster_sizes
 from distinct.evaluation.metrics import cluster_metrics
 
@@ -49,9 +49,9 @@ def cluster_summary(assignments: np.ndarray, num_clusters: int,
 
 
 def separation_figures(bank: np.ndarray, assignments: np.ndarray, num_clusters: int,
-               thresholds: dict[str, float], previous: np.ndarray | None = None,
-               history: Sequence[np.ndarray] = (), view_assignments: np.ndarray | None = None,
-               seed: int = 0) -> dict:
+                       thresholds: dict[str, float], previous: np.ndarray | None = None,
+                       history: Sequence[np.ndarray] = (),
+                       view_assignments: np.ndarray | None = None, seed: int = 0) -> dict:
     """Whether the clusters ``assignments`` of ``bank`` are types, without labels:
     ``cluster_sizes``, the bank's cosine ``cluster_silhouette``, ``cluster_stability`` (NMI
     with the clustering before it, ``previous``), ``cluster_consensus`` (mean NMI with the
@@ -63,10 +63,10 @@ def separation_figures(bank: np.ndarray, assignments: np.ndarray, num_clusters: 
     figures = {
         "cluster_silhouette": bank_silhouette(bank, assignments, seed=seed),
         "cluster_stability": (float("nan") if previous is None else
-                              view_agreement(previous, assignments)),
+                              agreement(previous, assignments)),
         "cluster_consensus": consensus(assignments, history),
         "cluster_view_agreement": (float("nan") if view_assignments is None else
-                                   view_agreement(assignments, view_assignments)),
+                                   agreement(assignments, view_assignments)),
     }
     verdict = types_verdict(figures, thresholds, empty_clusters=int((sizes == 0).sum()))
     return {"cluster_sizes": sizes.tolist(), **figures, "clustered": verdict.has_types,

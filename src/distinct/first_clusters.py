@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from distinct.cluster_evidence import null_silhouette_test
+from distinct.cluster_evidence import agreement, null_silhouette_test
 from distinct.cluster_quality import STABLE
 
 log = logging.getLogger(__name__)
@@ -83,7 +83,4 @@ def reproduces(method: Callable[..., np.ndarray], bank: np.ndarray, assignments:
                num_clusters: int, seed: int) -> bool:
     """Whether clustering ``bank`` with ``method`` reproduces the held clusters
     ``assignments`` (NMI >= :data:`~distinct.cluster_quality.STABLE`)."""
-    from sklearn.metrics import normalized_mutual_info_score
-
-    own = method(bank, num_clusters, seed=seed)
-    return bool(normalized_mutual_info_score(assignments, own) >= STABLE)
+    return agreement(assignments, method(bank, num_clusters, seed=seed)) >= STABLE

@@ -22,10 +22,12 @@ import ctypes
 import ctypes.util
 import functools
 import logging
+import platform
+from pathlib import Path
 
 import torch
 
-__all__ = ["check_bf16_speed", "keep_freed_memory", "native_cpu_bf16"]
+__all__ = ["check_bf16_speed", "cpu_name", "keep_freed_memory", "native_cpu_bf16"]
 
 log = logging.getLogger(__name__)
 
@@ -73,6 +75,18 @@ def keep_freed_memory(enable: bool = True) -> bool:
     if not enable and hasattr(libc, "malloc_trim"):
         libc.malloc_trim(0)
     return ok
+
+
+def cpu_name() -> str:
+    """The CPU model (``/proc/cpuinfo``'s model name, else what :mod:`platform` knows): the
+    machine every benchmark and experiment row names."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
 
 
 def native_cpu_bf16() -> bool:
