@@ -3,7 +3,7 @@
     flock /tmp/distinct-cpu.lock python benchmarks/bench_epoch.py [--quick]
         [--batches 20] [--backbone pointnet2] [--points 1024] [overrides ...]
 
-Runs the real pipeline (``conf/train.yaml`` with ``data=modelnet10``: triplet DataLoader,
+Runs the real pipeline (``conf/train.yaml`` with ``preset=modelnet10``: triplet DataLoader,
 DistinctNet, joint loss, Adam, ReclusterCallback) in Lightning for one epoch limited to
 ``--batches`` training batches (``trainer.limit_train_batches``), and times its parts:
 the re-clustering at the epoch start, every training batch (data loading included) and the
@@ -64,14 +64,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides")
     args = parser.parse_args(argv)
     overrides = [
-        "data=modelnet10", f"data.path={DATA / 'train.h5'}", "data.eval_path=null",
+        "preset=modelnet10", f"data.path={DATA / 'train.h5'}", "data.eval_path=null",
         f"backbone={args.backbone}", f"data.num_points={args.points}", "paths.output_dir=.",
         "trainer.max_epochs=1", "trainer.enable_progress_bar=false",
         "trainer.enable_model_summary=false", "+trainer.enable_checkpointing=false",
     ]
     if args.quick:
         args.batches, args.points = 2, 256
-        overrides += ["data.max_shapes=40", "data.batch_size=4", "data.num_clusters=4"]
+        overrides += ["data.max_shapes=40", "data.batch_size=4", "num_clusters=4"]
     overrides += args.overrides
     with initialize_config_dir(config_dir=str(_common.ROOT / "conf"), version_base="1.3"):
         cfg = compose("train", overrides=overrides)

@@ -23,8 +23,6 @@ variant's time over the default's (> 1: slower than the default):
   torch.bfloat16)`` (the folded eval layers then run in bf16 without casts);
 * ``unfolded`` (inference): BatchNorm applied as its own pass instead of folded into the
   Linear before it (the inference path before the folding);
-* ``chunked`` (inference, batch > 1): the batch run in chunks of 8,192 points
-  (``DistinctNet(eval_chunk_points=8192)``; off by default);
 * ``naive``: the naive PointNet++ SSG port of ``naive_reference.py`` (Conv2d layout, ops
   inside autograd, python-loop FPS, sort-based ball query) + the same CBAM, SSG configs;
   ``speedup`` = naive / default (on every variant's row: naive / that variant);
@@ -36,10 +34,7 @@ variant's time over the default's (> 1: slower than the default):
 the joint loss, backward, Adam) on ``--triplets`` triplets of clouds: the default (one
 network pass over the concatenated ``3 x triplets`` clouds) against ``separate``
 (``separate_passes=true``: one pass per cloud type, BatchNorm statistics per type, as the
-authors' code), ``erasing`` (``erasing=top_region`` on every anchor: one more
-inference-mode pass over the anchors; the config erases half of them) and ``local_views``
-(``local_views=crop``: a fourth cloud per triplet, a crop of its anchor, in the same pass),
-interleaved.
+authors' code), interleaved.
 
 Train-step rows also carry ``gflop_per_cloud`` (the step's matrix-product and convolution
 FLOPs as ``torch.utils.flop_counter`` counts them, forward + backward) and ``gflops`` (that
@@ -52,7 +47,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import functools
 import statistics
 import time
 from collections.abc import Callable
@@ -67,7 +61,6 @@ from naive_reference import NaivePointNet2SSG
 from omegaconf import OmegaConf
 
 from distinct import ops
-from distinct.erasing import LocalCrop, TopRegionErasing
 from distinct.losses import JointLoss
 from distinct.models import layers
 from distinct.models.attention import CBAMAttention
@@ -130,15 +123,6 @@ def unfolded():
         layers.FOLD_BATCHNORM_IN_EVAL = fold
 
 
-@contextlib.contextmanager
-def chunked(net: DistinctNet, points: int = 8192):
-    chunk, net.eval_chunk_points = net.eval_chunk_points, points
-    try:
-        yield
-    finally:
-        net.eval_chunk_points = chunk
-
-
 def autocast_bf16():
     return torch.autocast("cpu", dtype=torch.bfloat16)
 
@@ -160,14 +144,9 @@ def train_step(net: torch.nn.Module, x: torch.Tensor, context=contextlib.nullcon
 
 
 def triplet_step(net: DistinctNet, batch: dict[str, torch.Tensor], separate: bool,
-                 num_clusters: int = 10, erasing: float = 0.0,
-                 local_views: bool = False) -> Callable[[], None]:
-    """``DistinctModule.training_step`` + backward + Adam on a triplet batch; ``erasing``:
-    the share of points of ``erasing=top_region`` (every anchor erased); ``local_views``:
-    ``local_views=crop`` (a crop of every anchor as a fourth cloud)."""
-    module = DistinctModule(net, JointLoss(), torch.optim.Adam, separate_passes=separate,
-                            erasing=TopRegionErasing(1.0, erasing) if erasing else None,
-                            local_views=LocalCrop(1.0, 0.4) if local_views else None)
+                 num_clusters: int = 10) -> Callable[[], None]:
+    """``DistinctModule.training_step`` + backward + Adam on a triplet batch."""
+    module = DistinctModule(net, JointLoss(), torch.optim.Adam, separate_passes=separate)
     module.log = lambda *args, **kwargs: None  # no trainer attached
     gen = torch.Generator().manual_seed(0)
     centroids = torch.randn(num_clusters, net.feature_dim, generator=gen)
@@ -335,9 +314,7 @@ def main(argv: list[str] | None = None) -> None:
         if not args.no_train:
             batch = triplet_batch(args.triplets, args.points[0])
             fns = {"default": triplet_step(net, batch, separate=False),
-                   "separate": triplet_step(net, batch, separate=True),
-                   "erasing": triplet_step(net, batch, separate=False, erasing=0.6),
-                   "local_views": triplet_step(net, batch, separate=False, local_views=True)}
+                   "separate": triplet_step(net, batch, separate=True)}
             sec = interleaved(fns, args.repeats)
             emit_rows("triplet_step", name, args.points[0], 3 * args.triplets,
                       {k: v / (3 * args.triplets) * 1e3 for k, v in sec.items()},
@@ -346,8 +323,6 @@ def main(argv: list[str] | None = None) -> None:
             x = unit_clouds(batch, args.infer_points, seed=1)
             fns = {"default": inference(net, x)}
             fns["unfolded"] = inference(net, x, unfolded)
-            if batch > 1:
-                fns["chunked"] = inference(net, x, functools.partial(chunked, net))
             if args.bf16:
                 fns["bf16"] = inference(net, x, bf16=True)
             if naive is not None:

@@ -31,6 +31,7 @@ from distinct.detector import Detector  # noqa: E402
 from distinct.evaluation.baselines import surface_variation  # noqa: E402
 from distinct.evaluation.metrics import per_shape_auroc  # noqa: E402
 from distinct.rendering import crop_white, figure_to_array, render_point_views  # noqa: E402
+from distinct.scoring import normalize_d  # noqa: E402
 
 
 def main() -> None:
@@ -78,7 +79,7 @@ def main() -> None:
     for r, shape in enumerate(pick):
         for c, (name, values) in enumerate(maps.items()):
             v = values[r]
-            v = (v - v.min()) / max(np.ptp(v), 1e-12)
+            v = normalize_d(np.asarray(v, np.float64))
             fig_r = render_point_views(pts[r], v, views=((25.0, -55.0),), point_size=4.0)
             for extra in fig_r.axes[1:]:  # one colour scale for the whole figure: no colorbars
                 extra.remove()

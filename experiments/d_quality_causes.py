@@ -71,8 +71,9 @@ def batch_statistics(det: Detector):
 
 def feature_smoothed(det: Detector, k: int, reduce: str = "max"):
     """Average the refined features over each point's k nearest neighbours, then reduce."""
-    from distinct.distinctiveness import minmax_normalize, raw_distinctiveness
+    from distinct.distinctiveness import raw_distinctiveness
     from distinct.ops import knn
+    from distinct.scoring import normalize_d
 
     def score(points, seed):
         out = det.predict_batch(points, seed=seed, rule="network", passes=1, smooth_k=1,
@@ -82,7 +83,7 @@ def feature_smoothed(det: Detector, k: int, reduce: str = "max"):
         refined = torch.from_numpy(out["refined"])
         gathered = refined[torch.arange(len(points))[:, None, None], idx].mean(2)
         cent = None if det.centroids is None else torch.as_tensor(det.centroids)
-        return minmax_normalize(raw_distinctiveness(gathered, reduce, cent)).numpy()
+        return normalize_d(raw_distinctiveness(gathered, reduce, cent)).numpy()
     return score
 
 

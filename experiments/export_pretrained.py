@@ -17,6 +17,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from distinct.checkpoint_keys import CHECKPOINT_KEY
 from distinct.checkpointing import export_inference_checkpoint, read_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -46,10 +47,11 @@ def main() -> None:
     metrics = json.loads((run / "metrics.json").read_text()) if finished \
         else {"epochs": read_checkpoint(ckpt).get("epoch", -1) + 1}
     extra = {str(p): json.loads(Path(p).read_text()) for p in args.extra_metrics}
+    network = read_checkpoint(ckpt)[CHECKPOINT_KEY]["config"]  # what the file rebuilds
     command = args.command or "python train.py " + " ".join(overrides)
     card = {"name": args.name, "command": command, "data": cfg.data.name,
             "data_path": str(cfg.data.get("path", "")), "max_shapes": cfg.data.get("max_shapes"),
-            "num_points": cfg.data.num_points, "num_clusters": cfg.data.num_clusters,
+            "num_points": network["num_points"], "num_clusters": network["num_clusters"],
             "backbone": cfg.backbone._target_, "attention": cfg.attention._target_,
             "loss": cfg.loss._target_, "epochs": metrics.get("epochs"),
             "metrics": {k: metrics[k] for k in SHOWN if k in metrics}, "evaluations": extra,

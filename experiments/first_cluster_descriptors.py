@@ -1,7 +1,7 @@
 """Which training-free descriptor gives a folder its types before any training?
 
 Reads the ``<family>/train`` folders that ``experiments/own_collection.py`` writes, puts every
-shape in the unit sphere (as ``data=meshes`` does) and clusters it with each descriptor:
+shape in the unit sphere (as ``preset=meshes`` does) and clusters it with each descriptor:
 occupancy grids (resolution, blur, PCA width; :mod:`distinct.descriptors`) with Ward, and
 pairwise point-set distances (Chamfer, 95th-percentile and Hausdorff, on 512 points) with
 average linkage. Prints NMI against the folder names and the silhouette of the clusters in

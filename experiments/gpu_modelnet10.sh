@@ -60,7 +60,7 @@ export PYTHONPATH=$PWD/src:${PYTHONPATH:-} PYTHONUNBUFFERED=1
 WORK=${WORK:-/tmp/gpu_modelnet10}  # run folders outside $OUT: only the chosen files come back
 RUN=$WORK/run
 python -c "import torch; print('device:', torch.cuda.get_device_name() if torch.cuda.is_available() else 'cpu')"
-python train.py data=modelnet10 data.num_points=2048 data.batch_size=50 \
+python train.py preset=modelnet10 data.num_points=2048 data.batch_size=50 \
   data.max_shapes=$MAX_SHAPES trainer=$TRAINER +trainer.max_time=00:00:$(printf %02d "$MINUTES"):00 \
   trainer.max_epochs=200 trainer.enable_progress_bar=false callbacks.render.every_n_epochs=0 \
   callbacks.render.num_shapes=0 \

@@ -26,9 +26,10 @@ from sklearn.metrics import normalized_mutual_info_score
 
 from distinct.data.sources import load_synthetic
 from distinct.data.triplets import FixedSampleDataset
-from distinct.distinctiveness import geometric_contrast, minmax_normalize, smooth_scores
+from distinct.distinctiveness import geometric_contrast, smooth_scores
 from distinct.evaluation.baselines import population_rarity
 from distinct.evaluation.metrics import gt_auroc
+from distinct.scoring import normalize_d
 
 
 def chamfer_to(clouds: np.ndarray, others: np.ndarray) -> np.ndarray:
@@ -54,7 +55,7 @@ def run(pair: str, seed: int, num_shapes: int = 64, num_eval: int = 32,
     to_train = chamfer_to(points, sub)
     held_clusters = np.argmin([to_train[:, clusters == c].mean(axis=1) for c in (0, 1)], axis=0)
     raw = geometric_contrast(points, held_clusters, train.points, clusters)
-    contrast = minmax_normalize(smooth_scores(points, raw, 16))
+    contrast = normalize_d(smooth_scores(points, raw, 16))
     return {"pair": pair, "seed": seed,
             "nmi": round(float(normalized_mutual_info_score(train.labels, clusters)), 3),
             "gt_auroc_geometric_contrast": round(gt_auroc(contrast, masks), 3),

@@ -1,18 +1,18 @@
-"""Does a default ``data=meshes`` run find the types of a user's folder?
+"""Does a default ``preset=meshes`` run find the types of a user's folder?
 
 Writes folders of procedural meshes with :func:`distinct.data.synthetic.write_mesh_folder`
 (``<root>/<family>/train``: 100 meshes, generator seed 0; ``heldout``: 40, seed 1000; files
 only, no part labels, un-normalised coordinates), trains on each folder exactly as a user
 would::
 
-    python train.py data=meshes data.root=<folder> data.num_clusters=<types> seed=<s>
+    python train.py preset=meshes data.root=<folder> num_clusters=<types> seed=<s>
 
 (plus ``--overrides``), then reads the run's ``metrics.json`` (bank NMI, silhouette,
 cluster sizes) and scores the held-out planes with the run's ``last.ckpt``: the mean
 per-shape AUROC of d against the parts that differ between the types, for the
 checkpoint's default rule, the network rule and PCA curvature (training-free baseline).
 The held-out points and masks come from :func:`make_synthetic_set` with the held-out
-folder's seed in the unit-sphere frame (the frame ``data=meshes`` puts every file in).
+folder's seed in the unit-sphere frame (the frame ``preset=meshes`` puts every file in).
 
     python experiments/own_collection.py                                  # 4 folders x seeds 0-2
     python experiments/own_collection.py --families tails --seeds 0 --label so3 \\
@@ -86,8 +86,8 @@ def run(family: str, seed: int, root: Path, runs: Path, label: str,
     train, heldout = write_folders(root, family)
     num_types = len([p for p in train.iterdir() if p.is_dir()])
     run_dir = runs / f"{label}_{family}_s{seed}"
-    cmd = [sys.executable, str(ROOT / "train.py"), "data=meshes", f"data.root={train}",
-           f"data.eval_root={heldout}", f"data.num_clusters={num_types}", f"seed={seed}",
+    cmd = [sys.executable, str(ROOT / "train.py"), "preset=meshes", f"data.root={train}",
+           f"data.eval_root={heldout}", f"num_clusters={num_types}", f"seed={seed}",
            f"hydra.run.dir={run_dir}", "trainer.enable_progress_bar=false", *overrides]
     t0 = time.perf_counter()
     with open(runs / f"{label}_{family}_s{seed}.log", "w") as log:

@@ -28,7 +28,7 @@ PY = "python"  # the environment the project is installed in
 # ModelNet10 budget shared by the full pipeline and every ablation / backbone row.
 # scoring.rule=network: the published ModelNet10 tables score the network's read-out (the
 # session-6 default, the geometric contrast, would be stored in the checkpoints otherwise)
-MN10 = ("data=modelnet10 data.max_shapes=1000 data.num_clusters=10 trainer.max_epochs=7 "
+MN10 = ("preset=modelnet10 data.max_shapes=1000 trainer.max_epochs=7 "
         "trainer.enable_progress_bar=false callbacks.render.every_n_epochs=0 scoring.rule=network")
 # the setting the synthetic-airplane tables of docs/RESULTS.md (experiments 3, 4, 6) were
 # measured in, before session 6 (unit-sphere frame, 30 epochs, the network's d); the current
@@ -115,7 +115,7 @@ def steps() -> list[Step]:
               "--out docs/figures/airplanes_two.png"],
              "docs/figures/airplanes_two.png"),
         Step("effect_of_c", "effect of C (item 4) on the default airplanes",
-             [(f"{train} data.num_clusters={c} trainer.enable_progress_bar=false "
+             [(f"{train} num_clusters={c} trainer.enable_progress_bar=false "
                f"callbacks.render.every_n_epochs=0 {SESSION5_SYNTHETIC} "
                f"hydra.run.dir=outputs/effect_of_c/c{c}",
                f"outputs/effect_of_c/c{c}/metrics.json") for c in EFFECT_OF_C]

@@ -1,4 +1,4 @@
-"""The type benchmark: does ``data=meshes`` find the types of folders it was not tuned on, and
+"""The type benchmark: does ``preset=meshes`` find the types of folders it was not tuned on, and
 say "no types" on folders of one type?
 
 Writes the folders of :data:`distinct.data.synthetic.benchmark.TYPE_BENCHMARK` (22 pairs from
@@ -8,7 +8,7 @@ mean) with :func:`~distinct.data.synthetic.write_mesh_folder` as ``<root>/folder
 (100 meshes, 50 per type, generator seed 0) and ``heldout`` (40 meshes, seed 1000), trains on
 each as a user would::
 
-    python train.py data=meshes data.root=<train> data.num_clusters=2 seed=<s>
+    python train.py preset=meshes data.root=<train> num_clusters=2 seed=<s>
 
 and writes one csv row per (folder, seed): the run's clustering (bank NMI against the types,
 ``clustered``, the test that decided and its figures, the first clusters), and on the held-out
@@ -122,8 +122,8 @@ def run(name: str, seed: int, root: Path, label: str, clusters: int | None,
            "seed": seed}
     metrics_path = run_dir / "metrics.json"
     if not metrics_path.exists():  # resumable: a finished run is only scored again
-        cmd = [sys.executable, str(ROOT / "train.py"), "data=meshes", f"data.root={train}",
-               f"data.eval_root={heldout}", f"data.num_clusters={num_clusters}",
+        cmd = [sys.executable, str(ROOT / "train.py"), "preset=meshes", f"data.root={train}",
+               f"data.eval_root={heldout}", f"num_clusters={num_clusters}",
                f"seed={seed}", f"hydra.run.dir={run_dir}", "trainer.enable_progress_bar=false",
                *overrides]
         t0 = time.perf_counter()
@@ -318,7 +318,7 @@ def main() -> None:
                         default=Path.home() / ".cache/distinct-runs/type_benchmark")
     parser.add_argument("--label", default="default")
     parser.add_argument("--clusters", type=int, default=None,
-                        help="data.num_clusters (default: the folder's types, at least 2)")
+                        help="num_clusters (default: the folder's types, at least 2)")
     parser.add_argument("--overrides", nargs="*", default=[])
     parser.add_argument("--csv", type=Path, default=None)
     parser.add_argument("--write", action="store_true", help="write the folders and stop")

@@ -2,9 +2,10 @@ import numpy as np
 import pytest
 import torch
 
-from distinct.distinctiveness import minmax_normalize, predict_distinctiveness, raw_distinctiveness
+from distinct.distinctiveness import predict_distinctiveness, raw_distinctiveness
 from distinct.models.attention import CBAMAttention, NoAttention
 from distinct.models.network import DistinctNet
+from distinct.scoring import normalize_d as minmax_normalize
 
 
 class TinyBackbone(torch.nn.Module):
@@ -83,8 +84,8 @@ def test_predict_distinctiveness_ranges_and_restores_mode():
     res = predict_distinctiveness(net, np.random.default_rng(0).normal(size=(5, 40, 3)),
                                   batch_size=2)
     assert net.training
-    assert res["d"].shape == (5, 40) and res["g"].shape == (5, 8)
-    assert np.allclose(res["d"].min(1), 0) and np.allclose(res["d"].max(1), 1)
+    assert res["raw"].shape == (5, 40) and res["g"].shape == (5, 8)
+    assert "d" not in res  # d is the Scorer's (distinct.scoring.normalize_d)
     assert res["spatial_weights"].shape == (5, 40)
 
 

@@ -737,36 +737,6 @@ def test_eval_batchnorm_folding_equals_plain_layers(name, monkeypatch):
     assert low.dtype == torch.bfloat16 and rel < 0.05
 
 
-def test_distinct_net_eval_chunks_match_one_batch():
-    """Eval batches run in chunks of eval_chunk_points // N clouds: same outputs as one pass,
-    training and autograd-recording passes are never chunked."""
-    from distinct.models.attention import CBAMAttention
-    from distinct.models.network import DistinctNet
-
-    torch.manual_seed(0)
-    backbone = _from_yaml("pointnet2_local")
-    net = DistinctNet(backbone, CBAMAttention(backbone.out_channels), eval_chunk_points=2 * N)
-    whole = DistinctNet(backbone, net.attention, eval_chunk_points=0)
-    x = _cloud(5, n=N)
-    net.train()
-    net(x)
-    net.eval()
-    calls = []
-    hook = backbone.register_forward_hook(lambda mod, inp, out: calls.append(inp[0].shape[0]))
-    with torch.no_grad():
-        chunked, ref = net(x), whole(x)
-    assert calls == [2, 2, 1, 5]
-    assert chunked.keys() == ref.keys()
-    for key in ref:
-        torch.testing.assert_close(chunked[key], ref[key], atol=1e-6, rtol=1e-5)
-    calls.clear()
-    net(x)  # autograd records: one pass
-    assert calls == [5]
-    hook.remove()
-    with pytest.raises(ValueError, match="eval_chunk_points"):
-        DistinctNet(backbone, net.attention, eval_chunk_points=-1)
-
-
 @pytest.mark.parametrize("name", ["pointnet2", "pointnet2_msg"])
 def test_fused_pooled_layers_under_bf16_autocast_match_unfused(name, monkeypatch):
     """Under CPU bf16 autocast the fused pooled layers run their GEMMs in bf16 and keep

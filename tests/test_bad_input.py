@@ -65,8 +65,8 @@ def unreadable(monkeypatch):
 
 
 def mesh_cfg(root, run_dir, *extra):
-    return compose_config([*TINY, "data=meshes", f"data.root={root}", "data.cache_dir=null",
-                           "data.pool_size=256", "data.num_clusters=2", *extra], run_dir)
+    return compose_config([*TINY, "preset=meshes", f"data.root={root}", "data.cache_dir=null",
+                           "data.pool_size=256", "num_clusters=2", *extra], run_dir)
 
 
 def test_broken_files_are_skipped_listed_and_the_rest_trains(mesh_folder, tmp_path, unreadable):
@@ -98,7 +98,7 @@ def test_strict_turns_a_skip_into_an_error_before_training(mesh_folder, tmp_path
 
 def test_missing_path_is_one_clear_error_from_the_cli(tmp_path):
     missing = tmp_path / "no-such-folder"
-    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), "data=meshes",
+    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), "preset=meshes",
                            f"data.root={missing}", "hydra.run.dir=outputs/run"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert proc.returncode != 0

@@ -60,7 +60,7 @@ def test_benchmark_quick_prints_json_rows(script):
                 assert r["naive_glibc_ms_per_cloud"] / r["ms_per_cloud"] == \
                     pytest.approx(r["speedup_glibc"], rel=1e-2)  # rounded JSON
         triplets = {(r["backbone"], r["variant"]) for r in rows if r["bench"] == "triplet_step"}
-        assert {v for _, v in triplets} == {"default", "separate", "erasing", "local_views"}
+        assert {v for _, v in triplets} == {"default", "separate"}
     if script == "bench_ops.py":
         fps = [r for r in rows if r["bench"] == "fps" and r.get("start") == "first"]
         assert all(r["covering_ratio"] == pytest.approx(1.0) for r in fps)  # exact FPS

@@ -92,18 +92,28 @@ def test_network_initialised_bank(tmp_path):
     assert np.allclose(rec.seen[0]["bank"], expected, atol=1e-4)
 
 
-def test_descriptor_first_clustering_is_held_then_the_bank_takes_over(tmp_path):
-    """init_bank=descriptor: the first clusters are the descriptor's (here the two airplane
-    types, which its occupancy grids separate), trained for hold_epochs with orthonormal
-    centroids; then the bank of g is clustered as usual."""
+def trust_every_first_clustering(monkeypatch):
+    import distinct.first_clusters as first_clusters
+
+    monkeypatch.setattr(first_clusters, "NULL_P_VALUE", 1.0)
+    return {"trusted_silhouette": -1.0}
+
+
+def test_descriptor_first_clustering_is_held_then_the_bank_takes_over(tmp_path, monkeypatch):
+    """init_bank=descriptor with trusted first clusters: they are the descriptor's (here the
+    two airplane types, which its occupancy grids separate), trained with orthonormal
+    centroids until the bank reproduces them; then the bank of g is clustered as usual."""
     descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
-    trainer, module, dm, rc, rec = make(tmp_path, epochs=3, init_bank="descriptor",
+    trainer, module, dm, rc, rec = make(tmp_path, epochs=4, init_bank="descriptor",
                                         num_clusters=2, descriptor=descriptor,
-                                        descriptor_method=agglomerative, hold_epochs=2)
+                                        descriptor_method=agglomerative,
+                                        **trust_every_first_clustering(monkeypatch))
     asked = []
-    rc.network_agrees = lambda trainer: asked.append(trainer.current_epoch) or False
+    rc.network_agrees = lambda trainer: asked.append(trainer.current_epoch) or \
+        trainer.current_epoch == 2
     trainer.fit(module, datamodule=dm)
-    assert asked == [1]  # asked at every held epoch after the first
+    assert asked == [1, 2]  # asked at every held epoch after the first
+    assert rc.hold_epochs == 2
     labels = dm.train_collection.labels
     first = [s for s in rec.seen if s["epoch"] == 0][0]
     held = [s for s in rec.seen if s["epoch"] == 1][0]
@@ -121,7 +131,7 @@ def test_descriptor_first_clustering_is_held_then_the_bank_takes_over(tmp_path):
 
 
 def test_descriptor_without_hold_starts_from_the_random_bank(tmp_path):
-    """hold_epochs=0: the descriptor's clustering is only reported; the first epoch trains on
+    """Untrusted first clusters are only reported; the first epoch trains on
     the clusters of the random bank, exactly as init_bank=random (the descriptor's
     embedding, of another width, must never be clustered as if it were g)."""
     descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
@@ -129,8 +139,7 @@ def test_descriptor_without_hold_starts_from_the_random_bank(tmp_path):
     for init_bank in ("descriptor", "random"):
         torch.manual_seed(0)
         trainer, module, dm, rc, rec = make(tmp_path / init_bank, epochs=1, init_bank=init_bank,
-                                            num_clusters=2, descriptor=descriptor,
-                                            hold_epochs=0)
+                                            num_clusters=2, descriptor=descriptor)
         trainer.fit(module, datamodule=dm)
         runs[init_bank] = (rec.seen[0], rc)
     first, rc = runs["descriptor"]
@@ -141,10 +150,11 @@ def test_descriptor_without_hold_starts_from_the_random_bank(tmp_path):
     assert "first_clustering_nmi" in rc.first_clustering  # still reported
 
 
-def test_hold_ends_once_the_bank_reproduces_the_first_clusters(tmp_path):
+def test_hold_ends_once_the_bank_reproduces_the_first_clusters(tmp_path, monkeypatch):
     descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
     trainer, module, dm, rc, rec = make(tmp_path, epochs=2, init_bank="descriptor",
-                                        num_clusters=2, descriptor=descriptor, hold_epochs=5)
+                                        num_clusters=2, descriptor=descriptor,
+                                        **trust_every_first_clustering(monkeypatch))
     rc.network_agrees = lambda trainer: True
     trainer.fit(module, datamodule=dm)
     assert rc.hold_epochs == 1
@@ -158,9 +168,9 @@ def test_hold_ends_once_the_bank_reproduces_the_first_clusters(tmp_path):
 def test_well_separated_first_clusters_are_held_until_the_bank_reproduces_them(
         tmp_path, monkeypatch, silhouette, p_value, trusted):
     """First clusters whose descriptor silhouette reaches trusted_silhouette and beats the
-    Gaussian null (p <= NULL_P_VALUE) are held past hold_epochs (up to trusted_hold_epochs)
-    and, still held at the end, are what the run reports; otherwise the bank takes over
-    after hold_epochs as before."""
+    Gaussian null (p <= NULL_P_VALUE) are held until the bank reproduces them (at most the
+    run) and, still held at the end, are what the run reports; otherwise the run starts from
+    the random bank's clusters."""
     from sklearn.metrics import silhouette_score
 
     import distinct.first_clusters as first_clusters
@@ -169,8 +179,7 @@ def test_well_separated_first_clusters_are_held_until_the_bank_reproduces_them(
     descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
     trainer, module, dm, rc, rec = make(
         tmp_path, epochs=3, init_bank="descriptor", num_clusters=2, descriptor=descriptor,
-        descriptor_method=agglomerative, hold_epochs=1,
-        trusted_silhouette=silhouette, trusted_hold_epochs=5)
+        descriptor_method=agglomerative, trusted_silhouette=silhouette)
     rc.network_agrees = lambda trainer: False
     trainer.fit(module, datamodule=dm)
     embedding = descriptor(dm.train_collection.points, seed=0)
@@ -178,7 +187,7 @@ def test_well_separated_first_clusters_are_held_until_the_bank_reproduces_them(
     assert rc.first_clustering["first_clustering_silhouette"] == pytest.approx(
         silhouette_score(embedding, first_assign))
     assert 0.0 < rc.first_clustering["first_clustering_p_value"] <= 1.0
-    assert rc.hold_epochs == (5 if trusted else 1)
+    assert rc.hold_epochs == (3 if trusted else 0)
     seen = {s["epoch"]: s["callback_assign"] for s in rec.seen}
     if trusted:
         assert all(np.array_equal(a, first_assign) for a in seen.values())

@@ -83,10 +83,10 @@ def test_unknown_key_is_hydras_error(tmp_path):
 
 
 def test_a_group_set_to_null_means_its_none_option_or_no_entry(tmp_path):
-    proc = run(["erasing=null", "local_views=null", "--cfg", "job"], tmp_path)
+    proc = run(["attention=null", "bn_schedule=null", "--cfg", "job"], tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert "erasing: null" in proc.stdout
-    assert "local_views" not in proc.stdout
+    assert "NoAttention" in proc.stdout
+    assert "bn_schedule" not in proc.stdout
     proc = run(["backbone=null"], tmp_path)
     assert proc.returncode == 1
     assert proc.stderr.strip().splitlines() == [

@@ -24,9 +24,11 @@ DATA_OVERRIDES = {
     "tails": TINY_SYNTHETIC,
     "synthetic_mix": TINY_SYNTHETIC,
     # the tiny fixtures of tests/data (tests/data/make_fixtures.py): no real data needed
-    "modelnet10": [f"paths.data_dir={FIXTURES}", "data.max_shapes=10", "data.num_clusters=3"],
-    "h5": [f"data.path={FIXTURES}/modelnet10/test.h5", "data.num_clusters=4"],
-    "meshes": [f"data.root={FIXTURES}/meshes", "data.pool_size=256", "data.num_clusters=3"],
+    "modelnet10": [f"paths.data_dir={FIXTURES}", "data.max_shapes=10", "num_clusters=3"],
+    "h5": [f"data.path={FIXTURES}/modelnet10/test.h5", "num_clusters=4"],
+    "meshes": [f"data.root={FIXTURES}/meshes", "data.pool_size=256", "num_clusters=3"],
+    "shapenet_airplanes": [f"data.path={FIXTURES}/modelnet10/train.h5",
+                           f"data.eval_path={FIXTURES}/modelnet10/test.h5"],
 }
 
 
@@ -82,8 +84,6 @@ def test_data_options_train(tmp_path, name, monkeypatch):
     *[("cluster", c) for c in options("cluster")],
     *[("logger", lg) for lg in options("logger")],
     *[("scoring", s) for s in options("scoring")],
-    *[("erasing", e) for e in options("erasing")],
-    *[("local_views", v) for v in options("local_views")],
     ("bn_schedule", "code"),
     ("trainer", "cpu"),
     ("trainer", "cpu_bf16"),
@@ -91,6 +91,32 @@ def test_data_options_train(tmp_path, name, monkeypatch):
 ])
 def test_group_options_train(tmp_path, group, name):
     run_one_step(tmp_path, [f"{group}={name}", *TINY_SYNTHETIC])
+
+
+PRESET_OVERRIDES = {
+    "meshes": DATA_OVERRIDES["meshes"],
+    "modelnet10": DATA_OVERRIDES["modelnet10"],
+    "h5": DATA_OVERRIDES["h5"],
+    "synthetic_mix": TINY_SYNTHETIC,
+    "shapenet_airplanes": DATA_OVERRIDES["shapenet_airplanes"],
+}
+
+
+def test_every_preset_is_covered():
+    assert sorted(PRESET_OVERRIDES) == options("preset")
+
+
+@pytest.mark.parametrize("name", sorted(PRESET_OVERRIDES))
+def test_presets_train(tmp_path, name, monkeypatch):
+    """A preset is data plus the settings measured for it; a data config alone is data only."""
+    monkeypatch.setenv("HOME", str(tmp_path))
+    preset = compose_config([f"preset={name}", *PRESET_OVERRIDES[name]], tmp_path)
+    data_only = [o for o in PRESET_OVERRIDES[name] if not o.startswith("num_clusters=")]
+    plain = compose_config([f"data={name}", *data_only], tmp_path / "plain")
+    assert plain.num_clusters == 2 and plain.trainer.max_epochs == 50
+    assert plain.backbone._target_.endswith("PointCNNBackbone")
+    assert preset.data == plain.data  # the preset chooses the data config and changes none of it
+    run_one_step(tmp_path, [f"preset={name}", *PRESET_OVERRIDES[name]])
 
 
 @pytest.mark.parametrize("name", options("experiment"))
@@ -117,21 +143,15 @@ def test_experiment_contents(tmp_path):
 def test_real_data_defaults(tmp_path):
     """A user's folder scores with the channel mean (the read-out measured best on folders
     with known differing parts); ModelNet10 keeps the cluster contrast (docs/RESULTS.md)."""
-    meshes = compose_config(["data=meshes", "data.root=/nowhere"], tmp_path)
+    meshes = compose_config(["preset=meshes", "data.root=/nowhere"], tmp_path)
     assert (meshes.scoring.rule, meshes.scoring.reduce) == ("network", "mean")
     assert (meshes.scoring.passes, meshes.scoring.smooth_k) == (8, 64)
     assert meshes.backbone._target_.endswith("PointNet2SSGBackbone") and not meshes.backbone.global_mlp
     assert meshes.callbacks.recluster.init_bank == "random"  # grids split by proportions
     assert list(meshes.callbacks.recluster.clustered_thresholds) == [
         "cluster_silhouette", "cluster_stability", "cluster_consensus"]
-    assert meshes.erasing is None  # erasing cost a one-part pair its clusters
-    late = compose_config(["data=meshes", "data.root=/nowhere", "erasing=top_region_late"],
-                          tmp_path).erasing
-    assert late._target_.endswith("TopRegionErasing")
-    assert (late.fraction, late.start_epoch, late.require_evidence) == (0.6, 14, False)
-    modelnet = compose_config(["data=modelnet10"], tmp_path)
+    modelnet = compose_config(["preset=modelnet10"], tmp_path)
     assert (modelnet.scoring.reduce, modelnet.scoring.temperature) == ("contrast", 0.07)
-    assert modelnet.erasing is None
 
 
 @pytest.mark.parametrize("name", ["gpu", "ddp"])
@@ -152,7 +172,7 @@ def test_hparams_search_composes(tmp_path):
 def test_user_keys_reach_their_objects(tmp_path):
     cfg = compose_config(["seed=5", "data.num_points=256", "loss.alpha=0.5", "loss.tau=0.1",
                           "loss.margin=1.5", "optim.lr=0.002", "optim.weight_decay=1e-4",
-                          "data.num_clusters=3", "trainer.max_epochs=7"], tmp_path)
+                          "num_clusters=3", "trainer.max_epochs=7"], tmp_path)
     loss = instantiate(cfg.loss)
     assert (loss.alpha, loss.tau, loss.margin) == (0.5, 0.1, 1.5)
     assert instantiate(cfg.callbacks.recluster).num_clusters == 3
@@ -162,12 +182,12 @@ def test_user_keys_reach_their_objects(tmp_path):
 
 
 def test_bad_num_clusters_fails_before_training(tmp_path):
-    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "data.num_clusters=50"], tmp_path)
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "num_clusters=50"], tmp_path)
     with pytest.raises(ValueError, match="num_clusters=50 is larger than the number of"):
         train(cfg)
     assert not (tmp_path / "checkpoints").exists()
-    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "data.num_clusters=1"], tmp_path)
-    with pytest.raises(ValueError, match="data.num_clusters=1: must be null or an integer >= 2"):
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "num_clusters=1"], tmp_path)
+    with pytest.raises(ValueError, match="num_clusters=1: must be null or an integer >= 2"):
         train(cfg)
 
 

@@ -121,22 +121,3 @@ def test_load_h5_errors_name_the_file(tmp_path):
         load_h5(bad)
 
 
-def test_cutout_mask_drops_one_ball_and_is_off_by_default():
-    rng = np.random.default_rng(0)
-    pool = rng.uniform(-1, 1, (2048, 3))
-    aug = Augmentation(rotation="z", cutout_prob=1.0, cutout_radius=0.3)
-    keep = aug.cutout_mask(pool, 1024, np.random.default_rng(1))
-    dropped = pool[~keep]
-    assert 0 < len(dropped) < 2048 - 1024
-    # every dropped point lies within the radius of one pool point (the centre), none kept does
-    centre = next(p for p in dropped
-                  if (((dropped - p) ** 2).sum(-1) <= 0.3 ** 2 + 1e-12).all()
-                  and (((pool[keep] - p) ** 2).sum(-1) > 0.3 ** 2).all())
-    assert centre is not None
-    assert aug.cutout_mask(pool, 2048, np.random.default_rng(1)) is None  # too few would remain
-    off = Augmentation(rotation="z")
-    r1, r2 = np.random.default_rng(5), np.random.default_rng(5)
-    assert off.cutout_mask(pool, 1024, r1) is None
-    assert r1.random() == r2.random()  # off: no random draw, the default stream is unchanged
-    with pytest.raises(ValueError, match="cutout_prob"):
-        Augmentation(cutout_prob=1.5)

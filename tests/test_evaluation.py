@@ -267,7 +267,8 @@ def test_gt_auroc_of_the_mask_is_one_and_of_its_negation_zero(tmp_path):
 
 
 def test_distinct_provider_follows_the_checkpoint_rule(tiny_checkpoints):
-    from distinct.distinctiveness import geometric_contrast, minmax_normalize, smooth_scores
+    from distinct.distinctiveness import geometric_contrast, smooth_scores
+    from distinct.scoring import normalize_d as minmax_normalize
 
     points = _clouds()
     default = DistinctImportance(tiny_checkpoints["distinct"], smooth_k=4)

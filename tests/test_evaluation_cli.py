@@ -43,7 +43,7 @@ def checkpoints(tmp_path_factory, modelnet10):
     root = tmp_path_factory.mktemp("cli")
     paths = {}
     for name, extra in (("classifier", ["experiment=classifier"]),
-                        ("a", ["data.num_clusters=3", "callbacks.render.every_n_epochs=0"])):
+                        ("a", ["num_clusters=3", "callbacks.render.every_n_epochs=0"])):
         proc = run("train.py", [*extra, *MODELNET, f"hydra.run.dir={root / name}"])
         assert proc.returncode == 0, proc.stderr[-3000:]
         paths[name] = root / name / "checkpoints" / "last.ckpt"

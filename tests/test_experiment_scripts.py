@@ -58,7 +58,7 @@ def test_regenerate_plan_composes_every_command(tmp_path):
                 if step.name == "ablations":
                     # one budget for the full pipeline and every ablation (a fair Table 1)
                     assert cfg.data.max_shapes == 1000 and cfg.trainer.max_epochs == 7
-                    assert cfg.data.num_clusters == 10
+                    assert cfg.num_clusters == 10
     ablations = next(s for s in steps if s.name == "ablations")
     lines = " ".join(command_lines(ablations))
     for exp in ("wo_atten", "wo_cont", "center_cont", "hier_b", "weak_sup"):
@@ -79,14 +79,14 @@ def test_collect_metrics(tmp_path):
         run = tmp_path / name
         (run / ".hydra").mkdir(parents=True)
         (run / "metrics.json").write_text(json.dumps(metrics))
-        (run / ".hydra" / "overrides.yaml").write_text(f"- data.num_clusters={len(name)}\n")
+        (run / ".hydra" / "overrides.yaml").write_text(f"- num_clusters={len(name)}\n")
     out = tmp_path / "all.csv"
     proc = script("collect_metrics.py", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     rows = list(csv.DictReader(out.open()))
     assert [r["run"] for r in rows] == ["a", "b"]
     assert list(rows[0]) == ["run", "overrides", "gt_auroc", "nmi", "epochs"]  # union, no text
-    assert rows[0]["overrides"] == "data.num_clusters=1"
+    assert rows[0]["overrides"] == "num_clusters=1"
     assert float(rows[1]["gt_auroc"]) == 0.6 and rows[0]["epochs"] == ""
     (tmp_path / "c").mkdir()
     proc = script("collect_metrics.py", str(tmp_path / "c"), "--out", str(out))
@@ -121,7 +121,7 @@ def test_airplane_figures_compare_checkpoints(tmp_path):
     for c in (2, 3):
         run = tmp_path / f"c{c}"
         proc = subprocess.run([sys.executable, str(ROOT / "train.py"), *TINY, *TINY_SYNTHETIC,
-                               f"data.num_clusters={c}", "logger=csv",
+                               f"num_clusters={c}", "logger=csv",
                                f"hydra.run.dir={run}"], cwd=ROOT, capture_output=True,
                               text=True, timeout=600)
         assert proc.returncode == 0, proc.stderr[-3000:]

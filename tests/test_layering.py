@@ -85,9 +85,8 @@ RANKS: dict[str, int] = {
     "distinct.evaluation.task_inputs": 30,
     "distinct.first_clusters": 33,
     "distinct.losses": 30,
-    "distinct.erasing": 31,
     "distinct.evaluation.baselines": 31,
-    "distinct.evaluation.quality": 31,
+    "distinct.evaluation.quality": 32,  # d of a score map: scoring.normalize_d
     "distinct.scoring": 31,
     # 40-41: checkpoint files, 3-D pages; inference from a checkpoint
     "distinct.checkpointing": 40,

@@ -93,20 +93,4 @@ def test_cluster_only_center_and_supervised():
         sup(out, {"label": torch.tensor([-1, 0, 0, 0])}, C, a)
 
 
-@pytest.mark.parametrize("loss_cls", [JointLoss, ClusterOnlyLoss])
-def test_local_views_add_their_weighted_cluster_term(loss_cls):
-    # anchors on their centroids, local views on the other: the local term is the
-    # hand-computed wrong-target softmax log(e^(1/tau) + 1), added with local_weight
-    g = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
-    outputs = {"g": g, "g_pos": g, "g_neg": -g, "g_local": g.flip(1)}
-    batch = {"index": torch.tensor([0, 1])}
-    assignments = torch.tensor([0, 1])
-    loss = loss_cls(tau=1.0, dropout=0.0, local_weight=0.5).eval()
-    terms = loss(outputs, batch, C, assignments)
-    right, wrong = math.log(1 + math.exp(-1)), math.log(math.exp(1) + 1)
-    assert terms["cluster"].item() == pytest.approx(right, rel=1e-6)
-    assert terms["local"].item() == pytest.approx(wrong, rel=1e-6)
-    without = loss({k: v for k, v in outputs.items() if k != "g_local"}, batch, C, assignments)
-    assert "local" not in without
-    assert (terms["loss"] - without["loss"]).item() == pytest.approx(0.5 * wrong, rel=1e-6)
 

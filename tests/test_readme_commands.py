@@ -118,11 +118,15 @@ def report_overrides() -> list[str]:
     return list(_REPORT)
 
 
+PRESET_DATA = {"meshes": "meshes", "modelnet10": "modelnet10", "h5": "h5",
+               "shapenet_airplanes": "shapenet_airplanes", "synthetic_mix": "synthetic_mix"}
+
+
 def tiny_overrides(script: str, overrides: list[str]) -> list[str]:
     """Size settings for a command of ``script`` with these (translated) overrides."""
     opts = dict(split_override(o) for o in overrides if "=" in o)
     if script == "train":
-        data = opts.get("data", "airplanes")
+        data = opts.get("data", PRESET_DATA.get(opts.get("preset"), "airplanes"))
         # the plain default run keeps its TensorBoard logger (the tensorboard command reads it)
         extra = list(TINY) + ["logger=csv"] * ("logger" not in opts and bool(overrides))
         if data in SYNTHETIC:
@@ -224,7 +228,7 @@ class Runner:
     def checkpoint(self, kind: str) -> str:
         return self.train_checkpoint({
             "synthetic": "",
-            "modelnet10": "data=modelnet10 data.num_clusters=10",
+            "modelnet10": "preset=modelnet10",
             "classifier": "experiment=classifier data=modelnet10"}[kind])
 
     def mesh_folder(self) -> str:

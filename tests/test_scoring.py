@@ -7,12 +7,12 @@ from omegaconf import OmegaConf
 
 from distinct.distinctiveness import (
     geometric_contrast,
-    minmax_normalize,
     predict_distinctiveness,
     rotation_about_axis,
     smooth_scores,
 )
 from distinct.scoring import Clustering, Scorer, ScoreSettings
+from distinct.scoring import normalize_d as minmax_normalize
 
 
 def ensemble(net, pts, pools=None, view_points=None, passes=1, smooth_k=1, **kw):
@@ -79,7 +79,7 @@ def test_smooth_scores_in_chunks_of_shapes_match_one_pass(monkeypatch):
 def test_single_pass_is_the_paper_rule():
     pts = np.random.default_rng(1).normal(size=(4, 64, 3)).astype(np.float32)
     net = x_net()
-    want = predict_distinctiveness(net, pts)["d"]
+    want = minmax_normalize(predict_distinctiveness(net, pts)["raw"])
     np.testing.assert_allclose(ensemble(net, pts), want, atol=1e-6)
 
 
@@ -91,7 +91,8 @@ def test_views_are_scored_at_their_unrotated_positions():
     pts = np.random.default_rng(2).normal(size=(2, 80, 3)).astype(np.float32)
     # an invariant score does not change when averaged over rotated views
     inv = ensemble(radial_net(), pts, passes=4)
-    np.testing.assert_allclose(inv, predict_distinctiveness(radial_net(), pts)["d"], atol=1e-5)
+    np.testing.assert_allclose(inv, minmax_normalize(predict_distinctiveness(radial_net(), pts)["raw"]),
+                               atol=1e-5)
     # relu(x) over 3 views a third of a turn apart: the raw score of each point is that of its
     # rotated copy; the views' raw scores are averaged, then min-max normalised
     got = ensemble(relu_x_net(), pts, passes=3)
@@ -121,7 +122,7 @@ def test_pool_subsets_are_interpolated_back():
     d = ensemble(radial_net(), pts, pools, view_points=200, passes=3)
     assert d.shape == (2, 100) and d.min() == 0 and d.max() == 1
     # a smooth invariant score survives subsetting + 3-NN interpolation closely
-    want = predict_distinctiveness(radial_net(), pts)["d"]
+    want = minmax_normalize(predict_distinctiveness(radial_net(), pts)["raw"])
     assert np.corrcoef(d.ravel(), want.ravel())[0, 1] > 0.95
     with pytest.raises(ValueError, match="pools"):
         ensemble(radial_net(), pts, pools[:1])
@@ -225,3 +226,61 @@ def test_soft_cluster_contrast_blends_the_directions_by_the_cluster_softmax():
     np.testing.assert_allclose(out["raw"], want, atol=1e-5)
     with pytest.raises(ValueError, match="temperature"):
         ScoreSettings(temperature=-1)
+
+
+def test_mean_over_clouds_and_merged_d_hand_computed():
+    from distinct.scoring import mean_over_clouds, merged_d
+
+    values = [np.array([1.0, 2.0]), np.array([3.0, 5.0])]
+    index = [np.array([0, 1]), np.array([1, 2])]
+    mean, count = mean_over_clouds(values, index, 4)
+    np.testing.assert_allclose(mean, [1.0, 2.5, 5.0, 0.0])
+    np.testing.assert_array_equal(count, [1, 2, 1, 0])
+    d, _ = merged_d(values, index, 4)
+    np.testing.assert_allclose(d, [0.2, 0.5, 1.0, 0.0])  # (v - 0) / 5, normalised once
+    kept, _ = merged_d(values, index, 4, normalize=False)
+    np.testing.assert_allclose(kept, mean)
+
+
+def test_score_shape_merges_the_clouds_then_normalises_once():
+    """A point cloud covered by subsets: each point's raw score is its mean over the clouds
+    holding it; a mesh's vertices get the mean over clouds of the projected raw scores."""
+    from distinct.projection import project_to_vertices
+
+    rng = np.random.default_rng(3)
+    shape = rng.normal(size=(50, 3)).astype(np.float32)
+    cover = np.stack([rng.permutation(50)[:30] for _ in range(3)])
+    scorer = Scorer(x_net(), ScoreSettings())
+    got = scorer.score_shape(shape[cover], cover=cover, size=50)
+    per_cloud = scorer.score(shape[cover], groups=np.zeros(3, int))["raw"]
+    total, count = np.zeros(50), np.zeros(50)
+    for k in range(3):  # brute force
+        for j, i in enumerate(cover[k]):
+            total[i] += per_cloud[k, j]
+            count[i] += 1
+    want = np.where(count > 0, total / np.maximum(count, 1), 0.0)
+    np.testing.assert_allclose(got["raw"], want, atol=1e-6)
+    np.testing.assert_allclose(got["d"], minmax_normalize(want), atol=1e-6)
+    assert np.isclose(np.linalg.norm(got["g"]), 1.0)
+    vertices = rng.normal(size=(7, 3))
+    clouds = shape[cover]
+    mesh = scorer.score_shape(clouds, vertices=vertices, samples=list(clouds), neighbors=4)
+    vertex_raw = np.mean([project_to_vertices(clouds[k], per_cloud[k], vertices, neighbors=4)
+                          for k in range(3)], axis=0)
+    np.testing.assert_allclose(mesh["vertex_raw"], vertex_raw, atol=1e-6)
+    np.testing.assert_allclose(mesh["vertex_d"], minmax_normalize(vertex_raw), atol=1e-6)
+    np.testing.assert_allclose(mesh["raw"], per_cloud.reshape(-1), atol=1e-6)
+
+
+def test_score_reductions_are_the_single_pass_of_every_reduce():
+    from distinct.distinctiveness import RULES
+
+    pts = np.random.default_rng(4).normal(size=(2, 40, 3)).astype(np.float32)
+    scorer = Scorer(x_net(), ScoreSettings(passes=4, smooth_k=8))
+    got = scorer.score_reductions(pts)
+    for name in RULES:
+        if name == "contrast":
+            assert "d_contrast" not in got  # needs centroids
+            continue
+        want = scorer.score(pts, reduce=name, passes=1, smooth_k=1)["d"]
+        np.testing.assert_allclose(got[f"d_{name}"], want, atol=1e-6)

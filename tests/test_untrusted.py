@@ -152,8 +152,8 @@ def test_non_utf8_names_train_and_list_exactly(tmp_path):
         write_file(root / ("a" if i % 2 else "b"), name + b".off", mesh_bytes(i))
     broken = write_file(root / "a", b"broken\xff.off", b"OFF\n3 1 0\n0 0\nbroken")
     run_dir = tmp_path / "run"
-    cfg = compose_config([*TINY, "data=meshes", f"data.root={root}", "data.pool_size=256",
-                          f"data.cache_dir={tmp_path / 'cache'}", "data.num_clusters=2"],
+    cfg = compose_config([*TINY, "preset=meshes", f"data.root={root}", "data.pool_size=256",
+                          f"data.cache_dir={tmp_path / 'cache'}", "num_clusters=2"],
                          run_dir)
     with pytest.warns(UserWarning, match=r"skipping mesh .*broken\\xff\.off"):
         metrics = train(cfg)
@@ -242,10 +242,9 @@ def test_hydra_run_folder_counts_as_empty(tmp_path):
     ("data.num_points=2.5", "data.num_points=2.5: must be an integer >= 1"),
     ("loss.alpha=-1", "loss.alpha=-1: must be a number >= 0"),
     ("loss.dropout=1", r"loss.dropout=1: must be a number in \[0, 1\)"),
-    ("loss.local_weight=-1", "loss.local_weight=-1: must be a number >= 0"),
     ("optim.lr=0", "optim.lr=0: must be a number > 0"),
-    ("callbacks.recluster.hold_epochs=-1",
-     "callbacks.recluster.hold_epochs=-1: must be an integer >= 0"),
+    ("callbacks.recluster.bank_batch_size=0",
+     "callbacks.recluster.bank_batch_size=0: must be an integer >= 1"),
     ("callbacks.checkpoint.every_n_epochs=0",
      "callbacks.checkpoint.every_n_epochs=0: must be an integer >= 1"),
 ])
@@ -256,12 +255,6 @@ def test_bad_values_fail_before_any_work(tmp_path, override, message):
     assert not (tmp_path / "checkpoints").exists()
 
 
-def test_a_bad_local_view_fraction_fails_before_any_work(tmp_path):
-    cfg = compose_config([*TINY, *TINY_SYNTHETIC, "local_views=crop",
-                          "local_views.fraction=1.5"], tmp_path)
-    with pytest.raises(ConfigError, match=r"local_views.fraction=1.5: must be a number in \(0, 1\)"):
-        train(cfg)
-    assert not (tmp_path / "checkpoints").exists()
 
 
 def test_every_config_option_passes_the_schema(tmp_path):
@@ -313,7 +306,7 @@ def test_unusable_data_folder_is_one_error_line(tmp_path, case):
     root.mkdir()
     if case == "all_bad":
         (root / "a.off").write_bytes(b"OFF\n3 1 0\n0 0\nbroken")
-    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), "data=meshes",
+    proc = subprocess.run([sys.executable, str(ROOT / "train.py"), "preset=meshes",
                            f"data.root={root}", "data.cache_dir=null", "hydra.run.dir=out"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=300)
     (line,) = error_lines(proc)

@@ -47,7 +47,7 @@ def test_h5_files_of_another_up_axis_are_loaded_z_up(tmp_path):
 def test_data_configs_carry_the_up_axis_to_their_loaders(tmp_path):
     cfg = compose_config(["data=h5", "data.path=/x.h5", "data.up_axis=y"], tmp_path)
     assert cfg.data.train.up_axis == "y" and cfg.data.eval.up_axis == "y"
-    meshes = compose_config(["data=meshes", "data.root=/x", "data.up_axis=x"], tmp_path)
+    meshes = compose_config(["preset=meshes", "data.root=/x", "data.up_axis=x"], tmp_path)
     assert meshes.data.train.up_axis == "x" and meshes.data.eval.up_axis == "x"
     assert checkpoint_config(meshes)["up_axis"] == "x"
     assert checkpoint_config(compose_config([*TINY, *TINY_SYNTHETIC], tmp_path))["up_axis"] == "z"

@@ -7,6 +7,7 @@ from __future__ import annotations
 import logging
 import random
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import lightning as L
@@ -83,13 +84,13 @@ class EpochSummaryCallback(Callback):
 
 
 class DistinctivenessRenderCallback(Callback):
-    """Every few epochs, render a few fixed shapes coloured by the network's d into
-    TensorBoard; :meth:`render_final` draws the final report's d (of its rule) at the end."""
+    """Every few epochs, render a few fixed shapes coloured by the network's d (the run's
+    ``scoring`` settings with the network rule and this epoch's clusters) into TensorBoard;
+    :meth:`render_final` draws the final report's d (of its rule) at the end."""
 
-    def __init__(self, every_n_epochs: int = 5, num_shapes: int = 4, reduce: str = "max"):
+    def __init__(self, every_n_epochs: int = 5, num_shapes: int = 4):
         self.every_n_epochs = int(every_n_epochs)
         self.num_shapes = int(num_shapes)
-        self.reduce = reduce
 
     def _render(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         tb = tensorboard(trainer)
@@ -105,9 +106,11 @@ class DistinctivenessRenderCallback(Callback):
         recluster = next((c for c in trainer.callbacks if isinstance(c, ReclusterCallback)
                           and c.centroids is not None), None)
         clustering = None if recluster is None else Clustering(centroids=recluster.centroids)
-        reduce = self.reduce if clustering is not None or self.reduce != "contrast" else "max"
-        res = Scorer(pl_module.net, ScoreSettings(reduce=reduce), clustering,
-                     device=pl_module.device).score(points)
+        settings = ScoreSettings.from_dict(getattr(pl_module, "score_settings", None))
+        if clustering is None and settings.reduce == "contrast":
+            settings = replace(settings, reduce="max")
+        res = Scorer(pl_module.net, replace(settings, rule="network"), clustering,
+                     device=pl_module.device).score(points, pools=ds.collection.points[idx])
         for k, i in enumerate(idx):
             fig = render_point_views(points[k], res["d"][k], title=ds.collection.names[i])
             tb.add_figure(f"distinctiveness/{ds.collection.names[i]}", fig,

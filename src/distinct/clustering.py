@@ -26,10 +26,10 @@ def _check(bank: np.ndarray, num_clusters: int) -> np.ndarray:
     if bank.ndim != 2:
         raise ValueError(f"the memory bank must be (num_shapes, dim), got shape {bank.shape}")
     if num_clusters < 2:
-        raise ValueError(f"data.num_clusters must be >= 2, got {num_clusters}")
+        raise ValueError(f"num_clusters must be >= 2, got {num_clusters}")
     if num_clusters > len(bank):
         raise ValueError(
-            f"data.num_clusters={num_clusters} is larger than the number of shapes "
+            f"num_clusters={num_clusters} is larger than the number of shapes "
             f"({len(bank)})"
         )
     if not np.isfinite(bank).all():

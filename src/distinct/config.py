@@ -26,9 +26,9 @@ def normalize_group_nulls(argv: list[str], config_name: str,
     """``argv`` with every ``<group>=null`` made a form Hydra accepts.
 
     Hydra rejects a config group set to null on the command line (a traceback). A group
-    with a ``none`` option gets it (``erasing=null`` -> ``erasing=none``); one whose default
-    in ``<config_name>.yaml`` is null drops its entry (``local_views=null`` ->
-    ``~local_views``). Any other group needs an option: that ends the run with one line
+    with a ``none`` option gets it (``attention=null`` -> ``attention=none``); one whose default
+    in ``<config_name>.yaml`` is null drops its entry (``bn_schedule=null`` ->
+    ``~bn_schedule``). Any other group needs an option: that ends the run with one line
     naming the group and its options.
     """
     root = Path(config_dir)

@@ -63,11 +63,16 @@ def allowed(low: float | None = None, high: float | None = None, *, low_open: bo
 
 # ---------------------------------------------------------------------------- train.py
 @dataclass
+class RunSchema:
+    seed: int = allowed()
+    num_clusters: int | None = allowed(2)  # a contrast needs another cluster
+
+
+@dataclass
 class DataSchema:
     num_points: int = allowed(1)
     batch_size: int = allowed(1)
     pool_size: int | None = allowed(1)
-    num_clusters: int | None = allowed(2)  # a contrast needs another cluster
     num_workers: int = allowed(0)
     num_shapes: int | None = allowed(1)
     num_eval_shapes: int | None = allowed(0)
@@ -81,7 +86,6 @@ class LossSchema:
     tau: float = allowed(0, low_open=True)
     dropout: float = allowed(0, 1, high_open=True)
     margin: float = allowed(0, low_open=True)
-    local_weight: float = allowed(0)
 
 
 @dataclass
@@ -100,13 +104,6 @@ class ScoringSchema:
     view_points: int | None = allowed(1)
     up_axis: int = allowed(0, 2)
     temperature: float = allowed(0)
-
-
-@dataclass
-class ErasingSchema:
-    prob: float = allowed(0, 1)
-    fraction: float = allowed(0, 1, low_open=True, high_open=True)
-    start_epoch: int = allowed(0)
 
 
 @dataclass
@@ -136,16 +133,12 @@ class CheckpointSchema:
 @dataclass
 class ReclusterSchema:
     every_n_epochs: int = allowed(1)
-    hold_epochs: int = allowed(0)
-    trusted_silhouette: float = allowed(-1, 1)
-    trusted_hold_epochs: int = allowed(0)
     bank_batch_size: int = allowed(1)
     embedding_every_n_epochs: int = allowed(0)
 
 
-TRAIN_SCHEMA: dict[str, type] = {"data": DataSchema, "loss": LossSchema,
+TRAIN_SCHEMA: dict[str, type] = {"": RunSchema, "data": DataSchema, "loss": LossSchema,
                                  "optim": OptimSchema, "scoring": ScoringSchema,
-                                 "erasing": ErasingSchema, "local_views": ErasingSchema,
                                  "pooling": PoolingSchema,
                                  "report": ReportSchema, "callbacks.render": RenderSchema,
                                  "callbacks.checkpoint": CheckpointSchema,

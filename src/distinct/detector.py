@@ -30,8 +30,6 @@ from distinct.data.readers import InputError, InputShape, check_points, read_sha
 from distinct.data.sources import sample_mesh_surface
 from distinct.data.unit_sphere import unit_sphere_transform
 from distinct.data.up_axis import UP_AXIS_TO_Z, check_up_axis
-from distinct.distinctiveness import minmax_normalize
-from distinct.projection import project_to_vertices
 from distinct.runtime import check_bf16_speed
 from distinct.scoring import PRECISIONS, Clustering, Scorer, ScoreSettings
 
@@ -90,11 +88,6 @@ def cover_indices(num_input: int, num_points: int, rng: np.random.Generator) -> 
     missing = chunks * num_points - num_input
     fill = rng.choice(num_input, size=missing, replace=missing > num_input)
     return np.concatenate([order, fill]).reshape(chunks, num_points)
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    norm = float(np.linalg.norm(v))
-    return v / norm if norm > 0 else v
 
 
 class Detector:
@@ -295,19 +288,13 @@ class Detector:
             samples.append(pts)
             clouds.append(((pts - centre) / scale) @ self._to_z_up.T)
             scales.append(scale)
-        out = self.predict_batch(np.stack(clouds), groups=np.zeros(samplings, int), **run)
-        vertices = np.asarray(item.mesh.vertices, dtype=np.float64)
-        vertex_raw = np.mean([
-            project_to_vertices(samples[k], out["raw"][k], vertices, neighbors=neighbors,
-                                radius=None if radius is None else radius * scales[k])
-            for k in range(samplings)], axis=0)
-        raw = out["raw"].reshape(-1)
-        return Prediction(name=item.name, points=np.concatenate(samples),
-                          d=minmax_normalize(raw).astype(np.float32), raw=raw,
-                          g=_unit(out["g"].mean(axis=0)),
-                          vertex_d=minmax_normalize(vertex_raw).astype(np.float32),
-                          vertex_raw=vertex_raw.astype(np.float32),
-                          mesh=item.mesh, source=item.source)
+        out = self._score_shape(np.stack(clouds), run, samples=samples,
+                                vertices=np.asarray(item.mesh.vertices, dtype=np.float64),
+                                neighbors=neighbors,
+                                radii=[None if radius is None else radius * s for s in scales])
+        return Prediction(name=item.name, points=np.concatenate(samples), d=out["d"],
+                          raw=out["raw"], g=out["g"], vertex_d=out["vertex_d"],
+                          vertex_raw=out["vertex_raw"], mesh=item.mesh, source=item.source)
 
     def _predict_cloud(self, item: InputShape, samplings: int, num_points: int, seed: int,
                        run: dict) -> Prediction:
@@ -317,11 +304,14 @@ class Detector:
         rng = np.random.default_rng(seed)
         idx = np.concatenate([cover_indices(len(points), num_points, rng)
                               for _ in range(samplings)])
-        out = self.predict_batch(unit[idx], groups=np.zeros(len(idx), int), **run)
-        flat = idx.reshape(-1)
-        count = np.bincount(flat, minlength=len(points))
-        raw = np.bincount(flat, weights=out["raw"].reshape(-1), minlength=len(points)) / count
-        return Prediction(name=item.name, points=points,
-                          d=minmax_normalize(raw).astype(np.float32),
-                          raw=raw.astype(np.float32), g=_unit(out["g"].mean(axis=0)),
-                          source=item.source)
+        out = self._score_shape(unit[idx], run, cover=idx, size=len(points))
+        return Prediction(name=item.name, points=points, d=out["d"], raw=out["raw"],
+                          g=out["g"], source=item.source)
+
+    def _score_shape(self, clouds: np.ndarray, run: dict, **merge) -> dict[str, np.ndarray]:
+        """:meth:`~distinct.scoring.Scorer.score_shape` with a call's settings ``run``."""
+        run = dict(run)
+        batch_size = run.pop("batch_size", None)
+        if batch_size is not None:
+            self.scorer.batch_size = int(batch_size)
+        return self.scorer.score_shape(clouds, **merge, **run)

@@ -95,16 +95,6 @@ def raw_distinctiveness(
     return REDUCERS[reduce](refined)
 
 
-def minmax_normalize(raw: Tensor | np.ndarray) -> Tensor | np.ndarray:
-    """Min-max normalise each shape's scores (last axis) to [0, 1]; constant -> 0."""
-    if isinstance(raw, np.ndarray):
-        lo, hi = raw.min(axis=-1, keepdims=True), raw.max(axis=-1, keepdims=True)
-        return np.where(hi - lo > 0, (raw - lo) / np.where(hi - lo > 0, hi - lo, 1), 0.0)
-    lo, hi = raw.amin(dim=-1, keepdim=True), raw.amax(dim=-1, keepdim=True)
-    span = hi - lo
-    return torch.where(span > 0, (raw - lo) / span.clamp(min=1e-12), torch.zeros_like(raw))
-
-
 @torch.no_grad()
 def predict_distinctiveness(
     net: torch.nn.Module,
@@ -123,8 +113,8 @@ def predict_distinctiveness(
     centroids) also the contrast score of every point toward every cluster,
     ``raw_per_cluster`` (S, N, C), so a caller can pick one cluster per shape.
 
-    Returns ``d`` (S, N) normalised, ``raw`` (S, N), ``g`` (S, M) and, when the network has
-    attention, ``spatial_weights`` (S, N).
+    Returns ``raw`` (S, N) (the channel reduction; :class:`~distinct.scoring.Scorer` turns it
+    into d), ``g`` (S, M) and, when the network has attention, ``spatial_weights`` (S, N).
     """
     was_training = net.training
     net.eval()
@@ -146,9 +136,7 @@ def predict_distinctiveness(
         if "spatial_weights" in res:
             out["spatial_weights"].append(res["spatial_weights"][..., 0].float().cpu().numpy())
     net.train(was_training)
-    result = {k: np.concatenate(v) for k, v in out.items() if v}
-    result["d"] = minmax_normalize(result["raw"]).astype(np.float32)
-    return result
+    return {k: np.concatenate(v) for k, v in out.items() if v}
 
 
 def rotation_about_axis(angle: float, axis: int = 2) -> np.ndarray:

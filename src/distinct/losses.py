@@ -8,9 +8,7 @@ call contract so the LightningModule never branches on the loss type::
 ``outputs`` holds ``g`` (anchor shape features, (B, M), unit length) and, when the loss lists
 them in its ``clouds`` attribute, ``g_pos`` (positive) and ``g_neg`` (negative); the module only
 runs the network on the clouds a loss asks for. ``batch["index"]`` are the anchors' shape
-indices into ``assignments`` (S,), ``centroids`` is (C, M). When the module makes local
-views of the anchors (``local_views``), ``g_local`` (B, M) holds theirs, and the cluster
-losses assign each to its anchor's cluster, weighted by ``local_weight``.
+indices into ``assignments`` (S,), ``centroids`` is (C, M).
 """
 
 from __future__ import annotations
@@ -60,36 +58,19 @@ def center_loss(g: Tensor, centroids: Tensor, targets: Tensor) -> Tensor:
 
 def _dropout_cluster_term(
     outputs: dict, batch: dict, centroids: Tensor, assignments: Tensor, tau: float,
-    dropout: float, training: bool, key: str = "g",
+    dropout: float, training: bool,
 ) -> Tensor:
-    """Cluster softmax on TF-style dropped-out g (rescaled by 1/keep) of the anchors (or of
-    their local views, ``key="g_local"``), each assigned its anchor's cluster."""
-    g = F.dropout(outputs[key], p=dropout, training=training)
+    """Cluster softmax on TF-style dropped-out g (rescaled by 1/keep) of the anchors, each
+    assigned its current cluster."""
+    g = F.dropout(outputs["g"], p=dropout, training=training)
     return cluster_softmax_loss(g, centroids, assignments[batch["index"]], tau)
-
-
-def _cluster_terms(
-    outputs: dict, batch: dict, centroids: Tensor, assignments: Tensor, tau: float,
-    dropout: float, training: bool, local_weight: float,
-) -> tuple[Tensor, dict[str, Tensor]]:
-    """The anchors' cluster term plus ``local_weight`` times their local views' (when the
-    outputs have ``g_local``); returns the sum and the terms to log."""
-    l_cluster = _dropout_cluster_term(outputs, batch, centroids, assignments, tau, dropout,
-                                      training)
-    total, terms = l_cluster, {"cluster": l_cluster}
-    if "g_local" in outputs:
-        terms["local"] = _dropout_cluster_term(outputs, batch, centroids, assignments, tau,
-                                               dropout, training, key="g_local")
-        total = total + local_weight * terms["local"]
-    return total, terms
 
 
 class JointLoss(nn.Module):
     """L_cluster + alpha * L_contrastive (the full method; ``alpha=0`` is never special-cased).
 
     The cluster term applies dropout (``dropout`` = 1 - keep probability, 0.2 in the code) to
-    ``g`` in training mode, rescaling by 1/keep as TensorFlow does. ``local_weight``: the
-    weight of the local views' cluster term (used only when the module makes local views).
+    ``g`` in training mode, rescaling by 1/keep as TensorFlow does.
     """
 
     clouds = ("anchor", "positive", "negative")
@@ -101,7 +82,6 @@ class JointLoss(nn.Module):
         dropout: float = 0.2,
         margin: float = 2.0,
         contrastive_form: str = "code",
-        local_weight: float = 1.0,
     ) -> None:
         super().__init__()
         if contrastive_form not in ("code", "paper"):
@@ -110,17 +90,17 @@ class JointLoss(nn.Module):
             )
         self.alpha, self.tau, self.dropout = alpha, tau, dropout
         self.margin, self.contrastive_form = margin, contrastive_form
-        self.local_weight = float(local_weight)
 
     def forward(
         self, outputs: dict, batch: dict, centroids: Tensor, assignments: Tensor
     ) -> dict[str, Tensor]:
-        l_cluster, terms = _cluster_terms(outputs, batch, centroids, assignments, self.tau,
-                                          self.dropout, self.training, self.local_weight)
+        l_cluster = _dropout_cluster_term(outputs, batch, centroids, assignments, self.tau,
+                                          self.dropout, self.training)
         l_cont = contrastive_loss(
             outputs["g"], outputs["g_pos"], outputs["g_neg"], self.margin, self.contrastive_form
         )
-        return {"loss": l_cluster + self.alpha * l_cont, **terms, "contrastive": l_cont}
+        return {"loss": l_cluster + self.alpha * l_cont, "cluster": l_cluster,
+                "contrastive": l_cont}
 
 
 class ClusterOnlyLoss(nn.Module):
@@ -128,17 +108,16 @@ class ClusterOnlyLoss(nn.Module):
 
     clouds = ("anchor",)
 
-    def __init__(self, tau: float = 0.07, dropout: float = 0.2,
-                 local_weight: float = 1.0) -> None:
+    def __init__(self, tau: float = 0.07, dropout: float = 0.2) -> None:
         super().__init__()
-        self.tau, self.dropout, self.local_weight = tau, dropout, float(local_weight)
+        self.tau, self.dropout = tau, dropout
 
     def forward(
         self, outputs: dict, batch: dict, centroids: Tensor, assignments: Tensor
     ) -> dict[str, Tensor]:
-        loss, terms = _cluster_terms(outputs, batch, centroids, assignments, self.tau,
-                                     self.dropout, self.training, self.local_weight)
-        return {"loss": loss, **terms}
+        loss = _dropout_cluster_term(outputs, batch, centroids, assignments, self.tau,
+                                     self.dropout, self.training)
+        return {"loss": loss, "cluster": loss}
 
 
 class CenterContrastiveLoss(nn.Module):

@@ -14,10 +14,9 @@ import torch
 from torch import Tensor, nn
 
 from distinct.checkpoint_keys import CHECKPOINT_FORMAT, CHECKPOINT_KEY, SCORING_KEY
-from distinct.erasing import LocalCrop, TopRegionErasing
 from distinct.optim import lightning_optimizers, run_steps
 
-_OUTPUT_NAME = {"anchor": "g", "positive": "g_pos", "negative": "g_neg", "local": "g_local"}
+_OUTPUT_NAME = {"anchor": "g", "positive": "g_pos", "negative": "g_neg"}
 
 
 class NonFiniteLossError(FloatingPointError):
@@ -43,15 +42,8 @@ class DistinctModule(L.LightningModule):
             every BatchNorm normalises each type with its own batch statistics and updates its
             running statistics once per type, as the authors' code (three model calls per
             step); ``False``: one pass over their concatenation (statistics shared by all
-            three, the default: the same quality on the synthetic default over three seeds
-            and 2-7 % faster steps for five of the seven backbones on a 2-core CPU, 1.2x
-            slower for dgcnn and pointnet2_msg; ``benchmarks/bench_train.py``
-            ``triplet_step`` rows).
-        erasing: takes the network's own most distinctive region out of some anchor
-            clouds before the step (:class:`~distinct.erasing.TopRegionErasing`), or None.
-        local_views: makes one more cloud per anchor, a part of it
-            (:class:`~distinct.erasing.LocalCrop`), whose g the loss assigns to the anchor's
-            cluster (its ``local_weight``), or None.
+            three, the default; quality and speed of both: docs/performance.md and the
+            ``triplet_step`` rows of ``benchmarks/bench_train.py``).
     """
 
     def __init__(
@@ -62,8 +54,6 @@ class DistinctModule(L.LightningModule):
         scheduler: Callable[..., object] | None = None,
         config: dict | None = None,
         separate_passes: bool = False,
-        erasing: TopRegionErasing | None = None,
-        local_views: LocalCrop | None = None,
     ) -> None:
         super().__init__()
         self.net = net
@@ -72,8 +62,6 @@ class DistinctModule(L.LightningModule):
         self.scheduler_factory = scheduler
         self.config = config or {}
         self.separate_passes = bool(separate_passes)
-        self.erasing = erasing
-        self.local_views = local_views
         self.centroids: Tensor | None = None
         self.assignments: Tensor | None = None
         # the run's d settings (ScoreSettings.to_dict()), stored in every checkpoint so an
@@ -97,16 +85,6 @@ class DistinctModule(L.LightningModule):
             raise RuntimeError("no clusters yet: DistinctModule needs a ReclusterCallback")
         names = self.clouds
         b = batch["anchor"].shape[0]
-        if self.erasing is not None and self.erasing.active(self.current_epoch):
-            batch = {**batch, "anchor": self.erasing(
-                self.net, batch["anchor"], centroids=self.centroids,
-                clusters=self.assignments[batch["index"]])}
-            if self.erasing.kept_share is not None:
-                self.log("train/erased_kept", self.erasing.kept_share, on_step=False,
-                         on_epoch=True, batch_size=b, sync_dist=True)
-        if self.local_views is not None:
-            batch = {**batch, "local": self.local_views(self.net, batch["anchor"])}
-            names = (*names, "local")
         if self.separate_passes:  # BatchNorm statistics per cloud type
             gs = [self.net(batch[n])["g"] for n in names]
         else:  # one pass: BatchNorm statistics shared by the cloud types

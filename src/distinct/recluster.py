@@ -58,17 +58,14 @@ class ReclusterCallback(Callback):
         descriptor: ``descriptor(points (S, P, 3), seed=...) -> (S, D)`` for
             ``init_bank="descriptor"``.
         descriptor_method: the clustering of the descriptor (default: ``method``).
-        hold_epochs: with ``init_bank="descriptor"``, at most this many epochs the
-            descriptor's clusters are trained before the bank of g is clustered; the hand-over
-            comes earlier once clustering the bank reproduces them (:meth:`network_agrees`),
-            so a partition the network has learnt is not lost to a half-trained bank. 0: they
-            are only reported and the run starts from the random bank, as ``"random"``.
-        trusted_silhouette, trusted_hold_epochs: first clusters that separate the
-            descriptor at least this well (Euclidean silhouette in the descriptor space)
+        trusted_silhouette: with ``init_bank="descriptor"``, first clusters that separate
+            the descriptor at least this well (Euclidean silhouette in the descriptor space)
             and better than Gaussian references
-            (:data:`~distinct.first_clusters.NULL_P_VALUE`) are trusted: held until the bank
-            reproduces them, at most ``trusted_hold_epochs`` (instead of ``hold_epochs``); a
-            run that ends while they are held reports them.
+            (:data:`~distinct.first_clusters.NULL_P_VALUE`) are trusted: trained until
+            clustering the bank of g reproduces them (:meth:`network_agrees`), so a partition
+            the network has learnt is not lost to a half-trained bank; a run that ends while
+            they are held reports them. Untrusted first clusters are only reported and the
+            run starts from the random bank, as ``"random"``.
         bank_batch_size: clouds per forward pass during the bank refresh.
         embedding_every_n_epochs: period of the bank PCA image in TensorBoard (0 = never).
         seed: seeds the random bank and the clustering.
@@ -92,9 +89,7 @@ class ReclusterCallback(Callback):
         init_bank: str = "random",
         descriptor: Callable[..., np.ndarray] | None = None,
         descriptor_method: Callable[..., np.ndarray] | None = None,
-        hold_epochs: int = 0,
         trusted_silhouette: float = 1.0,
-        trusted_hold_epochs: int = 0,
         bank_batch_size: int = 64,
         embedding_every_n_epochs: int = 5,
         seed: int = 0,
@@ -109,9 +104,8 @@ class ReclusterCallback(Callback):
                              "callbacks.recluster.descriptor")
         self.descriptor = descriptor
         self.descriptor_method = descriptor_method or method
-        self.hold_epochs = max(0, int(hold_epochs)) if init_bank == "descriptor" else 0
+        self.hold_epochs = 0  # epochs the first clusters are trained (trusted: the run's)
         self.trusted_silhouette = float(trusted_silhouette)
-        self.trusted_hold_epochs = max(self.hold_epochs, int(trusted_hold_epochs))
         self.first_clustering: dict[str, float] = {}
         self.previous_assignments: np.ndarray | None = None
         self.num_clusters = int(num_clusters)
@@ -134,9 +128,9 @@ class ReclusterCallback(Callback):
     def check_num_clusters(self, num_shapes: int) -> None:
         """Clear error before training when C is impossible for the data."""
         if self.num_clusters < 2:
-            raise ValueError(f"data.num_clusters must be >= 2, got {self.num_clusters}")
+            raise ValueError(f"num_clusters must be >= 2, got {self.num_clusters}")
         if self.num_clusters > num_shapes:
-            raise ValueError(f"data.num_clusters={self.num_clusters} is larger than the "
+            raise ValueError(f"num_clusters={self.num_clusters} is larger than the "
                              f"number of training shapes ({num_shapes})")
 
     @torch.no_grad()
@@ -203,8 +197,8 @@ class ReclusterCallback(Callback):
     def cluster_descriptor(self, collection, feature_dim: int,
                            trainer: L.Trainer | None = None) -> None:
         """First clusters from the training-free descriptor of the training pools
-        (:func:`~distinct.first_clusters.descriptor_clusters`), held for
-        ``trusted_hold_epochs`` when :func:`~distinct.first_clusters.trusted`.
+        (:func:`~distinct.first_clusters.descriptor_clusters`), held until the bank reproduces
+        them (at most the run) when :func:`~distinct.first_clusters.trusted`.
 
         The centroids the cluster loss pulls each cluster's g towards are orthonormal random
         directions of the g space; the bank holds the descriptor until the first refresh
@@ -223,7 +217,7 @@ class ReclusterCallback(Callback):
         if trusted(null, self.trusted_silhouette):
             # clear types: the network is given time to learn them rather than losing
             # them to the clustering of a bank that has not (docs/RESULTS.md)
-            self.hold_epochs = self.trusted_hold_epochs
+            self.hold_epochs = trainer.max_epochs if trainer is not None else 1 << 30
         log_first_clustering(self.first_clustering, self.hold_epochs, self.trusted_silhouette)
 
     def network_agrees(self, trainer: L.Trainer | None = None) -> bool:
@@ -350,7 +344,7 @@ class ReclusterCallback(Callback):
         def as_np(t):
             return (None if t is None else t.cpu().numpy())
         if state_dict.get("num_clusters", self.num_clusters) != self.num_clusters:
-            raise ValueError(f"checkpoint was trained with data.num_clusters="
+            raise ValueError(f"checkpoint was trained with num_clusters="
                              f"{state_dict['num_clusters']}, config asks {self.num_clusters}")
         self.bank = as_np(state_dict["bank"])
         self.assignments = as_np(state_dict["assignments"])

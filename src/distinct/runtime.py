@@ -4,16 +4,15 @@
 glibc's malloc serves every block above its mmap threshold (128 KiB, adapting up to
 32 MiB) with a fresh ``mmap`` and returns it with ``munmap`` when freed.  A PointNet++
 train step allocates and frees tens of activations of 8-70 MB, so every step page-faults
-(and the kernel zero-fills) each of them again: measured 1.3-1.5x of a pointnet2 step on a
-2-core CPU (benchmarks/README.md).  :func:`keep_freed_memory` makes malloc serve large
+(and the kernel zero-fills) each of them again (the cost: benchmarks/README.md).  :func:`keep_freed_memory` makes malloc serve large
 blocks from its heap and keep freed memory for reuse, the behaviour tcmalloc gives via
 ``LD_PRELOAD`` but without preloading anything.  The cost: the process keeps its peak heap
 (memory is not returned to the OS until exit).  No-op (returns ``False``) outside glibc.
 
 bfloat16 autocast on the CPU is only fast where the CPU computes in bf16 (AVX512-BF16 or
 AMX: recent Intel Xeons, AMD Zen 4+).  Elsewhere oneDNN emulates every bf16 GEMM, which is
-an order of magnitude *slower* than float32 (a pointnet2 train step on a 2-core AVX2 AMD
-EPYC: 10.3x, benchmarks/README.md); :func:`check_bf16_speed` says so before a run starts.
+much *slower* than float32 (benchmarks/README.md); :func:`check_bf16_speed` says so before a
+run starts.
 """
 
 from __future__ import annotations

@@ -14,7 +14,12 @@ the TensorBoard renders) calls :meth:`Scorer.score`, so one checkpoint gives one
    :func:`~distinct.distinctiveness.geometric_contrast` against the clustered training clouds
    of the checkpoint, each shape in the cluster whose centroid is nearest its ``g``;
 4. the raw score is averaged over each point's ``smooth_k`` nearest neighbours (``raw``) and
-   min-max normalised per shape (``d``).
+   min-max normalised per shape (``d``, :func:`normalize_d`).
+
+:meth:`Scorer.score_shape` scores one shape as several clouds (the samplings of a mesh, the
+covers of a large point cloud), merges their raw scores onto the shape's points and mesh
+vertices and normalises once; :func:`merged_d` merges the clouds of a scene. d is min-max
+normalised nowhere else.
 
 ``passes=1, smooth_k=1, view_points=None`` with the ``network`` rule is the paper's single
 pass.
@@ -22,26 +27,60 @@ pass.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from contextlib import nullcontext
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 import torch
 from scipy.special import softmax
+from torch import Tensor
 
 from distinct.distinctiveness import (
     D_RULES,
     RULES,
     geometric_contrast,
-    minmax_normalize,
     nearest_centroid,
     predict_distinctiveness,
+    raw_distinctiveness,
     rotation_about_axis,
     smooth_scores,
 )
 from distinct.ops import three_nn_interpolate
+from distinct.projection import project_to_vertices
 
 PRECISIONS = ("fp32", "bf16")
+
+
+def normalize_d(raw: Tensor | np.ndarray) -> Tensor | np.ndarray:
+    """d from raw scores: min-max normalise each shape's scores (last axis) to [0, 1]
+    (constant -> 0). The one normalisation of d."""
+    if isinstance(raw, np.ndarray):
+        lo, hi = raw.min(axis=-1, keepdims=True), raw.max(axis=-1, keepdims=True)
+        return np.where(hi - lo > 0, (raw - lo) / np.where(hi - lo > 0, hi - lo, 1), 0.0)
+    lo, hi = raw.amin(dim=-1, keepdim=True), raw.amax(dim=-1, keepdim=True)
+    span = hi - lo
+    return torch.where(span > 0, (raw - lo) / span.clamp(min=1e-12), torch.zeros_like(raw))
+
+
+def mean_over_clouds(values: Sequence[np.ndarray], index: Sequence[np.ndarray],
+                     size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per point of a shape (or scene) of ``size`` points: the mean of ``values[k]`` over the
+    clouds ``k`` whose ``index[k]`` holds it, and how many clouds do (0 where none: value 0)."""
+    flat = np.concatenate([np.asarray(i).reshape(-1) for i in index])
+    weights = np.concatenate([np.asarray(v, np.float64).reshape(-1) for v in values])
+    count = np.bincount(flat, minlength=size)
+    total = np.bincount(flat, weights=weights, minlength=size)
+    return total / np.maximum(count, 1), count
+
+
+def merged_d(values: Sequence[np.ndarray], index: Sequence[np.ndarray], size: int,
+             normalize: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """d of a shape or scene from clouds that cover parts of it (:func:`mean_over_clouds`):
+    the merged raw scores normalised once (``normalize``) or, for scores that are already d
+    of each cloud, their mean. Returns ``(d, count)``."""
+    merged, count = mean_over_clouds(values, index, size)
+    return (normalize_d(merged) if normalize else merged).astype(np.float32), count
 
 
 @dataclass(frozen=True)
@@ -296,7 +335,66 @@ class Scorer:
             else:
                 raw = raw_network
             raw = smooth_scores(points, raw, settings.smooth_k).astype(np.float32)
-            result[f"d_{rule}"] = minmax_normalize(raw).astype(np.float32)
+            result[f"d_{rule}"] = normalize_d(raw).astype(np.float32)
             if rule == settings.rule:
                 result.update(raw=raw, d=result[f"d_{rule}"])
+        return result
+
+    @torch.no_grad()
+    def score_shape(self, clouds: np.ndarray, seed: int = 0, cover: np.ndarray | None = None,
+                    size: int | None = None, vertices: np.ndarray | None = None,
+                    samples: Sequence[np.ndarray] | None = None, neighbors: int = 8,
+                    radii: Sequence[float | None] | None = None,
+                    **overrides) -> dict[str, np.ndarray]:
+        """d of one shape scored as the (K, N, 3) ``clouds`` (training frame), which share its
+        cluster (:meth:`score` with one group).
+
+        ``cover`` (K, N): each cloud point's index into the shape's ``size`` points (a point
+        cloud covered by random subsets); a point's raw score is its mean over the clouds
+        holding it. Without ``cover`` the shape's points are the clouds' points, concatenated.
+        ``vertices`` (V, 3) with ``samples`` (the clouds in the vertices' frame): each vertex
+        gets the mean over clouds of the raw score of the ``neighbors`` samples nearest it, or
+        of those within ``radii[k]`` (:func:`~distinct.projection.project_to_vertices`).
+
+        Returns ``raw``, ``d`` (P,), ``g`` (M,) (the clouds' mean, unit) and with
+        ``vertices`` ``vertex_raw``, ``vertex_d`` (V,)."""
+        out = self.score(clouds, seed=seed, groups=np.zeros(len(clouds), int), **overrides)
+        if cover is not None:
+            raw, _ = mean_over_clouds(out["raw"], cover, int(size or 0))
+        else:
+            raw = out["raw"].reshape(-1)
+        g = out["g"].mean(axis=0)
+        result = {"raw": raw.astype(np.float32), "d": normalize_d(raw).astype(np.float32),
+                  "g": (g / max(float(np.linalg.norm(g)), 1e-12)).astype(np.float32)}
+        if vertices is not None:
+            if samples is None:
+                raise ValueError("score_shape: vertices need the samples they are projected from")
+            vertex_raw = np.mean([
+                project_to_vertices(samples[k], out["raw"][k], vertices, neighbors=neighbors,
+                                    radius=None if radii is None else radii[k])
+                for k in range(len(clouds))], axis=0)
+            result.update(vertex_raw=vertex_raw.astype(np.float32),
+                          vertex_d=normalize_d(vertex_raw).astype(np.float32))
+        return result
+
+    @torch.no_grad()
+    def score_reductions(self, points: np.ndarray, keep_refined: bool = False
+                         ) -> dict[str, np.ndarray]:
+        """The network's single-pass d of every channel reduction from one forward pass
+        (``d_<reduce>``, ``reduce=contrast`` only with centroids), with the single pass's
+        ``d``, ``spatial_weights`` and (``keep_refined``) ``refined``."""
+        single = self.score(points, rule="network", passes=1, smooth_k=1, view_points=None,
+                            keep_refined=True)
+        refined = torch.from_numpy(single["refined"])
+        centroids = None if self.clustering is None else torch.as_tensor(
+            self.clustering.centroids)
+        result = {"d": single["d"]}
+        for name in RULES:
+            if name == "contrast" and centroids is None:
+                continue
+            raw = raw_distinctiveness(refined, name, centroids)
+            result[f"d_{name}"] = normalize_d(raw).numpy().astype(np.float32)
+        for key in ("spatial_weights", *(("refined",) if keep_refined else ())):
+            if key in single:
+                result[key] = single[key]
         return result

@@ -55,7 +55,7 @@ def checkpoint_config(cfg: DictConfig) -> dict:
     return {"backbone": part("backbone"), "attention": part("attention"),
             "pooling": part("pooling"),
             "num_points": part("data.num_points"), "data_name": part("data.name"),
-            "num_clusters": part("data.num_clusters"), "reduce": part("scoring.reduce"),
+            "num_clusters": part("num_clusters"), "reduce": part("scoring.reduce"),
             "up_axis": part("data.up_axis") or "z"}
 
 
@@ -75,8 +75,6 @@ def build_module(cfg: DictConfig) -> L.LightningModule:
         scheduler=instantiate(cfg.scheduler) if cfg.get("scheduler") else None,
         config=checkpoint_config(cfg),
         separate_passes=cfg.get("separate_passes", False),
-        erasing=instantiate(cfg.erasing) if cfg.get("erasing") else None,
-        local_views=instantiate(cfg.local_views) if cfg.get("local_views") else None,
     )
 
 
@@ -162,7 +160,7 @@ def report_separation(metrics: dict) -> None:
         return
     test = metrics.get("types_test", "")
     log.warning("no types found (%s fails: %s): d is not meaningful. If the collection has "
-                "types, train longer (trainer.max_epochs) or set data.num_clusters to their "
+                "types, train longer (trainer.max_epochs) or set num_clusters to their "
                 "number; a collection of one type has no distinctive regions against itself",
                 test, metrics.get("types_figures", ""))
 

@@ -19,6 +19,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from matplotlib.colors import Normalize
 
 from distinct.geometry import surface_variation
 from distinct.projection import project_to_vertices
@@ -344,8 +345,8 @@ def add_point_clouds(writer, tag: str, points: np.ndarray, values: np.ndarray,
     config = {"material": {"cls": "PointsMaterial", "size": point_size}}
     for pts, vals, name in zip(points, values, names, strict=True):
         vals = np.asarray(vals, dtype=np.float64)
-        if normalize:
-            vals = (vals - vals.min()) / max(float(np.ptp(vals)), 1e-12)
+        if normalize:  # a colour scale over this cloud's values
+            vals = np.asarray(Normalize(vals.min(), vals.max())(vals).filled(0.0), np.float64)
         vertices, colors = point_cloud_summary(pts, vals, up)
         writer.add_mesh(f"{tag}/{name}", vertices=vertices, colors=colors,
                         config_dict=config, global_step=step)

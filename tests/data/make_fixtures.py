@@ -3,7 +3,7 @@
     python tests/data/make_fixtures.py
 
 - ``meshes/<class>/<name>.off``: 8 procedural meshes of ``synthetic_mix`` (chair, lamp, mug,
-  table; 2 each), the layout ``data=meshes`` reads (class = first folder).
+  table; 2 each), the layout ``preset=meshes`` reads (class = first folder).
 - ``modelnet10/{train,test}.h5`` + ``shape_names.txt``: the PointNet HDF5 layout of
   ``data=modelnet10`` / ``data=h5`` (``data`` (S, 256, 3) float32, ``label`` (S, 1) uint8),
   16 + 8 ``synthetic_mix`` shapes in the unit sphere.

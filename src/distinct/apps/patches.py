@@ -11,7 +11,7 @@ from scipy.spatial import cKDTree
 
 from distinct.apps.io import Predictor
 from distinct.data.unit_sphere import normalize_unit_sphere
-from distinct.distinctiveness import minmax_normalize
+from distinct.scoring import merged_d
 
 
 def farthest_centres(points: np.ndarray, max_gap: float, seed: int = 0) -> np.ndarray:
@@ -60,14 +60,9 @@ def predict_scene(points: np.ndarray, predictor: Predictor, patch_diameter: floa
     clouds = normalize_unit_sphere(points[np.stack(chosen)]).astype(np.float32)
     out = predictor.predict_batch(clouds, reduce=reduce, batch_size=batch_size)
     patch_d = out["raw"] if scene_normalize else out["d"]
-    total = np.zeros(len(points))
-    count = np.zeros(len(points), dtype=np.int64)
-    for m, sel, dd in zip(members, chosen, patch_d, strict=True):
-        m = np.asarray(m)
-        _, nearest = cKDTree(points[sel]).query(points[m])
-        total[m] += dd[nearest]
-        count[m] += 1
-    merged = total / np.maximum(count, 1)
-    if scene_normalize:
-        merged = minmax_normalize(merged)
-    return SceneDistinctiveness(points, merged.astype(np.float32), count, centres)
+    members = [np.asarray(m) for m in members]
+    # every member of a patch takes the score of its nearest scored sample
+    values = [dd[cKDTree(points[sel]).query(points[m])[1]]
+              for m, sel, dd in zip(members, chosen, patch_d, strict=True)]
+    d, count = merged_d(values, members, len(points), normalize=scene_normalize)
+    return SceneDistinctiveness(points, d, count, centres)

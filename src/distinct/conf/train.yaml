@@ -7,8 +7,6 @@ defaults:
   - backbone: pointcnn          # the paper's network (X-Conv encoder + interpolation decoder)
   - scheduler: staircase   # the authors' learning-rate decay (conf/scheduler/)
   - callbacks: default
-  - erasing: none          # erasing=top_region: the network's own top region taken out of
-                           # some anchor clouds (conf/erasing/)
   - data: airplanes        # after the groups a data config may override (data/meshes.yaml)
   - attention: cbam
   - pooling: mean          # F_r -> g: the paper's mean; max / gem (conf/pooling/)
@@ -17,13 +15,14 @@ defaults:
   - trainer: default
   - logger: tensorboard
   - bn_schedule: null       # bn_schedule=code: the code's BatchNorm momentum 0.5 -> 0.01
-  - local_views: null      # local_views=crop: one more cloud per anchor, a neighbourhood of
-                           # it, assigned the anchor's cluster (conf/local_views/)
+  - preset: null           # a collection's settings in one word: preset=meshes (your folder),
+                           # modelnet10, h5, shapenet_airplanes, synthetic_mix (conf/preset/)
   - experiment: null
   - hparams_search: null
 
 task_name: train
 seed: 0
+num_clusters: 2            # C: the clusters of the memory bank (a preset sets its collection's)
 ckpt_path: null            # resume: ckpt_path=outputs/train/<run>/checkpoints/last.ckpt
 optimized_metric: gt_auroc # what train.py returns to a sweeper (hparams_search)
 

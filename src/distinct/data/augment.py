@@ -25,10 +25,6 @@ class Augmentation:
         shift: per-axis uniform shift in [-shift, shift].
         jitter_sigma, jitter_clip: per-point Gaussian noise, clipped.
         perturb_sigma, perturb_clip: small extra rotation, Gaussian angles (rad), clipped.
-        cutout_prob, cutout_radius: with probability ``cutout_prob`` a cloud is drawn from
-            its pool without the points within ``cutout_radius`` of a random pool point
-            (:meth:`cutout_mask`; 0 = off, the paper's setting), so the pair task cannot
-            lean on any single part.
     """
 
     ROTATIONS = ("so3", "z", "none")
@@ -42,12 +38,7 @@ class Augmentation:
         jitter_clip: float = 0.015,
         perturb_sigma: float = 0.03,
         perturb_clip: float = 0.09,
-        cutout_prob: float = 0.0,
-        cutout_radius: float = 0.25,
     ) -> None:
-        if not 0.0 <= float(cutout_prob) <= 1.0 or float(cutout_radius) <= 0:
-            raise ValueError(f"data.augmentation.cutout_prob must be in [0, 1] and cutout_radius "
-                             f"> 0, got {cutout_prob!r}, {cutout_radius!r}")
         if rotation not in self.ROTATIONS:
             raise ValueError(f"data.augmentation.rotation must be one of {self.ROTATIONS}, "
                              f"got {rotation!r}")
@@ -55,19 +46,6 @@ class Augmentation:
         self.scale = tuple(scale)
         self.shift, self.jitter_sigma, self.jitter_clip = shift, jitter_sigma, jitter_clip
         self.perturb_sigma, self.perturb_clip = perturb_sigma, perturb_clip
-        self.cutout_prob, self.cutout_radius = float(cutout_prob), float(cutout_radius)
-
-    def cutout_mask(self, pool: np.ndarray, num_points: int,
-                    rng: np.random.Generator) -> np.ndarray | None:
-        """Pool points a cloud may be drawn from: all (``None``) or, with probability
-        ``cutout_prob``, those outside a ball of ``cutout_radius`` around a random pool point
-        (skipped when fewer than ``num_points`` would remain). Draws nothing from ``rng``
-        when cutout is off, so the other augmentations stay as without it."""
-        if self.cutout_prob <= 0 or rng.random() >= self.cutout_prob:
-            return None
-        centre = pool[rng.integers(len(pool))]
-        keep = ((pool - centre) ** 2).sum(-1) > self.cutout_radius ** 2
-        return keep if keep.sum() >= num_points else None
 
     def __call__(self, points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Augment one (N, 3) cloud; returns a new float32 array."""

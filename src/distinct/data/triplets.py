@@ -89,9 +89,6 @@ class TripletDataset(Dataset):
 
     def _cloud(self, shape: int, rng: np.random.Generator) -> torch.Tensor:
         pool = self.collection.points[shape]
-        keep = self.augmentation.cutout_mask(pool, self.num_points, rng)
-        if keep is not None:
-            pool = pool[keep]
         pts = pool[random_subset(len(pool), self.num_points, rng)]
         return torch.from_numpy(self.augmentation(pts, rng))
 

@@ -22,7 +22,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.stats import rankdata
 
-from distinct.distinctiveness import minmax_normalize, rotation_about_axis
+from distinct.distinctiveness import rotation_about_axis
+from distinct.scoring import normalize_d
 
 ScoreFn = Callable[[np.ndarray, int], np.ndarray]
 
@@ -65,7 +66,7 @@ def rotation_stability(score: ScoreFn, points: np.ndarray, up_axis: int = 2, see
 
 def peak_fraction(d: np.ndarray, threshold: float = 0.5) -> float:
     """Fraction of points whose per-shape min-max normalised score exceeds ``threshold``."""
-    return float((minmax_normalize(np.asarray(d, np.float64)) > threshold).mean())
+    return float((normalize_d(np.asarray(d, np.float64)) > threshold).mean())
 
 
 def quality_row(score: ScoreFn, pools: np.ndarray, up_axis: int = 2, seed: int = 0,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from distinct.distinctiveness import D_RULES, RULES, minmax_normalize, raw_distinctiveness
+from distinct.distinctiveness import D_RULES, RULES
 from distinct.evaluation.baselines import (
     population_rarity,
     random_importance,
@@ -57,8 +57,7 @@ def distinctiveness_report(
     metrics: dict[str, float] = {}
     if masks is None:
         return metrics, res
-    single = scorer.score(points, rule="network", passes=1, smooth_k=1, view_points=None,
-                          keep_refined=True)
+    single = scorer.score_reductions(points)  # the paper's single pass, every reduction
     res["d_single"] = single["d"]
     metrics[f"{prefix}gt_auroc"] = gt_auroc(res["d"], masks)
     for name in D_RULES:
@@ -70,14 +69,9 @@ def distinctiveness_report(
             sel = np.asarray(labels) == c
             if sel.any() and masks[sel].any():
                 metrics[f"{prefix}gt_auroc_type_{name}"] = gt_auroc(res["d"][sel], masks[sel])
-    refined = torch.from_numpy(single["refined"])
-    centroids = None if scorer.clustering is None else torch.as_tensor(
-        scorer.clustering.centroids)
     for name in RULES:
-        if name == "contrast" and centroids is None:
-            continue
-        raw = raw_distinctiveness(refined, name, centroids)
-        metrics[f"{prefix}gt_auroc_{name}"] = gt_auroc(minmax_normalize(raw).numpy(), masks)
+        if f"d_{name}" in single:
+            metrics[f"{prefix}gt_auroc_{name}"] = gt_auroc(single[f"d_{name}"], masks)
     if "spatial_weights" in single:
         metrics[f"{prefix}gt_auroc_spatial_attention"] = gt_auroc(single["spatial_weights"],
                                                                   masks)

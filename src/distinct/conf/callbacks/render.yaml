@@ -3,4 +3,3 @@ render:
   _target_: distinct.callbacks.DistinctivenessRenderCallback
   every_n_epochs: 10
   num_shapes: 4
-  reduce: ${scoring.reduce}

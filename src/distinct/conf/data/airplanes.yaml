@@ -8,12 +8,9 @@ num_eval_shapes: 32        # held-out shapes (another generator seed) for gt_aur
 pool_size: 2048            # points pre-sampled per shape; clouds are subsets
 frame: null                # shared | unit_sphere | null (the family's: shared, mix: unit_sphere)
 num_points: 1024
-max_epochs: 50             # trainer.max_epochs default: long enough for the two types to
-                           # cluster (docs/core-findings.md)
 batch_size: 16
 num_workers: 0
 num_classes: 2
-num_clusters: 2
 seed: ${seed}
 train:
   _target_: distinct.data.sources.load_synthetic
@@ -38,5 +35,3 @@ augmentation:
   jitter_clip: 0.015
   perturb_sigma: 0.03
   perturb_clip: 0.09
-  cutout_prob: 0.0         # drop a ball of cutout_radius from the pool before sampling (0: off)
-  cutout_radius: 0.25

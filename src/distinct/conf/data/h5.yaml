@@ -6,4 +6,3 @@ name: h5
 path: ???
 eval_path: null
 num_classes: 40
-num_clusters: 10

@@ -1,16 +1,4 @@
-# A folder of meshes (OFF/OBJ/PLY/STL/GLB), any depth: python train.py data=meshes data.root=...
-defaults:
-  # a user's folder: the read-out that marks the parts its types differ in best
-  # (docs/RESULTS.md, "Your own collection"); modelnet10 keeps network_contrast
-  - override /scoring@_global_.scoring: network_mean
-  # a user's folder: the backbone that finds types differing in small parts, and a learning
-  # rate that decays over the run so the clusters settle (docs/RESULTS.md, "Your own collection")
-  - override /backbone@_global_.backbone: pointnet2_local
-  - override /scheduler@_global_.scheduler: run_decay
-  # the first clusters come from the random bank, as in the authors' code: training-free
-  # descriptors of a folder split it by its proportions, and no null tells such a split
-  # from types (docs/RESULTS.md, "Does a folder have types?")
-  - _self_
+# A folder of meshes (OFF/OBJ/PLY/STL/GLB), any depth: python train.py preset=meshes data.root=...
 _target_: distinct.data.datamodule.ShapeDataModule
 name: meshes
 root: ???
@@ -22,11 +10,9 @@ cache_dir: ~/.cache/distinct/meshes   # samples keyed by file content: a rerun d
 strict: false              # true: a broken mesh is an error instead of a skipped file
 max_shapes: null
 num_points: 1024
-max_epochs: 40             # trainer.max_epochs default for this data
 batch_size: 16
 num_workers: 0
 num_classes: 40            # only used by loss=supervised
-num_clusters: 8
 up_axis: z                 # the files' up axis (x | y | z; ShapeNet: y): points are rotated
                            # to z up for training, and the model keeps it for predict.py
 seed: ${seed}
@@ -57,5 +43,3 @@ augmentation:
   jitter_clip: 0.015
   perturb_sigma: 0.03
   perturb_clip: 0.09
-  cutout_prob: 0.0         # drop a ball of cutout_radius from the pool before sampling (0: off)
-  cutout_radius: 0.25

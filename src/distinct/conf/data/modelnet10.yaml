@@ -1,7 +1,4 @@
 # ModelNet10 point clouds (PointNet HDF5 layout). Paths are relative to where you launch.
-defaults:
-  - override /scoring@_global_.scoring: network_contrast  # real shapes: the measured best d (docs/RESULTS.md)
-  - _self_
 _target_: distinct.data.datamodule.ShapeDataModule
 name: modelnet10
 path: ${paths.data_dir}/modelnet10/train.h5
@@ -11,7 +8,6 @@ num_points: 1024
 batch_size: 16
 num_workers: 0
 num_classes: 10
-num_clusters: 10
 up_axis: z                 # the files' up axis (x | y | z; ShapeNet: y): points are rotated
                            # to z up for training, and the model keeps it for predict.py
 seed: ${seed}
@@ -34,5 +30,3 @@ augmentation:
   jitter_clip: 0.015
   perturb_sigma: 0.03
   perturb_clip: 0.09
-  cutout_prob: 0.0         # drop a ball of cutout_radius from the pool before sampling (0: off)
-  cutout_radius: 0.25

@@ -7,5 +7,4 @@ name: shapenet_airplanes
 path: ${paths.data_dir}/shapenet_airplanes/train.h5
 eval_path: ${paths.data_dir}/shapenet_airplanes/test.h5
 num_classes: 2
-num_clusters: 2
 up_axis: y                 # ShapeNet's frame: x along the fuselage, y up, z along the wings

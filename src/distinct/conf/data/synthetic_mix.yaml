@@ -5,4 +5,3 @@ defaults:
 family: synthetic_mix
 num_shapes: 96
 num_classes: 4
-num_clusters: 4

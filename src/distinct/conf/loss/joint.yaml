@@ -5,4 +5,3 @@ tau: 0.07
 dropout: 0.2               # on g before the cluster softmax (keep 0.8, as the code)
 margin: 2.0                # lambda
 contrastive_form: code     # code | paper (Eq. 6)
-local_weight: 1.0         # the local views' cluster term (only with local_views=...)

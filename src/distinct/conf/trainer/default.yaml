@@ -1,6 +1,6 @@
 _target_: lightning.Trainer
 default_root_dir: ${paths.output_dir}
-max_epochs: ${oc.select:data.max_epochs,30}  # the data config's (synthetic: 50), else 30
+max_epochs: 50            # presets set their collection's
 accelerator: auto
 devices: 1
 log_every_n_steps: 1

@@ -1,4 +1,4 @@
-"""The type benchmark: pair folders and one-type folders that the ``data=meshes`` defaults are
+"""The type benchmark: pair folders and one-type folders that the ``preset=meshes`` defaults are
 chosen on (:data:`TYPE_BENCHMARK`).
 
 Every folder draws every proportion of its shapes independently over at least +-``spread`` of

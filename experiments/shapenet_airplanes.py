@@ -1,0 +1,157 @@
+"""Real four- vs two-engine airplanes (ShapeNetPart, ``../shared/data/shapenet_airplanes``):
+does a run find the two types, and does its d mark the outer engines of four-engine planes?
+
+Trains as a user would (resumable; a finished run is only scored again)::
+
+    python train.py preset=shapenet_airplanes seed=<s> [overrides]
+
+and scores the checkpoint on ``test.h5`` (160 planes, never trained on): the test planes'
+clusters (nearest centroid of g) against the types, and on the 80 four-engine planes the
+per-plane AUROC of d against the outer and against the inner wing engines and the mean of
+d(outer) - d(inner), with PCA curvature and the geometric contrast beside::
+
+    python experiments/shapenet_airplanes.py --label default --seeds 0 1 2
+    python experiments/shapenet_airplanes.py --label pointcnn --seeds 0 --overrides backbone=pointcnn
+    python experiments/shapenet_airplanes.py --table      # docs/results/shapenet_airplanes.csv
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+from sklearn.metrics import normalized_mutual_info_score
+
+from distinct.data.up_axis import to_z_up
+from distinct.detector import Detector
+from distinct.evaluation.baselines import surface_variation
+from distinct.evaluation.metrics import gt_auroc
+from distinct.runtime import cpu_name
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data" / "shapenet_airplanes"
+CSV = ROOT / "docs" / "results" / "shapenet_airplanes.csv"
+METRIC_KEYS = ("epochs", "nmi", "cluster_sizes", "clustered", "types_test",
+               "cluster_silhouette", "cluster_stability", "cluster_consensus", "d_rule")
+
+
+def read_test(path: Path) -> dict[str, np.ndarray]:
+    """The test planes in the z-up training frame, their types and engine masks."""
+    with h5py.File(path, "r") as f:
+        return {"points": to_z_up(np.asarray(f["data"], np.float32), "y"),
+                "labels": np.asarray(f["label"]).reshape(-1),
+                "outer": np.asarray(f["outer"]).astype(bool),
+                "inner": np.asarray(f["inner"]).astype(bool)}
+
+
+def engine_figures(scores: np.ndarray, test: dict[str, np.ndarray], name: str) -> dict:
+    """AUROC of ``scores`` against the outer and the inner engines of the four-engine planes
+    (label 0), and the mean over those planes of mean score(outer) - mean score(inner)."""
+    four = test["labels"] == 0
+    s, outer, inner = scores[four], test["outer"][four], test["inner"][four]
+    gap = [p[o].mean() - p[i].mean() for p, o, i in zip(s, outer, inner, strict=True)
+           if o.any() and i.any()]
+    return {f"auroc_outer_{name}": round(gt_auroc(s, outer), 3),
+            f"auroc_inner_{name}": round(gt_auroc(s, inner), 3),
+            f"outer_minus_inner_{name}": round(float(np.mean(gap)), 3)}
+
+
+def score(run_dir: Path, test: dict[str, np.ndarray]) -> dict:
+    """The test figures of a finished run (checkpoint ``last.ckpt``)."""
+    det = Detector.from_checkpoint(run_dir / "checkpoints" / "last.ckpt")
+    out = det.predict_batch(test["points"], all_rules=True)
+    row = {"test_nmi": round(float(normalized_mutual_info_score(test["labels"],
+                                                                out["clusters"])), 3)}
+    four = test["labels"] == 0
+    counts = [int((out["clusters"][four] == c).sum()) for c in range(int(out["clusters"].max()) + 1)]
+    best = int(np.argmax(counts))
+    in_best = out["clusters"] == best
+    precision = float(four[in_best].mean()) if in_best.any() else 0.0
+    recall = counts[best] / max(int(four.sum()), 1)
+    row["test_four_engine_f1"] = round(2 * precision * recall / max(precision + recall, 1e-12), 3)
+    row.update(engine_figures(out["d"], test, "d"))
+    if "d_geometric_contrast" in out:
+        row.update(engine_figures(out["d_geometric_contrast"], test, "geometric_contrast"))
+    row.update(engine_figures(surface_variation(test["points"], 16), test, "curvature"))
+    return row
+
+
+def run(label: str, seed: int, runs: Path, overrides: list[str], test: dict) -> dict:
+    run_dir = runs / f"{label}_s{seed}"
+    row = {"label": label, "seed": seed, "overrides": " ".join(overrides)}
+    if not (run_dir / "metrics.json").exists():
+        cmd = [sys.executable, str(ROOT / "train.py"), "preset=shapenet_airplanes",
+               f"data.path={DATA / 'train.h5'}", f"data.eval_path={DATA / 'test.h5'}",
+               f"seed={seed}", f"hydra.run.dir={run_dir}", "trainer.enable_progress_bar=false",
+               *overrides]
+        t0 = time.perf_counter()
+        with open(runs / f"{label}_s{seed}.log", "w") as log:
+            proc = subprocess.run(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+        row.update(rc=proc.returncode, wall_s=round(time.perf_counter() - t0, 1))
+    if (run_dir / "metrics.json").exists():
+        m = json.loads((run_dir / "metrics.json").read_text())
+        row.setdefault("wall_s", m.get("wall_time_s"))
+        row.update({key: m.get(key) for key in METRIC_KEYS})
+        row.update(score(run_dir, test))
+    row.update(cpu=cpu_name(), cores=os.cpu_count())
+    return row
+
+
+def write_rows(rows: list[dict], path: Path) -> None:
+    """Append ``rows`` to ``path``, replacing earlier rows of the same label and seed."""
+    old = list(csv.DictReader(path.open())) if path.exists() else []
+    keys = {(r["label"], str(r["seed"])) for r in rows}
+    kept = [r for r in old if (r["label"], r["seed"]) not in keys]
+    fields = list(dict.fromkeys([k for r in kept + rows for k in r]))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(kept + rows)
+
+
+def table(path: Path) -> None:
+    """A markdown table of the csv."""
+    cols = ("label", "seed", "epochs", "nmi", "test_nmi", "test_four_engine_f1", "clustered",
+            "auroc_outer_d", "auroc_inner_d", "outer_minus_inner_d",
+            "auroc_outer_geometric_contrast", "auroc_inner_geometric_contrast",
+            "auroc_outer_curvature", "auroc_inner_curvature", "wall_s")
+    rows = list(csv.DictReader(path.open()))
+    print("| " + " | ".join(cols) + " |")
+    print("|" + "---|" * len(cols))
+    for r in rows:
+        print("| " + " | ".join(str(r.get(c, "")) for c in cols) + " |")
+    if rows:
+        print(f"\nmachine: {rows[0].get('cpu')}, {rows[0].get('cores')} cores")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--label", default="default")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--overrides", nargs="*", default=[])
+    ap.add_argument("--runs", type=Path,
+                    default=Path.home() / ".cache" / "distinct-runs" / "shapenet" / "runs")
+    ap.add_argument("--csv", type=Path, default=CSV)
+    ap.add_argument("--table", action="store_true", help="print the csv as a table")
+    args = ap.parse_args()
+    if args.table:
+        table(args.csv)
+        return
+    args.runs.mkdir(parents=True, exist_ok=True)
+    test = read_test(DATA / "test.h5")
+    rows = [run(args.label, s, args.runs, args.overrides, test) for s in args.seeds]
+    write_rows(rows, args.csv)
+    table(args.csv)
+
+
+if __name__ == "__main__":
+    main()

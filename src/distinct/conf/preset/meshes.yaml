@@ -1,0 +1,14 @@
+# @package _global_
+# Your own folder of meshes: python train.py preset=meshes data.root=<folder> num_clusters=<C>
+# The settings measured best on folders (docs/RESULTS.md, "Your own collection" and "Does a
+# folder have types?"): the read-out that marks the parts types differ in, the backbone that
+# finds types differing in small parts, a learning rate that decays over the run so the
+# clusters settle, and the random first bank of the authors' code.
+defaults:
+  - override /data: meshes
+  - override /scoring: network_mean
+  - override /backbone: pointnet2_local
+  - override /scheduler: run_decay
+num_clusters: 8            # set it to the number of types you expect
+trainer:
+  max_epochs: 40
