@@ -37,7 +37,8 @@ from distinct.evaluation.metrics import gt_auroc
 from distinct.runtime import cpu_name
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "data" / "shapenet_airplanes"
+# the data configs' paths.data_dir: $DISTINCT_DATA_DIR, else ../shared/data from where you launch
+DATA = Path(os.environ.get("DISTINCT_DATA_DIR", "../shared/data")).resolve() / "shapenet_airplanes"
 CSV = ROOT / "docs" / "results" / "shapenet_airplanes.csv"
 METRIC_KEYS = ("epochs", "nmi", "cluster_sizes", "clustered", "types_test",
                "cluster_silhouette", "cluster_stability", "cluster_consensus", "d_rule")
