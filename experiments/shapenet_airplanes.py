@@ -13,6 +13,10 @@ d(outer) - d(inner), with PCA curvature and the geometric contrast beside::
     python experiments/shapenet_airplanes.py --label default --seeds 0 1 2
     python experiments/shapenet_airplanes.py --label pointcnn --seeds 0 --overrides backbone=pointcnn
     python experiments/shapenet_airplanes.py --table      # docs/results/shapenet_airplanes.csv
+    python experiments/shapenet_airplanes.py --figure <run>/checkpoints/last.ckpt
+
+``--figure`` draws the paper's Fig. 8 on the real planes: four test planes of each type
+coloured by d, the outer (red) and inner (blue) engines beside (docs/figures/shapenet_airplanes.png).
 """
 
 from __future__ import annotations
@@ -50,7 +54,8 @@ def read_test(path: Path) -> dict[str, np.ndarray]:
         return {"points": to_z_up(np.asarray(f["data"], np.float32), "y"),
                 "labels": np.asarray(f["label"]).reshape(-1),
                 "outer": np.asarray(f["outer"]).astype(bool),
-                "inner": np.asarray(f["inner"]).astype(bool)}
+                "inner": np.asarray(f["inner"]).astype(bool),
+                "engine": np.asarray(f["pid"]) == 3}
 
 
 def engine_figures(scores: np.ndarray, test: dict[str, np.ndarray], name: str) -> dict:
@@ -119,6 +124,43 @@ def write_rows(rows: list[dict], path: Path) -> None:
         writer.writerows(kept + rows)
 
 
+def figure(ckpt: Path, test: dict[str, np.ndarray], out: Path, per_type: int = 4) -> None:
+    """Four test planes of each type: d beside the engines (four-engine planes: outer red,
+    inner blue; two-engine planes: the benchmark's engine part)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from distinct.rendering import crop_white, figure_to_array, render_point_views
+
+    det = Detector.from_checkpoint(ckpt)
+    pick = np.concatenate([np.flatnonzero(test["labels"] == c)[:per_type] for c in (0, 1)])
+    out_d = det.predict_batch(test["points"][pick])["d"]
+    engines = np.where(test["labels"][pick, None] == 0,
+                       test["outer"][pick] * 1.0 + test["inner"][pick] * 0.25,
+                       test["engine"][pick] * 0.25)
+    fig, axes = plt.subplots(2, 2 * per_type, figsize=(3.0 * 2 * per_type, 5.6), squeeze=False)
+    for k, shape in enumerate(pick):
+        row, col = divmod(k, per_type)
+        marked = "outer / inner" if test["labels"][shape] == 0 else "engines"
+        for j, (values, what) in enumerate(((out_d[k], "d"), (engines[k], marked))):
+            panel = render_point_views(test["points"][shape], values, views=((30.0, -60.0),),
+                                       point_size=3.0)
+            for extra in panel.axes[1:]:
+                extra.remove()
+            ax = axes[row, 2 * col + j]
+            ax.imshow(crop_white(figure_to_array(panel)))
+            ax.set_axis_off()
+            plt.close(panel)
+            kind = "four-engine" if test["labels"][shape] == 0 else "two-engine"
+            ax.set_title(f"{kind} {shape}: {what}", fontsize=8)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    print(f"written {out}")
+
+
 def table(path: Path) -> None:
     """A markdown table of the csv."""
     cols = ("label", "seed", "epochs", "nmi", "test_nmi", "test_four_engine_f1", "clustered",
@@ -143,9 +185,14 @@ def main() -> None:
                     default=Path.home() / ".cache" / "distinct-runs" / "shapenet" / "runs")
     ap.add_argument("--csv", type=Path, default=CSV)
     ap.add_argument("--table", action="store_true", help="print the csv as a table")
+    ap.add_argument("--figure", type=Path, help="a checkpoint: draw Fig. 8 on the test planes")
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "figures" / "shapenet_airplanes.png")
     args = ap.parse_args()
     if args.table:
         table(args.csv)
+        return
+    if args.figure:
+        figure(args.figure, read_test(DATA / "test.h5"), args.out)
         return
     args.runs.mkdir(parents=True, exist_ok=True)
     test = read_test(DATA / "test.h5")
