@@ -240,3 +240,22 @@ def test_resume_from_last_checkpoint(tmp_path):
                           f"ckpt_path={ckpt}"], second)
     metrics = train(cfg)
     assert metrics["epochs"] == 2
+
+
+@pytest.mark.parametrize("name", options("data"))
+def test_every_data_key_is_taken_or_read(tmp_path, name):
+    """A datamodule takes its node's keys: each must be its parameter or read by its
+    train / eval entries, so a misspelt key (here added with +) is an error, not ignored."""
+    import inspect
+
+    from hydra.utils import get_class
+
+    from distinct.config_schema import ConfigError, check_read_keys
+
+    cfg = compose_config([f"data={name}", *DATA_OVERRIDES[name]], tmp_path)
+    params = set(inspect.signature(get_class(cfg.data._target_)).parameters)
+    check_read_keys(cfg, "data", params)
+    bad = compose_config([f"data={name}", *DATA_OVERRIDES[name], "+data.batchsize=3"],
+                         tmp_path / "bad")
+    with pytest.raises(ConfigError, match=r"^data.batchsize: not a setting of this data config"):
+        check_read_keys(bad, "data", params)

@@ -206,6 +206,26 @@ def validate_config(cfg: DictConfig, schema: dict[str, type]) -> None:
             validate_section(node, section, prefix)
 
 
+def check_read_keys(cfg: DictConfig, section: str, parameters: set[str],
+                    read_elsewhere: tuple[str, ...] = ("name", "num_classes")) -> None:
+    """Raise :class:`ConfigError` for a key of ``cfg.<section>`` that neither its target takes
+    (``parameters``), nor other code or groups read (``read_elsewhere``: the collection's name,
+    and its class count for ``loss=supervised``), nor another key reads by
+    interpolation (``${..key}`` within the section, ``${<section>.key}`` anywhere): a target
+    that accepts the section's other keys would otherwise ignore a misspelt one."""
+    node = OmegaConf.select(cfg, section)
+    inside = OmegaConf.to_yaml(node, resolve=False)
+    everywhere = OmegaConf.to_yaml(cfg, resolve=False)
+    for key in node:
+        if key == "_target_" or key in parameters or key in read_elsewhere:
+            continue
+        if (f"${{..{key}}}" not in inside and f"${{.{key}}}" not in inside
+                and f"${{{section}.{key}}}" not in everywhere):
+            raise ConfigError(f"{section}.{key}: not a setting of this {section} config "
+                              f"(its target takes {', '.join(sorted(parameters))}; other keys "
+                              "are read by its train / eval entries)")
+
+
 def _first_difference(stored: Any, current: Any, where: str) -> tuple[str, Any, Any] | None:
     if isinstance(stored, dict) and isinstance(current, dict):
         for key in sorted(set(stored) | set(current), key=lambda k: (k != "_target_", str(k))):

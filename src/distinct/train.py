@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import json
 import logging
 import math
@@ -27,7 +28,7 @@ from distinct.checkpointing import (
 )
 from distinct.cluster_quality import CLUSTER_FIGURES
 from distinct.config import CONFIG_DIR, command_line
-from distinct.config_schema import TRAIN_SCHEMA, ConfigError, validate_config
+from distinct.config_schema import TRAIN_SCHEMA, ConfigError, check_read_keys, validate_config
 from distinct.data.sources import ShapeLoadError
 from distinct.distinctiveness import select_reference
 from distinct.evaluation.report import final_report
@@ -91,6 +92,8 @@ def instantiate_data(cfg: DictConfig):
     """
     from hydra.errors import InstantiationException
 
+    target = hydra.utils.get_class(cfg.data._target_)
+    check_read_keys(cfg, "data", set(inspect.signature(target).parameters))
     try:
         return instantiate(cfg.data)
     except InstantiationException as err:

@@ -22,6 +22,8 @@ class ShapeDataModule(L.LightningDataModule):
         augmentation: applied independently to every cloud.
         num_workers: DataLoader workers (0 on small CPUs: workers compete for the cores).
         seed: sampling seed; the fixed bank clouds use it too.
+        sources: the data config's other keys (``path``, ``root``, ``up_axis``, ...), which its
+            ``train`` / ``eval`` entries read; ``train.py`` rejects a key nothing reads.
     """
 
     def __init__(
@@ -33,7 +35,7 @@ class ShapeDataModule(L.LightningDataModule):
         eval: ShapeCollection | None = None,  # noqa: A002 - the config key users type
         num_workers: int = 0,
         seed: int = 0,
-        **_: object,
+        **sources: object,
     ) -> None:
         super().__init__()
         self.train_collection = train
