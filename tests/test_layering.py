@@ -58,6 +58,7 @@ RANKS: dict[str, int] = {
     "distinct.data.sources": 12,
     "distinct.data.datamodule": 13,
     "distinct.data.labelled": 13,
+    "distinct.data.prepare": 13,  # the download -> HDF5 command: sources' mesh helpers
     "distinct.data.readers": 13,
     "distinct.data.triplets": 13,
     # 20-21: the network and its blocks
