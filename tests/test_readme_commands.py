@@ -131,7 +131,7 @@ def tiny_overrides(script: str, overrides: list[str]) -> list[str]:
         extra = list(TINY) + ["logger=csv"] * ("logger" not in opts and bool(overrides))
         if data in SYNTHETIC:
             extra += TINY_SYNTHETIC
-        elif data in ("modelnet10", "h5"):
+        elif data in ("modelnet10", "h5", "shapenet_airplanes"):
             extra += ["data.max_shapes=24"]
         elif data == "meshes":
             extra += ["data.pool_size=256", "data.cache_dir=null"]
