@@ -6,12 +6,15 @@
     python experiments/regenerate_results.py --dry-run         # print, run nothing
 
 Each step is a list of shell commands run from the repository root, in order; a step whose
-``done`` file exists is skipped (``--force`` reruns it), so an interrupted regeneration
-resumes where it stopped. Trainings write under ``outputs/`` (fixed run folders, so the
-evaluation steps find them); the evaluation steps copy their raw tables into
-``docs/results/``. On the 2-core CPU the whole list takes about 6 hours (the ModelNet10
-trainings dominate: ~15-45 min each); every step is one process and uses both cores, so run
-nothing else beside it when the wall times matter.
+``done`` file (the csv or figure it writes last) exists is skipped (``--force`` reruns it), so
+an interrupted regeneration resumes where it stopped; within a step, a ``(command, file)``
+pair is skipped when its file exists. Trainings write under ``outputs/`` (fixed run folders,
+so the evaluation steps find them; the folder benchmarks and the real airplanes keep their
+scripts' run folders under ``~/.cache/distinct-runs``); the evaluation steps copy their raw
+tables into ``docs/results/``. Every RESULTS section names its step (or says which csv of
+another step it summarises). On the 2-core CPU the whole list takes about a day (the
+learning-curve run, the folder benchmarks and the ModelNet10 trainings dominate); every step
+is one process and uses both cores, so run nothing else beside it when the wall times matter.
 """
 
 from __future__ import annotations
@@ -26,14 +29,13 @@ ROOT = Path(__file__).resolve().parents[1]
 PY = "python"  # the environment the project is installed in
 
 # ModelNet10 budget shared by the full pipeline and every ablation / backbone row.
-# scoring.rule=network: the published ModelNet10 tables score the network's read-out (the
-# session-6 default, the geometric contrast, would be stored in the checkpoints otherwise)
+# scoring.rule=network: the published ModelNet10 tables score the network's read-out
 MN10 = ("preset=modelnet10 data.max_shapes=1000 trainer.max_epochs=7 "
         "trainer.enable_progress_bar=false callbacks.render.every_n_epochs=0 scoring.rule=network")
-# the setting the synthetic-airplane tables of docs/RESULTS.md (experiments 3, 4, 6) were
-# measured in, before session 6 (unit-sphere frame, 30 epochs, the network's d); the current
-# default's figures: `python experiments/core_acceptance.py` without it
-SESSION5_SYNTHETIC = "data.frame=unit_sphere trainer.max_epochs=30 scoring.rule=network"
+# the setting the synthetic-airplane tables of docs/RESULTS.md (sections 3, 4, 6) are
+# measured in (unit-sphere frame, 30 epochs, the network's d); the default's figures:
+# `python experiments/core_acceptance.py` without it
+UNIT_SPHERE_SYNTHETIC = "data.frame=unit_sphere trainer.max_epochs=30 scoring.rule=network"
 MN10_RUNS = {  # run name -> overrides; outputs/mn10/<name>
     "full": "",
     "wo_atten": "experiment=wo_atten",
@@ -45,6 +47,34 @@ MN10_RUNS = {  # run name -> overrides; outputs/mn10/<name>
     "pointnet2": "backbone=pointnet2",
 }
 CLASSIFIER = "outputs/classifier/modelnet10/checkpoints/last.ckpt"
+# the learning curve's run (all 3,928 shapes, every epoch kept); the shipped model is its
+# epoch 11 (checkpoints/epoch010.ckpt: Lightning counts epochs from 0)
+LC = "outputs/learning_curve/lc"
+SHIPPED = "pretrained/modelnet10_pointcnn_c10.ckpt"
+# the synthetic airplanes' PointCNN in the unit-sphere setting (the views application's $AIR)
+AIR = "outputs/backbones_airplanes/pointcnn/checkpoints/last.ckpt"
+# the learning curve at epoch 14: views and neighbours do not set the seed-stability ceiling
+VIEWS_EPOCH14 = {"base": "", "p16": "passes:16", "k32": "smooth_k:32", "k128": "smooth_k:128",
+                 "p16_k128": "passes:16,smooth_k:128"}
+# "Your own collection": the four folders and their seeds (label final15: first clusters
+# from occupancy grids held until the bank reproduces them, no longer the default)
+OWN_SEEDS = {"airplanes tails synthetic_mix": "0 1 2", "airplanes_two": "0 1 2 4 5"}
+OWN = ("--root outputs/own_collection --label final15 "
+       "--overrides callbacks.recluster.init_bank=descriptor")
+# "Does a folder have types?", seed 0 as its tables: (label, folders, extra arguments)
+TYPE_RUNS = [
+    ("default", "--split heldout", ""),
+    ("default", "--folders air_two_vs_no_engines", ""),
+    ("c4", "--folders air_two_vs_no_engines", "--clusters 4"),
+    ("c8", "--folders air_two_vs_no_engines one_four_engine_planes", "--clusters 8"),
+    ("e80", "--folders block_knob_and_handle lamp_bulb", "--overrides trainer.max_epochs=80"),
+    ("old_default", "--folders air_two_vs_no_engines",
+     "--overrides callbacks.recluster.init_bank=descriptor"),
+    ("random", "--folders air_two_vs_no_engines one_four_engine_planes one_lamps "
+     "air_engine_span air_fin_size lamp_bulb", "--overrides callbacks.recluster.init_bank=random"),
+]
+TYPE_CSV = "outputs/type_benchmark/type_benchmark.csv"
+SHAPENET_RUNS = "~/.cache/distinct-runs/shapenet/runs"  # shapenet_airplanes.py's --runs
 EFFECT_OF_C = (2, 5, 10, 20)
 AIRPLANE_BACKBONES = ("pointnet", "pointnet2", "pointnet2_local", "pointcnn")
 
@@ -70,17 +100,26 @@ def steps() -> list[Step]:
     train = f"{PY} train.py"
     evaluate = f"{PY} evaluate.py"
     distinct_rows = ",".join(f"{n}:{ckpt(n)}" for n in MN10_RUNS if n != "weak_sup")
+    epoch14 = f"{LC}/checkpoints/epoch013.ckpt"
+    views14 = ",".join(f"{k}:{{ckpt:{epoch14}{',' + v if v else ''}}}"
+                       for k, v in VIEWS_EPOCH14.items())
+    learning_curve = (f"{PY} experiments/learning_curve.py --run {LC} --classifier {CLASSIFIER} "
+                      "--num-shapes 100")
     return [
-        Step("classifier", "reference PointNet classifier for the downsampling test (39 min)",
+        Step("classifier", "Models: reference PointNet classifier for the downsampling test, "
+             "the learning curve and section 8 (39 min)",
              [f"{train} experiment=classifier data=modelnet10 trainer.enable_progress_bar=false "
               "hydra.run.dir=outputs/classifier/modelnet10"],
              "outputs/classifier/modelnet10/metrics.json"),
-        Step("ablations", "ModelNet10: full pipeline, the five ablations, two more backbones "
-             "(Table 1 rows, item 6)",
+        Step("ablations", "Models: ModelNet10 full pipeline, the five ablations, two more "
+             "backbones (Table 1 rows, item 6); the full pipeline's clusters (task=clusters)",
              [(f"{train} {MN10} {over} hydra.run.dir=outputs/mn10/{name}".replace("  ", " "),
-               f"outputs/mn10/{name}/metrics.json") for name, over in MN10_RUNS.items()],
-             "outputs/mn10/pointnet2/metrics.json"),
-        Step("downsample", "Table 1: baselines + one row per unsupervised checkpoint + weak-sup",
+               f"outputs/mn10/{name}/metrics.json") for name, over in MN10_RUNS.items()]
+             + [f"{evaluate} task=clusters task.ckpt={ckpt('full')} "
+                "task.collection.max_shapes=1000 hydra.run.dir=outputs/evaluate/clusters_full"],
+             "outputs/evaluate/clusters_full/metrics.json"),
+        Step("downsample", "1. Table 1: baselines + one row per unsupervised checkpoint + "
+             "weak-sup",
              [f"{evaluate} task=downsample classifier.ckpt={CLASSIFIER} "
               f"'task.checkpoints={{{distinct_rows},weak_sup:{ckpt('weak_sup')}}}' "
               "hydra.run.dir=outputs/evaluate/downsample_ablations",
@@ -91,7 +130,8 @@ def steps() -> list[Step]:
                 f"importance.name=distinct_fps_s{s} "
                 f"hydra.run.dir=outputs/evaluate/downsample_distinct_fps_s{s}" for s in (1, 3)],
              "outputs/evaluate/downsample_ablations/metrics.json", ["classifier", "ablations"]),
-        Step("fne_fpe", "FNE / FPE vs r: unsupervised (tested) vs weakly supervised (reference)",
+        Step("fne_fpe", "2. FNE / FPE vs r: unsupervised (tested) vs weakly supervised "
+             "(reference)",
              [f"{evaluate} task=fne_fpe task.tested={ckpt('full')} "
               f"task.reference={ckpt('weak_sup')} task.num_shapes=400 "
               "hydra.run.dir=outputs/evaluate/fne_fpe_unsup_vs_weak",
@@ -100,35 +140,59 @@ def steps() -> list[Step]:
               "cp outputs/evaluate/fne_fpe_unsup_vs_weak/fne_fpe.png "
               "docs/figures/fne_fpe_modelnet10.png"],
              "outputs/evaluate/fne_fpe_unsup_vs_weak/metrics.json", ["ablations"]),
-        Step("clusters", "clustering algorithms on one ModelNet10 embedding (item 5)",
+        Step("clusters", "5. clustering algorithms on one ModelNet10 embedding (item 5)",
              [f"{PY} experiments/clustering_modelnet10.py --checkpoint {ckpt('full')} "
               "--max-shapes 1000 --out docs/results/clustering_modelnet10.json"],
              "docs/results/clustering_modelnet10.json", ["ablations"]),
-        Step("airplanes", "intra-class airplanes (item 3): the three synthetic pairs, seed 0",
-             [f"{PY} experiments/core_acceptance.py --seeds 0 --extra {SESSION5_SYNTHETIC}",
+        Step("airplanes", "3. intra-class airplanes in the unit-sphere frame, 30 epochs, the "
+             "network's d (item 3): the three synthetic pairs, seed 0",
+             [f"{PY} experiments/core_acceptance.py --seeds 0 --extra {UNIT_SPHERE_SYNTHETIC}",
               "cp outputs/acceptance/summary.csv docs/results/core_acceptance_summary.csv",
-              f"{PY} experiments/airplane_figures.py "
+              f"{PY} experiments/airplane_figures.py --frame unit_sphere "
               "--checkpoint outputs/acceptance/airplanes_s0/checkpoints/last.ckpt "
               "--out docs/figures/airplanes_default.png",
-              f"{PY} experiments/airplane_figures.py --family airplanes_two "
+              f"{PY} experiments/airplane_figures.py --family airplanes_two --frame unit_sphere "
               "--checkpoint outputs/acceptance/airplanes_two_s0/checkpoints/last.ckpt "
               "--out docs/figures/airplanes_two.png"],
              "docs/figures/airplanes_two.png"),
-        Step("effect_of_c", "effect of C (item 4) on the default airplanes",
+        # after `airplanes`: core_acceptance.py trains into the same outputs/acceptance folders
+        Step("default_airplanes", "3. intra-class airplanes and the default run, today's "
+             "defaults: pointnet2_local on airplanes_two, separate_passes, seeds 0-2, the "
+             "network-free baseline, the pictures",
+             [(f"{PY} experiments/core_acceptance.py --pairs airplanes_two "
+               "--extra backbone=pointnet2_local", "outputs/acceptance/summary_pointnet2_local.csv"),
+              ("cp outputs/acceptance/summary.csv outputs/acceptance/summary_pointnet2_local.csv",
+               "outputs/acceptance/summary_pointnet2_local.csv"),
+              (f"{PY} experiments/core_acceptance.py --pairs airplanes --seeds 0 1 2 "
+               "--extra separate_passes=true", "outputs/acceptance/summary_separate_passes.csv"),
+              ("cp outputs/acceptance/summary.csv outputs/acceptance/summary_separate_passes.csv",
+               "outputs/acceptance/summary_separate_passes.csv"),
+              f"{PY} experiments/core_acceptance.py --seeds 0 1 2",
+              "cp outputs/acceptance/summary.csv docs/results/core_acceptance_session6.csv",
+              f"{PY} experiments/network_free_baseline.py "
+              "> outputs/acceptance/network_free_baseline.jsonl",
+              f"{PY} experiments/airplane_figures.py "
+              "--checkpoint outputs/acceptance/airplanes_s0/checkpoints/last.ckpt "
+              "--out docs/figures/airplanes_session6.png",
+              f"{PY} experiments/airplane_figures.py --family tails "
+              "--checkpoint outputs/acceptance/tails_s0/checkpoints/last.ckpt "
+              "--out docs/figures/tails_session6.png"],
+             "docs/figures/tails_session6.png"),
+        Step("effect_of_c", "4. effect of C (item 4) on the airplanes, unit-sphere setting",
              [(f"{train} num_clusters={c} trainer.enable_progress_bar=false "
-               f"callbacks.render.every_n_epochs=0 {SESSION5_SYNTHETIC} "
+               f"callbacks.render.every_n_epochs=0 {UNIT_SPHERE_SYNTHETIC} "
                f"hydra.run.dir=outputs/effect_of_c/c{c}",
                f"outputs/effect_of_c/c{c}/metrics.json") for c in EFFECT_OF_C]
-             + [f"{PY} experiments/airplane_figures.py --checkpoint "
+             + [f"{PY} experiments/airplane_figures.py --frame unit_sphere --checkpoint "
                 + " ".join(f"outputs/effect_of_c/c{c}/checkpoints/last.ckpt" for c in EFFECT_OF_C)
                 + " --labels " + " ".join(f"C={c}" for c in EFFECT_OF_C)
                 + " --out docs/figures/effect_of_c.png",
                 f"{PY} experiments/collect_metrics.py outputs/effect_of_c/c* "
                 "--out docs/results/effect_of_c.csv"],
              "docs/results/effect_of_c.csv"),
-        Step("backbones", "backbones on the default airplanes (item 6)",
+        Step("backbones", "6. backbones on the airplanes (item 6), unit-sphere setting",
              [(f"{train} backbone={b} trainer.enable_progress_bar=false callbacks.render.every_n_epochs=0 "
-               f"{SESSION5_SYNTHETIC} hydra.run.dir=outputs/backbones_airplanes/{b}",
+               f"{UNIT_SPHERE_SYNTHETIC} hydra.run.dir=outputs/backbones_airplanes/{b}",
                f"outputs/backbones_airplanes/{b}/metrics.json") for b in AIRPLANE_BACKBONES]
              + [f"{PY} experiments/collect_metrics.py "
                 + " ".join(f"outputs/backbones_airplanes/{b}" for b in AIRPLANE_BACKBONES)
@@ -139,21 +203,99 @@ def steps() -> list[Step]:
                 + "}' task.collection.frame=unit_sphere hydra.run.dir=outputs/evaluate/gt_backbones",
                 "cp outputs/evaluate/gt_backbones/gt.md docs/results/gt_backbones_airplanes.md"],
              "docs/results/gt_backbones_airplanes.md"),
-        Step("gallery", "gallery of the 150 real meshes (item 7) with the shipped model",
+        Step("learning_curve", "Learning curve on ModelNet10: one all-shapes run keeping every "
+             "epoch, each epoch's quality row and Table 1 (network_contrast; the paper's "
+             "read-out), the earlier and a 4-epoch weakly supervised model beside; epoch 14 "
+             "with more views and neighbours",
+             [(f"{train} preset=modelnet10 callbacks.checkpoint.keep_all=true "
+               f"trainer.enable_progress_bar=false hydra.run.dir={LC}", f"{LC}/metrics.json"),
+              (f"{train} experiment=weak_sup preset=modelnet10 trainer.max_epochs=4 "
+               "trainer.enable_progress_bar=false hydra.run.dir=outputs/learning_curve/weak_sup_4ep",
+               "outputs/learning_curve/weak_sup_4ep/metrics.json"),
+              f"{learning_curve} --scoring network_contrast "
+              "--csv outputs/learning_curve/learning_curve_modelnet10.csv "
+              f"--reference earlier={ckpt('full')} "
+              "weak_sup_4ep=outputs/learning_curve/weak_sup_4ep/checkpoints/last.ckpt "
+              "--out outputs/learning_curve/network_contrast",
+              f"{learning_curve} --scoring paper "
+              "--csv outputs/learning_curve/learning_curve_modelnet10_paper.csv "
+              "--out outputs/learning_curve/paper",
+              (f"{evaluate} task=quality 'task.providers=[]' 'task.checkpoints={{{views14}}}' "
+               "hydra.run.dir=outputs/evaluate/quality_epoch014_views",
+               "outputs/evaluate/quality_epoch014_views/metrics.json"),
+              "cp outputs/learning_curve/learning_curve_modelnet10.csv "
+              "docs/results/learning_curve_modelnet10.csv",
+              "cp outputs/learning_curve/learning_curve_modelnet10_paper.csv "
+              "docs/results/learning_curve_modelnet10_paper.csv"],
+             "docs/results/learning_curve_modelnet10_paper.csv", ["classifier", "ablations"]),
+        Step("shipped_model", "8. shipped model: epoch 11 of the learning curve's run exported "
+             f"to {SHIPPED} with the network_contrast read-out; Table 1 beside the earlier model",
+             [f"{PY} experiments/export_pretrained.py --run {LC} "
+              f"--checkpoint {LC}/checkpoints/epoch010.ckpt --name modelnet10_pointcnn_c10 "
+              "--command 'python train.py preset=modelnet10 callbacks.checkpoint.keep_all=true' "
+              "--note 'Epoch 11 of the learning-curve run (docs/RESULTS.md, section 8).'",
+              f"{PY} experiments/set_scoring.py {SHIPPED} network_contrast",
+              f"{evaluate} task=downsample classifier.ckpt={CLASSIFIER} "
+              "'task.providers=[random,curvature,fps]' "
+              f"'task.checkpoints={{earlier:{ckpt('full')},epoch011:{SHIPPED}}}' "
+              "hydra.run.dir=outputs/evaluate/downsample_shipped"],
+             "outputs/evaluate/downsample_shipped/metrics.json", ["learning_curve"]),
+        Step("gallery", "7. gallery of the 150 real meshes (item 7) with the shipped model",
              [f"{PY} experiments/gallery.py --samplings 4"], "docs/gallery.md"),
-        Step("type_benchmark", "does a folder have types? the type benchmark's first clusters "
-             "and the default on every folder, seeds 0-2, C = 2, 4, 8 (about 6 min a run)",
-             [f"{PY} experiments/type_benchmark.py --descriptors "
-              "--csv docs/results/type_benchmark_descriptors.csv",
-              f"{PY} experiments/type_benchmark.py --seeds 0 1 2 --label default "
-              "--csv docs/results/type_benchmark.csv",
-              f"{PY} experiments/type_benchmark.py --folders air_two_vs_no_engines --seeds 0 "
-              "--clusters 4 --label c4 --csv docs/results/type_benchmark.csv",
-              f"{PY} experiments/type_benchmark.py --folders air_two_vs_no_engines "
-              "one_four_engine_planes --seeds 0 --clusters 8 --label c8 "
-              "--csv docs/results/type_benchmark.csv",
-              f"{PY} experiments/type_benchmark.py --summary docs/results/type_benchmark.csv"],
+        Step("viewer_screenshot", "README: the 3-D viewer in headless Chromium (Debian package "
+             "chromium), the shipped model",
+             [f"{PY} experiments/gallery_screenshot.py --out docs/figures/viewer.png"],
+             "docs/figures/viewer.png"),
+        Step("real_shapes", "d on real shapes: read-out variants on the earlier model (test "
+             "clouds, test meshes); the paper's pass beside the shipped model's",
+             [(f"{PY} experiments/d_quality_causes.py --checkpoint {ckpt('full')} --shapes 100 "
+               "--csv docs/results/d_quality_causes.csv", "docs/results/d_quality_causes.csv"),
+              (f"{PY} experiments/d_quality_causes.py --checkpoint {ckpt('full')} --meshes 30 "
+               "--mesh-csv docs/results/d_quality_meshes.csv", "docs/results/d_quality_meshes.csv"),
+              f"{PY} experiments/d_real_sheet.py --out docs/figures/d_real_sheet.png"],
+             "docs/figures/d_real_sheet.png", ["ablations"]),
+        Step("applications", "Applications on the earlier model: retrieval, adaptive sampling "
+             "(the reference classifier), best views of the synthetic scene ($AIR: the "
+             "unit-sphere PointCNN airplanes)",
+             [(f"{PY} experiments/retrieval_modelnet10.py --checkpoint {ckpt('full')} "
+               "--out docs/results/retrieval_modelnet10.json",
+               "docs/results/retrieval_modelnet10.json"),
+              (f"{PY} experiments/sampling_accuracy.py --checkpoint {ckpt('full')} "
+               f"--classifier-ckpt {CLASSIFIER} --max-shapes 300 "
+               "--out docs/results/sampling_accuracy.json", "docs/results/sampling_accuracy.json"),
+              f"{PY} experiments/views_synthetic.py --checkpoint {AIR} "
+              "--out docs/results/views_synthetic.json"],
+             "docs/results/views_synthetic.json", ["classifier", "ablations", "backbones"]),
+        Step("own_collection", "Your own collection: the four folders (label final15: first "
+             "clusters held, not the default); mean vs contrast read-out on the shipped model",
+             [(f"{PY} experiments/own_collection.py --families {fams} --seeds {seeds} {OWN} "
+               f"--csv outputs/own_collection/final15.csv{' --append' if k else ''}",
+               f"outputs/own_collection/runs/final15_{fams.split()[-1]}_s{seeds.split()[-1]}"
+               "/metrics.json") for k, (fams, seeds) in enumerate(OWN_SEEDS.items())]
+             + [f"{PY} experiments/d_quality_causes.py --shapes 100 --only "
+                "'mean passes=8 smooth_k=64' 'CAM soft (T=0.07) passes=8 smooth_k=64' "
+                "--csv outputs/own_collection/d_quality_mean_vs_contrast.csv"],
+             "outputs/own_collection/d_quality_mean_vs_contrast.csv"),
+        Step("type_benchmark", "Does a folder have types? the benchmark's figure, first "
+             "clusters against the null, the default and the other labels of its tables "
+             "(seed 0; C = 2, 4, 8; about 6 min a run)",
+             [f"{PY} experiments/type_benchmark.py --figure docs/figures/type_benchmark.png",
+              f"{PY} experiments/type_benchmark.py --descriptors "
+              "--csv docs/results/type_benchmark_descriptors.csv"]
+             + [f"{PY} experiments/type_benchmark.py {folders} --seeds 0 --label {label} "
+                f"{extra} --csv {TYPE_CSV}".replace("  ", " ")
+                for label, folders, extra in TYPE_RUNS]
+             + [f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV}",
+                f"cp {TYPE_CSV} docs/results/type_benchmark.csv"],
              "docs/results/type_benchmark.csv"),
+        Step("shapenet_airplanes", "Real airplanes: ShapeNetPart four- vs two-engine planes, "
+             "the default on seeds 0-2, PointCNN, the figure",
+             [f"{PY} experiments/shapenet_airplanes.py --label default --seeds 0 1 2",
+              f"{PY} experiments/shapenet_airplanes.py --label pointcnn --seeds 0 --overrides "
+              "backbone=pointcnn scheduler=staircase scoring=network_contrast",
+              f"{PY} experiments/shapenet_airplanes.py --figure "
+              f"{SHAPENET_RUNS}/default_s0/checkpoints/last.ckpt"],
+             "docs/results/shapenet_airplanes.csv"),
     ]
 
 

@@ -35,6 +35,26 @@ def command_lines(step) -> list[str]:
     return [c if isinstance(c, str) else c[0] for c in step.commands]
 
 
+# the train.py overrides an experiment script adds before a plan line's --extra / --overrides
+SCRIPT_TRAIN_BASE = {
+    "experiments/core_acceptance.py": ["data=airplanes"],
+    "experiments/own_collection.py": ["preset=meshes", "data.root=x", "num_clusters=2"],
+    "experiments/type_benchmark.py": ["preset=meshes", "data.root=x", "num_clusters=2"],
+    "experiments/shapenet_airplanes.py": ["preset=shapenet_airplanes"],
+}
+
+
+def script_overrides(argv: list[str]) -> list[str]:
+    """The Hydra overrides a plan line hands an experiment script (--extra / --overrides)."""
+    out, take = [], False
+    for a in argv[2:]:
+        if a.startswith("--"):
+            take = a in ("--extra", "--overrides")
+        elif take:
+            out.append(a)
+    return out
+
+
 def test_regenerate_plan_composes_every_command(tmp_path):
     regen = load_script("regenerate_results")
     steps = regen.steps()
@@ -49,13 +69,15 @@ def test_regenerate_plan_composes_every_command(tmp_path):
             assert argv[0] == "python", line
             target = ROOT / argv[1]
             assert target.is_file(), f"{step.name}: {argv[1]} does not exist"
+            if argv[1] in SCRIPT_TRAIN_BASE and script_overrides(argv):
+                argv = ["python", "train.py", *SCRIPT_TRAIN_BASE[argv[1]], *script_overrides(argv)]
             if argv[1] in ("train.py", "evaluate.py"):
                 overrides = [a for a in argv[2:] if not a.startswith("hydra.")]
                 GlobalHydra.instance().clear()
                 with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
                     cfg = compose(argv[1][:-3], overrides=[
                         *overrides, f"paths.output_dir={tmp_path}"])
-                if step.name == "ablations":
+                if step.name == "ablations" and argv[1] == "train.py":
                     # one budget for the full pipeline and every ablation (a fair Table 1)
                     assert cfg.data.max_shapes == 1000 and cfg.trainer.max_epochs == 7
                     assert cfg.num_clusters == 10

@@ -1,3 +1,3 @@
 # g = normalize(max over points of F_r), per channel: an ablation of the paper's mean
-# (docs/RESULTS.md, "Your own collection")
+# (docs/RESULTS.md, "What was tried")
 _target_: distinct.models.pooling.MaxPooling
