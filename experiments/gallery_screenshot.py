@@ -30,7 +30,7 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-ne
 
 def make_gallery(out: Path, shapes: list[str]) -> None:
     """Predict ``shapes`` (ModelNet10 ``<class>/<split>/<stem>.off``) into ``out``."""
-    src = out / "input"
+    src = out.parent / f"{out.name}_input"  # beside out=: predict.py writes into an empty folder
     src.mkdir(parents=True)
     for rel in shapes:
         (src / Path(rel).name).symlink_to(MESHES / rel)
