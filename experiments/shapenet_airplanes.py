@@ -34,7 +34,7 @@ import h5py
 import numpy as np
 from sklearn.metrics import normalized_mutual_info_score
 
-from distinct.data.up_axis import to_z_up
+from distinct.data.sources import load_h5
 from distinct.detector import Detector
 from distinct.evaluation.baselines import surface_variation
 from distinct.evaluation.metrics import gt_auroc
@@ -49,10 +49,11 @@ METRIC_KEYS = ("epochs", "nmi", "cluster_sizes", "clustered", "types_test",
 
 
 def read_test(path: Path) -> dict[str, np.ndarray]:
-    """The test planes in the z-up training frame, their types and engine masks."""
+    """The test planes as training reads them (z up, unit sphere), their types and engine
+    masks."""
+    planes = load_h5(path, up_axis="y")
     with h5py.File(path, "r") as f:
-        return {"points": to_z_up(np.asarray(f["data"], np.float32), "y"),
-                "labels": np.asarray(f["label"]).reshape(-1),
+        return {"points": planes.points, "labels": np.asarray(planes.labels).reshape(-1),
                 "outer": np.asarray(f["outer"]).astype(bool),
                 "inner": np.asarray(f["inner"]).astype(bool),
                 "engine": np.asarray(f["pid"]) == 3}
@@ -105,7 +106,8 @@ def run(label: str, seed: int, runs: Path, overrides: list[str], test: dict) -> 
     if (run_dir / "metrics.json").exists():
         m = json.loads((run_dir / "metrics.json").read_text())
         row.setdefault("wall_s", m.get("wall_time_s"))
-        row.update({key: m.get(key) for key in METRIC_KEYS})
+        row.update({key: round(v, 3) if isinstance(v, float) else v
+                    for key, v in ((k, m.get(k)) for k in METRIC_KEYS)})
         row.update(score(run_dir, test))
     row.update(cpu=cpu_name(), cores=os.cpu_count())
     return row

@@ -38,8 +38,13 @@ def test_h5_files_of_another_up_axis_are_loaded_z_up(tmp_path):
         f["data"] = points
     z = load_h5(tmp_path / "y.h5").points
     y = load_h5(tmp_path / "y.h5", up_axis="y").points
-    np.testing.assert_allclose(z, points)
-    np.testing.assert_allclose(y, points @ UP_AXIS_TO_Z["y"].T.astype(np.float32), rtol=1e-6)
+    # each cloud in the unit sphere (centred on its mean, farthest point at 1), then rotated
+    centred = points - points.mean(axis=1, keepdims=True)
+    unit = centred / np.linalg.norm(centred, axis=2).max(axis=1)[:, None, None]
+    np.testing.assert_allclose(z, unit, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(y, unit @ UP_AXIS_TO_Z["y"].T.astype(np.float32), rtol=1e-5,
+                               atol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(y, axis=2).max(axis=1), 1.0, rtol=1e-6)
     with pytest.raises(ValueError, match="data.up_axis"):
         load_h5(tmp_path / "y.h5", up_axis="up")
 
