@@ -130,7 +130,7 @@ def load_shapes(source: str | Path, pool_size: int = 2048, seed: int = 0,
             return load_mesh_folder(path, pool_size=pool_size, seed=seed, max_shapes=max_shapes)
         return load_point_folder(path, pool_size, seed, max_shapes)
     if path.suffix.lower() in H5_EXTENSIONS:
-        return load_h5(path, max_shapes=max_shapes)
+        return load_h5(path, max_shapes=max_shapes, unit_sphere=False)
     points = fit_points(read_shape_points(path, pool_size, seed), pool_size, seed)
     return ShapeCollection(points=normalize_unit_sphere(points).astype(np.float32)[None],
                            names=[path.stem], sources=[str(path)])

@@ -212,7 +212,7 @@ def _read_npz(path: Path) -> list[np.ndarray]:
 
 def _read_h5(path: Path, name: str) -> list[InputShape]:
     try:
-        collection = load_h5(path)
+        collection = load_h5(path, unit_sphere=False)  # inputs as they are: predict normalises
     except Exception as err:  # noqa: BLE001 - h5py raises many types for a damaged file
         raise InputError(f"{path}: cannot read as a PointNet-style HDF5 set "
                          f"({type(err).__name__}: {err})") from err

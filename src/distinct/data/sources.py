@@ -121,14 +121,15 @@ def load_h5(
     max_shapes: int | None = None,
     class_names_file: str | Path | None = None,
     up_axis: str = "z",
+    unit_sphere: bool = True,
 ) -> ShapeCollection:
     """Load a PointNet-style HDF5 file: ``data`` (S, P, 3), optional ``label``, ``name``.
 
     ``class_names_file`` (one name per line) defaults to ``shape_names.txt`` beside the file.
     ``max_shapes`` keeps an evenly spaced subset (files are often sorted by class, so the
     first N shapes would be one or two classes only). ``up_axis``: the files' up axis; the
-    points are rotated into the z-up frame (:func:`~distinct.data.up_axis.to_z_up`). Every
-    cloud is put into the unit sphere (:func:`~distinct.data.unit_sphere.normalize_unit_sphere`:
+    points are rotated into the z-up frame (:func:`~distinct.data.up_axis.to_z_up`). With
+    ``unit_sphere`` (training sets) every cloud is put into the unit sphere (:func:`~distinct.data.unit_sphere.normalize_unit_sphere`:
     ModelNet's files already are), as mesh folders are and as ``predict.py`` puts its inputs,
     so a model scores a file of any scale as it was trained.
     """
@@ -145,8 +146,9 @@ def load_h5(
                              f"({type(err).__name__}: {err})") from err
     names_file = resolve_path(class_names_file) if class_names_file else path.parent / "shape_names.txt"
     class_names = names_file.read_text().split() if names_file.is_file() else []
-    return ShapeCollection(points=normalize_unit_sphere(to_z_up(points, up_axis)), names=names,
-                           labels=labels,
+    points = to_z_up(points, up_axis)
+    return ShapeCollection(points=normalize_unit_sphere(points) if unit_sphere else points,
+                           names=names, labels=labels,
                            class_names=class_names, sources=[str(path)] * len(points))
 
 
