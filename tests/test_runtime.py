@@ -12,10 +12,11 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
-# Minor page faults of three rounds of allocating, writing and freeing 4-24 MiB tensors (the
-# activations of a train step) after two warm-up rounds, in a fresh process (the heap a
+# Minor page faults of six rounds of allocating, writing and freeing 4-24 MiB tensors (the
+# activations of a train step) after four warm-up rounds, in a fresh process (the heap a
 # process already grew serves later blocks either way, so only a fresh one shows glibc's
-# default behaviour).
+# default behaviour). The kept heap may still grow once in the first rounds, depending on
+# where the blocks land; the warm-up absorbs that, so the measured rounds are steady state.
 PROBE = """
 import resource, sys, torch
 from distinct.runtime import keep_freed_memory
@@ -24,9 +25,9 @@ def rounds(n):
     for _ in range(n):
         blocks = [torch.ones(mib << 18) for mib in (4, 16, 8, 24, 12)]
         del blocks
-rounds(2)
+rounds(4)
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-rounds(3)
+rounds(6)
 print(int(applied), resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
 
