@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 
+from distinct.cluster_quality import resolve_thresholds
 from distinct.ddp import tensorboard
 from distinct.recluster import ReclusterCallback
 from distinct.rendering import render_point_views
@@ -81,6 +82,49 @@ class EpochSummaryCallback(Callback):
         parts.append(f"{time.perf_counter() - getattr(self, '_t0', time.perf_counter()):.1f}s")
         if trainer.is_global_zero:
             log.info(" | ".join(parts))
+
+
+class TypesCheckCallback(Callback):
+    """Checks after ``at_epoch`` epochs whether the clusters are types and, with restarts
+    left, stops a run whose clusters are not, so that
+    :func:`distinct.train.train` restarts it from another seed: deep clustering from random
+    clusters can settle on a split that is not the collection's types, as k-means can from
+    one start, and the label-free verdict of the run's own thresholds
+    (:meth:`~distinct.recluster.ReclusterCallback.check_types`) tells the two apart.
+
+    Args:
+        at_epoch: epochs trained when the clusters are checked.
+        max_restarts: further attempts after the first (0: the check is only logged); when
+            every attempt fails the check, the one closest to passing is resumed and finished.
+        seed_stride: attempt ``k`` runs with ``seed + k * seed_stride``.
+        thresholds: ``{figure: threshold}`` the check needs (default: the run's
+            ``clustered_thresholds``); a run's final verdict keeps its own.
+    """
+
+    def __init__(self, at_epoch: int = 15, max_restarts: int = 1, seed_stride: int = 1000,
+                 thresholds: dict[str, float] | None = None) -> None:
+        if at_epoch < 2 or max_restarts < 0:
+            raise ValueError(f"callbacks.types_check: at_epoch must be >= 2 and max_restarts "
+                             f">= 0, got {at_epoch} and {max_restarts}")
+        self.at_epoch, self.max_restarts = int(at_epoch), int(max_restarts)
+        self.seed_stride = int(seed_stride)
+        self.thresholds = resolve_thresholds(thresholds) if thresholds else None
+        self.figures: dict | None = None
+
+    @property
+    def stopped(self) -> bool:
+        """Whether the check found no types and stopped the run for a restart."""
+        return (self.figures is not None and not self.figures["clustered"]
+                and self.max_restarts > 0)
+
+    def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if trainer.current_epoch + 1 != self.at_epoch:
+            return
+        recluster = next(c for c in trainer.callbacks if isinstance(c, ReclusterCallback))
+        self.figures = recluster.check_types(trainer, self.thresholds)
+        log.info("epoch %d: types check: %s", self.at_epoch, self.figures["types_figures"])
+        if self.stopped:
+            trainer.should_stop = True
 
 
 class DistinctivenessRenderCallback(Callback):

@@ -256,6 +256,24 @@ class ReclusterCallback(Callback):
                                   self.clustered_thresholds, self.previous_assignments,
                                   self.assignment_history, self.view_assignments, self.seed)
 
+    def check_types(self, trainer: L.Trainer | None = None,
+                    thresholds: dict[str, float] | None = None) -> dict:
+        """The verdict on the clusters of the current bank as the next re-clustering would make
+        them (:meth:`separation` of that clustering, against this epoch's and the earlier
+        ones, on ``thresholds``, default ``clustered_thresholds``); the bank is unchanged.
+        Rank 0 decides and broadcasts under DDP."""
+        result = None
+        if not distributed(trainer) or trainer.is_global_zero:
+            assignments = self.method(self.bank, self.num_clusters, seed=self.seed)
+            history = [*self.assignment_history, *([] if self.assignments is None else
+                                                   [self.assignments])][-CONSENSUS_EPOCHS:]
+            result = separation_figures(self.bank, assignments, self.num_clusters,
+                                        thresholds or self.clustered_thresholds,
+                                        self.assignments, history, seed=self.seed)
+        if distributed(trainer):
+            result = trainer.strategy.broadcast(result, src=0)
+        return result
+
     # ---------------------------------------------------------------- hooks
     def on_fit_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         dm = trainer.datamodule

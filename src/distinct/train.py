@@ -6,9 +6,10 @@ import inspect
 import json
 import logging
 import math
+import shutil
 import sys
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import hydra
@@ -19,7 +20,7 @@ from hydra.utils import instantiate
 from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
-from distinct.callbacks import DistinctivenessRenderCallback
+from distinct.callbacks import DistinctivenessRenderCallback, TypesCheckCallback
 from distinct.checkpointing import (
     AtomicCheckpointIO,
     CheckpointError,
@@ -201,6 +202,70 @@ def fit_or_explain(trainer: L.Trainer, module: DistinctModule, datamodule, ckpt_
         raise FloatingPointError(f"training stopped: {err}; {where}") from None
 
 
+@dataclass
+class Run:
+    """What one attempt of a run trains with: the module, its trainer, logger and the
+    callbacks ``train`` reads back."""
+
+    module: L.LightningModule
+    trainer: L.Trainer
+    logger: object
+    recluster: ReclusterCallback | None
+    checkpoint: ModelCheckpoint | None
+    render: DistinctivenessRenderCallback | None
+    types_check: TypesCheckCallback | None
+    num_params: int
+
+
+def build_run(cfg: DictConfig, settings: ScoreSettings, seed: int, version: str = "") -> Run:
+    """The module, callbacks, logger and trainer of one attempt: ``cfg`` with ``seed`` (an
+    attempt after a restart draws its network, bank and clusterings from its own seed) and its
+    logs under the logger's ``version``. C is checked against the data before any module is
+    built."""
+    if seed != cfg.seed:
+        cfg = OmegaConf.merge(cfg, {"seed": seed})
+        L.seed_everything(seed, workers=True)
+    callbacks = instantiate_callbacks(cfg.get("callbacks"), logger_on=bool(cfg.get("logger")))
+    found = {kind: next((c for c in callbacks if isinstance(c, kind)), None) for kind in
+             (ReclusterCallback, ModelCheckpoint, DistinctivenessRenderCallback,
+              TypesCheckCallback)}
+    module = build_module(cfg)
+    if isinstance(module, DistinctModule):
+        module.score_settings = checkpoint_score_settings(settings)
+    logger = instantiate(cfg.logger, **({"version": version} if version else {})) \
+        if cfg.get("logger") else False
+    if cfg.get("bn_schedule"):
+        callbacks.append(instantiate(cfg.bn_schedule))
+    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=logger,
+                                     plugins=[AtomicCheckpointIO()])
+    if str(trainer.precision).startswith("bf16"):
+        check_bf16_speed(trainer.strategy.root_device, f"trainer.precision={trainer.precision}")
+    if logger:
+        logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
+    return Run(module, trainer, logger, found[ReclusterCallback], found[ModelCheckpoint],
+               found[DistinctivenessRenderCallback], found[TypesCheckCallback],
+               count_parameters(module.net))
+
+
+def keep_attempt(run: Run, seed: int, version: str, run_dir: Path, index: int) -> dict:
+    """Keep the checkpoint of an attempt the types check stopped
+    (``checkpoints/attempt<index>.ckpt``) with its seed, figures and shortfall (how far its
+    figures are below the thresholds, summed: the attempt closest to passing is finished
+    when none passes)."""
+    last = Path(run.checkpoint.dirpath if run.checkpoint else run_dir / "checkpoints")
+    kept = last / f"attempt{index}.ckpt"
+    if run.trainer.is_global_zero:
+        shutil.copyfile(last / "last.ckpt", kept)
+    run.trainer.strategy.barrier()
+    figures = run.types_check.figures
+    shortfall = sum(max(threshold - float(np.nan_to_num(figures.get(name, 0.0))), 0.0)
+                    for name, threshold in (run.types_check.thresholds or
+                                            run.recluster.clustered_thresholds).items())
+    return {"seed": seed, "version": version, "checkpoint": str(kept),
+            "shortfall": round(shortfall, 4), "types_figures": figures["types_figures"],
+            "figures": figures}
+
+
 def train(cfg: DictConfig) -> dict[str, float]:
     """Train, checkpoint, report. Returns the final metrics (also written to metrics.json)."""
     validate_config(cfg, TRAIN_SCHEMA)  # types and ranges, before any work
@@ -220,30 +285,42 @@ def train(cfg: DictConfig) -> dict[str, float]:
     datamodule = instantiate_data(cfg)
     train_set = datamodule.train_collection
     num_skipped = write_skipped_inputs(datamodule, run_dir)
-    callbacks = instantiate_callbacks(cfg.get("callbacks"), logger_on=bool(cfg.get("logger")))
-    recluster = next((c for c in callbacks if isinstance(c, ReclusterCallback)), None)
-    if recluster is not None:  # None: the classifier
-        recluster.check_num_clusters(len(train_set))  # fail before any training
-    module = build_module(cfg)
-    if isinstance(module, DistinctModule):
-        module.score_settings = checkpoint_score_settings(settings)
-    num_params = count_parameters(module.net)
-    log.info("data: %d training shapes (%s), %d points per cloud; network: %s + %s, "
-             "%d parameters (%.3f M)", len(train_set), cfg.data.get("name", "?"),
-             datamodule.num_points, type(getattr(module.net, "backbone", module.net)).__name__,
-             type(getattr(module.net, "attention", None)).__name__, num_params, num_params / 1e6)
-    checkpoint = next((c for c in callbacks if isinstance(c, ModelCheckpoint)), None)
-    render = next((c for c in callbacks if isinstance(c, DistinctivenessRenderCallback)), None)
-    logger = instantiate(cfg.logger) if cfg.get("logger") else False
-    if cfg.get("bn_schedule"):
-        callbacks.append(instantiate(cfg.bn_schedule))
-    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=logger,
-                                     plugins=[AtomicCheckpointIO()])
-    if str(trainer.precision).startswith("bf16"):
-        check_bf16_speed(trainer.strategy.root_device, f"trainer.precision={trainer.precision}")
-    if logger:
-        logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
-    fit_or_explain(trainer, module, datamodule, ckpt_path, run_dir)
+    attempts: list[dict] = []  # attempts stopped by the types check, for restarts
+    seed, version = int(cfg.seed), ""
+    while True:
+        run = build_run(cfg, settings, seed, version)
+        if run.recluster is not None:  # None: the classifier
+            run.recluster.check_num_clusters(len(train_set))  # fail before any training
+        if not attempts:
+            log.info("data: %d training shapes (%s), %d points per cloud; network: %s + %s, "
+                     "%d parameters (%.3f M)", len(train_set), cfg.data.get("name", "?"),
+                     datamodule.num_points,
+                     type(getattr(run.module.net, "backbone", run.module.net)).__name__,
+                     type(getattr(run.module.net, "attention", None)).__name__,
+                     run.num_params, run.num_params / 1e6)
+        fit_or_explain(run.trainer, run.module, datamodule, ckpt_path, run_dir)
+        if run.types_check is None or not run.types_check.stopped:
+            break
+        attempts.append(keep_attempt(run, seed, version, run_dir, len(attempts)))
+        if len(attempts) <= run.types_check.max_restarts:
+            seed = int(cfg.seed) + run.types_check.seed_stride * len(attempts)
+            version = f"attempt{len(attempts)}"
+            log.warning("epoch %d: the clusters are not types (%s): restarting from seed %d "
+                        "(restart %d of %d)", run.types_check.at_epoch,
+                        attempts[-1]["types_figures"], seed, len(attempts),
+                        run.types_check.max_restarts)
+            ckpt_path = None
+            continue
+        best = min(attempts, key=lambda a: a["shortfall"])
+        log.warning("no attempt's clusters passed the types check at epoch %d: finishing the "
+                    "closest one (seed %d)", run.types_check.at_epoch, best["seed"])
+        seed, version, ckpt_path = best["seed"], best["version"], best["checkpoint"]
+        run = build_run(cfg, settings, seed, version)
+        run.types_check.figures = best["figures"]  # its check, made before the resume
+        fit_or_explain(run.trainer, run.module, datamodule, ckpt_path, run_dir)
+        break
+    trainer, module, recluster = run.trainer, run.module, run.recluster
+    checkpoint, render, logger, num_params = run.checkpoint, run.render, run.logger, run.num_params
     if checkpoint is not None and trainer.current_epoch % checkpoint.every_n_epochs:
         # the last epoch was not checkpointed
         trainer.save_checkpoint(Path(checkpoint.dirpath) / "last.ckpt")  # collective under DDP
@@ -272,6 +349,11 @@ def train(cfg: DictConfig) -> dict[str, float]:
                                                               trainer.current_epoch)
             metrics.update(recluster.separation())
             report_separation(metrics)
+        if run.types_check is not None and run.types_check.figures is not None:
+            metrics["types_check"] = run.types_check.figures["types_figures"]
+        if attempts:  # restarted: the seed that was finished, and the attempts stopped
+            metrics.update(trained_seed=seed, restarts=[
+                {k: a[k] for k in ("seed", "shortfall", "types_figures")} for a in attempts])
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
                         "skipped_inputs": num_skipped,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})

@@ -2,6 +2,7 @@
 # callbacks.render=null). Order matters: the bank is refreshed before the checkpoint.
 defaults:
   - recluster
+  - types_check
   - checkpoint
   - rng_state
   - epoch_summary

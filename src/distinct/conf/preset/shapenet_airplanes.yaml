@@ -10,3 +10,9 @@ defaults:
 num_clusters: 2
 trainer:
   max_epochs: 40
+callbacks:
+  types_check:             # a start whose clusters are not the types by epoch 20 restarts
+    at_epoch: 20           # (docs/RESULTS.md, "Real airplanes")
+    max_restarts: 1
+    thresholds:
+      cluster_silhouette: 0.9
