@@ -28,13 +28,11 @@ import argparse
 import csv
 import json
 import os
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
+from distinct.experiment_runs import train_run
 from distinct.runtime import cpu_name
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,20 +84,17 @@ def run(family: str, seed: int, root: Path, runs: Path, label: str,
     train, heldout = write_folders(root, family)
     num_types = len([p for p in train.iterdir() if p.is_dir()])
     run_dir = runs / f"{label}_{family}_s{seed}"
-    cmd = [sys.executable, str(ROOT / "train.py"), "preset=meshes", f"data.root={train}",
-           f"data.eval_root={heldout}", f"num_clusters={num_types}", f"seed={seed}",
-           f"hydra.run.dir={run_dir}", "trainer.enable_progress_bar=false", *overrides]
-    t0 = time.perf_counter()
-    with open(runs / f"{label}_{family}_s{seed}.log", "w") as log:
-        proc = subprocess.run(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
-    wall = time.perf_counter() - t0
-    row = {"label": label, "family": family, "seed": seed, "rc": proc.returncode,
-           "wall_s": round(wall, 1), "overrides": " ".join(overrides),
-           "cpu": cpu_name(), "cores": os.cpu_count(),
+    launched = train_run(ROOT / "train.py", [
+        "preset=meshes", f"data.root={train}", f"data.eval_root={heldout}",
+        f"num_clusters={num_types}", f"seed={seed}", *overrides],
+        run_dir, runs / f"{label}_{family}_s{seed}.log")
+    row = {"label": label, "family": family, "seed": seed, **launched,
+           "overrides": " ".join(overrides), "cpu": cpu_name(), "cores": os.cpu_count(),
            "load_1m": round(os.getloadavg()[0], 2)}
     metrics_path = run_dir / "metrics.json"
-    if proc.returncode == 0 and metrics_path.exists():
+    if metrics_path.exists():
         m = json.loads(metrics_path.read_text())
+        row.setdefault("wall_s", m.get("wall_time_s"))
         row.update({key: m.get(key) for key in METRIC_KEYS})
         row.update(held_out_auroc(run_dir / "checkpoints" / "last.ckpt", family))
     return row

@@ -25,19 +25,17 @@ import argparse
 import csv
 import json
 import os
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import h5py
 import numpy as np
-from sklearn.metrics import normalized_mutual_info_score
+from sklearn.metrics import f1_score, normalized_mutual_info_score
 
 from distinct.data.sources import load_h5
 from distinct.detector import Detector
 from distinct.evaluation.baselines import surface_variation
 from distinct.evaluation.metrics import gt_auroc
+from distinct.experiment_runs import train_run
 from distinct.runtime import cpu_name
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,12 +76,8 @@ def score(run_dir: Path, test: dict[str, np.ndarray]) -> dict:
     row = {"test_nmi": round(float(normalized_mutual_info_score(test["labels"],
                                                                 out["clusters"])), 3)}
     four = test["labels"] == 0
-    counts = [int((out["clusters"][four] == c).sum()) for c in range(int(out["clusters"].max()) + 1)]
-    best = int(np.argmax(counts))
-    in_best = out["clusters"] == best
-    precision = float(four[in_best].mean()) if in_best.any() else 0.0
-    recall = counts[best] / max(int(four.sum()), 1)
-    row["test_four_engine_f1"] = round(2 * precision * recall / max(precision + recall, 1e-12), 3)
+    row["test_four_engine_f1"] = round(max(  # the cluster that is most the four-engine type
+        f1_score(four, out["clusters"] == c) for c in np.unique(out["clusters"])), 3)
     row.update(engine_figures(out["d"], test, "d"))
     if "d_geometric_contrast" in out:
         row.update(engine_figures(out["d_geometric_contrast"], test, "geometric_contrast"))
@@ -94,15 +88,10 @@ def score(run_dir: Path, test: dict[str, np.ndarray]) -> dict:
 def run(label: str, seed: int, runs: Path, overrides: list[str], test: dict) -> dict:
     run_dir = runs / f"{label}_s{seed}"
     row = {"label": label, "seed": seed, "overrides": " ".join(overrides)}
-    if not (run_dir / "metrics.json").exists():
-        cmd = [sys.executable, str(ROOT / "train.py"), "preset=shapenet_airplanes",
-               f"data.path={DATA / 'train.h5'}", f"data.eval_path={DATA / 'test.h5'}",
-               f"seed={seed}", f"hydra.run.dir={run_dir}", "trainer.enable_progress_bar=false",
-               *overrides]
-        t0 = time.perf_counter()
-        with open(runs / f"{label}_s{seed}.log", "w") as log:
-            proc = subprocess.run(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
-        row.update(rc=proc.returncode, wall_s=round(time.perf_counter() - t0, 1))
+    row.update(train_run(ROOT / "train.py", [
+        "preset=shapenet_airplanes", f"data.path={DATA / 'train.h5'}",
+        f"data.eval_path={DATA / 'test.h5'}", f"seed={seed}", *overrides],
+        run_dir, runs / f"{label}_s{seed}.log"))
     if (run_dir / "metrics.json").exists():
         m = json.loads((run_dir / "metrics.json").read_text())
         row.setdefault("wall_s", m.get("wall_time_s"))

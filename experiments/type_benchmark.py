@@ -30,13 +30,11 @@ import argparse
 import csv
 import json
 import os
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
+from distinct.experiment_runs import train_run
 from distinct.runtime import cpu_name
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -121,15 +119,10 @@ def run(name: str, seed: int, root: Path, label: str, clusters: int | None,
            "split": folder.split, "types": folder.num_types, "num_clusters": num_clusters,
            "seed": seed}
     metrics_path = run_dir / "metrics.json"
-    if not metrics_path.exists():  # resumable: a finished run is only scored again
-        cmd = [sys.executable, str(ROOT / "train.py"), "preset=meshes", f"data.root={train}",
-               f"data.eval_root={heldout}", f"num_clusters={num_clusters}",
-               f"seed={seed}", f"hydra.run.dir={run_dir}", "trainer.enable_progress_bar=false",
-               *overrides]
-        t0 = time.perf_counter()
-        with open(runs / f"{label}_{name}_s{seed}.log", "w") as log:
-            proc = subprocess.run(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
-        row.update(rc=proc.returncode, wall_s=round(time.perf_counter() - t0, 1))
+    row.update(train_run(ROOT / "train.py", [
+        "preset=meshes", f"data.root={train}", f"data.eval_root={heldout}",
+        f"num_clusters={num_clusters}", f"seed={seed}", *overrides],
+        run_dir, runs / f"{label}_{name}_s{seed}.log"))
     row.update(overrides=" ".join(overrides), cpu=cpu_name(), cores=os.cpu_count())
     if metrics_path.exists():
         m = json.loads(metrics_path.read_text())

@@ -337,3 +337,26 @@ def test_crop_evidence_log_probability_of_the_own_cluster():
     # one crop of half the points: the points outside it get the shape's lowest score
     half = crop_evidence(net, points, np.array([1]), centroids, 0.5, 1)
     assert half.shape == (1, 4) and np.ptp(half) == 0
+
+
+def test_train_run_launches_once_and_resumes(tmp_path):
+    """train_run passes the overrides, the run folder and the no-progress-bar flag, logs the
+    output, and does not train a run whose metrics.json exists."""
+    from distinct.experiment_runs import train_run
+
+    script = tmp_path / "train.py"
+    script.write_text(
+        "import json, pathlib, sys\n"
+        "args = sys.argv[1:]\n"
+        "run = pathlib.Path(next(a for a in args if a.startswith('hydra.run.dir='))[14:])\n"
+        "run.mkdir(parents=True)\n"
+        "(run / 'metrics.json').write_text(json.dumps({'args': args}))\n"
+        "print('trained', pathlib.Path.cwd())\n")
+    run_dir, log = tmp_path / "runs" / "a_s0", tmp_path / "runs" / "a_s0.log"
+    first = train_run(script, ["seed=3", "x=1"], run_dir, log)
+    assert first["rc"] == 0 and first["wall_s"] >= 0
+    args = json.loads((run_dir / "metrics.json").read_text())["args"]
+    assert args == ["seed=3", "x=1", f"hydra.run.dir={run_dir}",
+                    "trainer.enable_progress_bar=false"]
+    assert log.read_text().strip() == f"trained {tmp_path}"
+    assert train_run(script, ["seed=3"], run_dir, log) == {}  # finished: not trained again

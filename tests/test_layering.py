@@ -118,8 +118,9 @@ RANKS: dict[str, int] = {
     "distinct.evaluation.keypoints": 60,
     "distinct.evaluation.tasks": 60,
     "distinct.export": 60,
-    # 70: command lines
+    # 70: command lines, and the experiments' launcher of them
     "distinct.apps.cli": 70,
+    "distinct.experiment_runs": 70,
     "distinct.evaluation.app": 70,
     "distinct.predict": 70,
     "distinct.train": 70,
