@@ -77,7 +77,8 @@ class EpochSummaryCallback(Callback):
         m = trainer.callback_metrics
         parts = [f"epoch {trainer.current_epoch + 1}/{trainer.max_epochs}"]
         for key in sorted(m):
-            if key.startswith(("train/", "cluster/nmi", "cluster/cluster_acc", "cluster/min")):
+            if key.startswith(("train/", "cluster/nmi", "cluster/cluster_acc", "cluster/min",
+                               "cluster/silhouette", "cluster/stability")):
                 parts.append(f"{key.split('/')[-1]} {float(m[key]):.4f}")
         parts.append(f"{time.perf_counter() - getattr(self, '_t0', time.perf_counter()):.1f}s")
         if trainer.is_global_zero:

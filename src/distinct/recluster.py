@@ -11,13 +11,14 @@ import numpy as np
 import torch
 from lightning.pytorch.callbacks import Callback
 
+from distinct.cluster_evidence import agreement
 from distinct.cluster_quality import (
     CONSENSUS_EPOCHS,
     cluster_summary,
     resolve_thresholds,
     separation_figures,
 )
-from distinct.clustering import cluster_sizes, unit_centroids
+from distinct.clustering import bank_silhouette, cluster_sizes, unit_centroids
 from distinct.data.triplets import FixedSampleDataset
 from distinct.ddp import distributed, shard_indices, tensorboard
 from distinct.distinctiveness import predict_distinctiveness
@@ -242,8 +243,13 @@ class ReclusterCallback(Callback):
 
     def metrics(self, labels: np.ndarray | None) -> dict[str, float]:
         """Cluster sizes and, when labels exist, NMI / ARI / Hungarian accuracy
-        (:func:`~distinct.cluster_quality.cluster_summary`)."""
-        return cluster_summary(self.assignments, self.num_clusters, labels)
+        (:func:`~distinct.cluster_quality.cluster_summary`); without labels, the bank's
+        silhouette and, after the first, the NMI with the clustering before."""
+        out = cluster_summary(self.assignments, self.num_clusters, labels)
+        out["cluster/silhouette"] = bank_silhouette(self.bank, self.assignments, seed=self.seed)
+        if self.previous_assignments is not None:
+            out["cluster/stability"] = agreement(self.previous_assignments, self.assignments)
+        return out
 
     def separation(self) -> dict:
         """Whether the clusters are types, without labels
