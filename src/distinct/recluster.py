@@ -195,8 +195,7 @@ class ReclusterCallback(Callback):
         bank = np.random.default_rng(self.seed).normal(size=(num_shapes, feature_dim))
         return (bank / np.linalg.norm(bank, axis=1, keepdims=True)).astype(np.float32)
 
-    def cluster_descriptor(self, collection, feature_dim: int,
-                           trainer: L.Trainer | None = None) -> None:
+    def cluster_descriptor(self, collection, feature_dim: int, trainer: L.Trainer) -> None:
         """First clusters from the training-free descriptor of the training pools
         (:func:`~distinct.first_clusters.descriptor_clusters`), held until the bank reproduces
         them (at most the run) when :func:`~distinct.first_clusters.trusted`.
@@ -213,12 +212,13 @@ class ReclusterCallback(Callback):
         if distributed(trainer):
             result = trainer.strategy.broadcast(result, src=0)
         self.bank, self.assignments, self.centroids, null = result
-        self.first_clustering = first_clustering_figures(self.metrics(collection.labels), null)
+        self.first_clustering = first_clustering_figures(
+            cluster_summary(self.assignments, self.num_clusters, collection.labels), null)
         # trusted only when they also beat the null of a collection without types
         if trusted(null, self.trusted_silhouette):
             # clear types: the network is given time to learn them rather than losing
             # them to the clustering of a bank that has not (docs/RESULTS.md)
-            self.hold_epochs = trainer.max_epochs if trainer is not None else 1 << 30
+            self.hold_epochs = trainer.max_epochs
         log_first_clustering(self.first_clustering, self.hold_epochs, self.trusted_silhouette)
 
     def network_agrees(self, trainer: L.Trainer | None = None) -> bool:
