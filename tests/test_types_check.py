@@ -1,5 +1,5 @@
 """The types check: a run whose clusters are not types at ``at_epoch`` restarts from another
-seed, and when no attempt passes, the closest one is finished."""
+seed; the last attempt is trained to the end."""
 
 from __future__ import annotations
 
@@ -19,16 +19,15 @@ PASS = ["callbacks.recluster.clustered_thresholds.cluster_silhouette=-1.0",
 CHECK = ["trainer.max_epochs=3", "callbacks.types_check.at_epoch=2"]
 
 
-def test_failed_attempts_restart_and_the_closest_is_finished(tmp_path):
+def test_failed_attempts_restart_and_the_last_is_finished(tmp_path):
     cfg = compose_config([*TINY, *TINY_SYNTHETIC, *CHECK, FAIL,
-                          "callbacks.types_check.max_restarts=1"], tmp_path)
+                          "callbacks.types_check.max_restarts=2"], tmp_path)
     metrics = train(cfg)
     restarts = metrics["restarts"]
-    assert [a["seed"] for a in restarts] == [0, 1000]
-    assert all(a["shortfall"] >= 2.0 - 1.0 for a in restarts)  # silhouette <= 1 < 2
-    closest = min(restarts, key=lambda a: a["shortfall"])
-    assert metrics["trained_seed"] == closest["seed"]
-    assert metrics["epochs"] == 3  # the closest attempt was resumed and finished
+    assert [a["seed"] for a in restarts] == [0, 1000]  # stopped; the third is not
+    assert all(a["types_figures"].startswith("cluster_silhouette") for a in restarts)
+    assert metrics["trained_seed"] == 2000 and metrics["epochs"] == 3
+    assert metrics["clustered"] is False  # the last attempt fails the check, and says so
     ckpts = tmp_path / "checkpoints"
     first, second = (torch.load(ckpts / f"attempt{i}.ckpt", map_location="cpu",
                                 weights_only=False) for i in (0, 1))
@@ -38,9 +37,10 @@ def test_failed_attempts_restart_and_the_closest_is_finished(tmp_path):
                for k in weights)  # the second attempt drew its own network
     assert torch.load(ckpts / "last.ckpt", map_location="cpu", weights_only=False)["epoch"] == 2
     assert (tmp_path / "tensorboard" / "attempt1").is_dir()
+    assert (tmp_path / "tensorboard" / "attempt2").is_dir()
     saved = json.loads((tmp_path / "metrics.json").read_text())
-    assert saved["restarts"] == restarts
-    assert saved["types_check"] == closest["types_figures"]
+    assert saved["restarts"] == restarts and saved["trained_seed"] == 2000
+    assert "cluster_silhouette" in saved["types_check"]  # the last attempt's check
 
 
 def test_passing_check_trains_once(tmp_path):

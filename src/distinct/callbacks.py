@@ -95,8 +95,9 @@ class TypesCheckCallback(Callback):
 
     Args:
         at_epoch: epochs trained when the clusters are checked.
-        max_restarts: further attempts after the first (0: the check is only logged); when
-            every attempt fails the check, the one closest to passing is resumed and finished.
+        max_restarts: further attempts after the first (0: the check is only logged). The
+            last attempt is trained to the end whatever its check says: the figures of clusters
+            still forming rank attempts poorly, so none is picked on them.
         seed_stride: attempt ``k`` runs with ``seed + k * seed_stride``.
         thresholds: ``{figure: threshold}`` the check needs (default: the run's
             ``clustered_thresholds``); a run's final verdict keeps its own.
@@ -108,6 +109,7 @@ class TypesCheckCallback(Callback):
             raise ValueError(f"callbacks.types_check: at_epoch must be >= 2 and max_restarts "
                              f">= 0, got {at_epoch} and {max_restarts}")
         self.at_epoch, self.max_restarts = int(at_epoch), int(max_restarts)
+        self.may_stop = self.max_restarts > 0  # train.py: False for the last attempt
         self.seed_stride = int(seed_stride)
         self.thresholds = resolve_thresholds(thresholds) if thresholds else None
         self.figures: dict | None = None
@@ -115,8 +117,7 @@ class TypesCheckCallback(Callback):
     @property
     def stopped(self) -> bool:
         """Whether the check found no types and stopped the run for a restart."""
-        return (self.figures is not None and not self.figures["clustered"]
-                and self.max_restarts > 0)
+        return self.may_stop and self.figures is not None and not self.figures["clustered"]
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         if trainer.current_epoch + 1 != self.at_epoch:

@@ -247,23 +247,14 @@ def build_run(cfg: DictConfig, settings: ScoreSettings, seed: int, version: str 
                count_parameters(module.net))
 
 
-def keep_attempt(run: Run, seed: int, version: str, run_dir: Path, index: int) -> dict:
+def keep_attempt(run: Run, seed: int, run_dir: Path, index: int) -> dict:
     """Keep the checkpoint of an attempt the types check stopped
-    (``checkpoints/attempt<index>.ckpt``) with its seed, figures and shortfall (how far its
-    figures are below the thresholds, summed: the attempt closest to passing is finished
-    when none passes)."""
+    (``checkpoints/attempt<index>.ckpt``, for inspection) with its seed and figures."""
     last = Path(run.checkpoint.dirpath if run.checkpoint else run_dir / "checkpoints")
-    kept = last / f"attempt{index}.ckpt"
     if run.trainer.is_global_zero:
-        shutil.copyfile(last / "last.ckpt", kept)
+        shutil.copyfile(last / "last.ckpt", last / f"attempt{index}.ckpt")
     run.trainer.strategy.barrier()
-    figures = run.types_check.figures
-    shortfall = sum(max(threshold - float(np.nan_to_num(figures.get(name, 0.0))), 0.0)
-                    for name, threshold in (run.types_check.thresholds or
-                                            run.recluster.clustered_thresholds).items())
-    return {"seed": seed, "version": version, "checkpoint": str(kept),
-            "shortfall": round(shortfall, 4), "types_figures": figures["types_figures"],
-            "figures": figures}
+    return {"seed": seed, "types_figures": run.types_check.figures["types_figures"]}
 
 
 def train(cfg: DictConfig) -> dict[str, float]:
@@ -285,12 +276,14 @@ def train(cfg: DictConfig) -> dict[str, float]:
     datamodule = instantiate_data(cfg)
     train_set = datamodule.train_collection
     num_skipped = write_skipped_inputs(datamodule, run_dir)
-    attempts: list[dict] = []  # attempts stopped by the types check, for restarts
+    attempts: list[dict] = []  # attempts stopped by the types check
     seed, version = int(cfg.seed), ""
     while True:
         run = build_run(cfg, settings, seed, version)
         if run.recluster is not None:  # None: the classifier
             run.recluster.check_num_clusters(len(train_set))  # fail before any training
+        if run.types_check is not None:  # the last attempt is trained to the end
+            run.types_check.may_stop = len(attempts) < run.types_check.max_restarts
         if not attempts:
             log.info("data: %d training shapes (%s), %d points per cloud; network: %s + %s, "
                      "%d parameters (%.3f M)", len(train_set), cfg.data.get("name", "?"),
@@ -301,24 +294,13 @@ def train(cfg: DictConfig) -> dict[str, float]:
         fit_or_explain(run.trainer, run.module, datamodule, ckpt_path, run_dir)
         if run.types_check is None or not run.types_check.stopped:
             break
-        attempts.append(keep_attempt(run, seed, version, run_dir, len(attempts)))
-        if len(attempts) <= run.types_check.max_restarts:
-            seed = int(cfg.seed) + run.types_check.seed_stride * len(attempts)
-            version = f"attempt{len(attempts)}"
-            log.warning("epoch %d: the clusters are not types (%s): restarting from seed %d "
-                        "(restart %d of %d)", run.types_check.at_epoch,
-                        attempts[-1]["types_figures"], seed, len(attempts),
-                        run.types_check.max_restarts)
-            ckpt_path = None
-            continue
-        best = min(attempts, key=lambda a: a["shortfall"])
-        log.warning("no attempt's clusters passed the types check at epoch %d: finishing the "
-                    "closest one (seed %d)", run.types_check.at_epoch, best["seed"])
-        seed, version, ckpt_path = best["seed"], best["version"], best["checkpoint"]
-        run = build_run(cfg, settings, seed, version)
-        run.types_check.figures = best["figures"]  # its check, made before the resume
-        fit_or_explain(run.trainer, run.module, datamodule, ckpt_path, run_dir)
-        break
+        attempts.append(keep_attempt(run, seed, run_dir, len(attempts)))
+        seed = int(cfg.seed) + run.types_check.seed_stride * len(attempts)
+        version, ckpt_path = f"attempt{len(attempts)}", None
+        log.warning("epoch %d: the clusters are not types (%s): restarting from seed %d "
+                    "(restart %d of %d)", run.types_check.at_epoch,
+                    attempts[-1]["types_figures"], seed, len(attempts),
+                    run.types_check.max_restarts)
     trainer, module, recluster = run.trainer, run.module, run.recluster
     checkpoint, render, logger, num_params = run.checkpoint, run.render, run.logger, run.num_params
     if checkpoint is not None and trainer.current_epoch % checkpoint.every_n_epochs:
@@ -352,8 +334,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
         if run.types_check is not None and run.types_check.figures is not None:
             metrics["types_check"] = run.types_check.figures["types_figures"]
         if attempts:  # restarted: the seed that was finished, and the attempts stopped
-            metrics.update(trained_seed=seed, restarts=[
-                {k: a[k] for k in ("seed", "shortfall", "types_figures")} for a in attempts])
+            metrics.update(trained_seed=seed, restarts=attempts)
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
                         "skipped_inputs": num_skipped,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})
