@@ -5,6 +5,8 @@ Trains as a user would (resumable; a finished run is only scored again)::
 
     python train.py preset=shapenet_airplanes seed=<s> [overrides]
 
+(the preset restarts a run from seed + 1000 whose clusters are not the types at epoch 20)
+
 and scores the checkpoint on ``test.h5`` (160 planes, never trained on): the test planes'
 clusters (nearest centroid of g) against the types, and on the 80 four-engine planes the
 per-plane AUROC of d against the outer and against the inner wing engines and the mean of
