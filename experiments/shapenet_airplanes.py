@@ -45,7 +45,8 @@ ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("DISTINCT_DATA_DIR", "../shared/data")).resolve() / "shapenet_airplanes"
 CSV = ROOT / "docs" / "results" / "shapenet_airplanes.csv"
 METRIC_KEYS = ("epochs", "nmi", "cluster_sizes", "clustered", "types_test",
-               "cluster_silhouette", "cluster_stability", "cluster_consensus", "d_rule")
+               "cluster_silhouette", "cluster_stability", "cluster_consensus", "d_rule",
+               "types_check", "trained_seed")
 
 
 def read_test(path: Path) -> dict[str, np.ndarray]:
