@@ -43,6 +43,14 @@ def test_failed_attempts_restart_and_the_last_is_finished(tmp_path):
     assert "cluster_silhouette" in saved["types_check"]  # the last attempt's check
 
 
+def test_restart_without_the_checkpoint_callback(tmp_path):
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, *CHECK, FAIL, "callbacks.checkpoint=null",
+                          "callbacks.types_check.max_restarts=1"], tmp_path)
+    metrics = train(cfg)
+    assert [a["seed"] for a in metrics["restarts"]] == [0] and metrics["epochs"] == 3
+    assert not list(tmp_path.glob("**/attempt*.ckpt"))
+
+
 def test_passing_check_trains_once(tmp_path):
     cfg = compose_config([*TINY, *TINY_SYNTHETIC, *CHECK, *PASS,
                           "callbacks.types_check.max_restarts=1"], tmp_path)

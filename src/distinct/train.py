@@ -220,8 +220,7 @@ class Run:
 def build_run(cfg: DictConfig, settings: ScoreSettings, seed: int, version: str = "") -> Run:
     """The module, callbacks, logger and trainer of one attempt: ``cfg`` with ``seed`` (an
     attempt after a restart draws its network, bank and clusterings from its own seed) and its
-    logs under the logger's ``version``. C is checked against the data before any module is
-    built."""
+    logs under the logger's ``version``."""
     if seed != cfg.seed:
         cfg = OmegaConf.merge(cfg, {"seed": seed})
         L.seed_everything(seed, workers=True)
@@ -247,12 +246,13 @@ def build_run(cfg: DictConfig, settings: ScoreSettings, seed: int, version: str 
                count_parameters(module.net))
 
 
-def keep_attempt(run: Run, seed: int, run_dir: Path, index: int) -> dict:
+def keep_attempt(run: Run, seed: int, index: int) -> dict:
     """Keep the checkpoint of an attempt the types check stopped
-    (``checkpoints/attempt<index>.ckpt``, for inspection) with its seed and figures."""
-    last = Path(run.checkpoint.dirpath if run.checkpoint else run_dir / "checkpoints")
-    if run.trainer.is_global_zero:
-        shutil.copyfile(last / "last.ckpt", last / f"attempt{index}.ckpt")
+    (``checkpoints/attempt<index>.ckpt``, for inspection; none without the checkpoint
+    callback) with its seed and figures."""
+    if run.checkpoint is not None and run.trainer.is_global_zero:
+        folder = Path(run.checkpoint.dirpath)
+        shutil.copyfile(folder / "last.ckpt", folder / f"attempt{index}.ckpt")
     run.trainer.strategy.barrier()
     return {"seed": seed, "types_figures": run.types_check.figures["types_figures"]}
 
@@ -294,7 +294,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
         fit_or_explain(run.trainer, run.module, datamodule, ckpt_path, run_dir)
         if run.types_check is None or not run.types_check.stopped:
             break
-        attempts.append(keep_attempt(run, seed, run_dir, len(attempts)))
+        attempts.append(keep_attempt(run, seed, len(attempts)))
         seed = int(cfg.seed) + run.types_check.seed_stride * len(attempts)
         version, ckpt_path = f"attempt{len(attempts)}", None
         log.warning("epoch %d: the clusters are not types (%s): restarting from seed %d "

@@ -1,6 +1,6 @@
 # After at_epoch epochs: are the clusters types (the recluster thresholds, on the clustering
 # of the fresh bank)? With restarts left, a run whose clusters are not is restarted from
-# seed + k * seed_stride; when no attempt passes, the closest one is finished
+# seed + k * seed_stride; the last attempt is trained to the end
 types_check:
   _target_: distinct.callbacks.TypesCheckCallback
   at_epoch: 15
