@@ -289,13 +289,30 @@ def steps() -> list[Step]:
                 f"cp {TYPE_CSV} docs/results/type_benchmark.csv"],
              "docs/results/type_benchmark.csv"),
         Step("shapenet_airplanes", "Real airplanes: ShapeNetPart four- vs two-engine planes, "
-             "the default on seeds 0-2, PointCNN, the figure",
-             [f"{PY} experiments/shapenet_airplanes.py --label default --seeds 0 1 2",
+             "the default on seeds 0-2 and held-out seeds 3-4, PointCNN, the figure",
+             [f"{PY} experiments/shapenet_airplanes.py --label default --seeds 0 1 2 3 4",
               f"{PY} experiments/shapenet_airplanes.py --label pointcnn --seeds 0 --overrides "
-              "backbone=pointcnn scheduler=staircase scoring=network_contrast",
+              "backbone=pointcnn",
               f"{PY} experiments/shapenet_airplanes.py --figure "
               f"{SHAPENET_RUNS}/default_s0/checkpoints/last.ckpt"],
              "docs/results/shapenet_airplanes.csv"),
+        Step("core_findings", "docs/core-findings.md: training-free first-cluster descriptors "
+             "on the four folders; where d goes, per part, on the own-collection runs",
+             [f"{PY} experiments/first_cluster_descriptors.py --root outputs/own_collection "
+              "--csv docs/results/first_cluster_descriptors.csv"]
+             + [f"{PY} experiments/d_by_part.py {family} outputs/own_collection/runs/"
+                f"final15_{family}_s0/checkpoints/last.ckpt --reduce mean --features "
+                f"--json docs/results/d_by_part_{family}_final15_s0.json"
+                for family in ("airplanes", "tails")]
+             + [f"{PY} experiments/d_by_part.py airplanes outputs/own_collection/runs/"
+                "final15_airplanes_s0/checkpoints/last.ckpt --reduce mean --probes "
+                "--json docs/results/d_by_part_airplanes_final15_probes_s0.json"],
+             "docs/results/d_by_part_airplanes_final15_probes_s0.json", ["own_collection"]),
+        Step("readme_commands", "docs/readme_commands.md: every README command at its default "
+             "size, wall time and peak RSS (long trainings stopped after 10 min, projected)",
+             [f"{PY} experiments/readme_commands.py --all --time-limit 600 --predict-limit 600 "
+              "--label \"today's defaults\""],
+             "docs/readme_commands.md"),
     ]
 
 

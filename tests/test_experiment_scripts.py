@@ -87,6 +87,14 @@ def test_regenerate_plan_composes_every_command(tmp_path):
         assert f"experiment={exp} " in lines
 
 
+def test_every_experiment_script_is_called_by_a_regenerate_step():
+    regen = load_script("regenerate_results")
+    called = {shlex.split(line)[1] for step in regen.steps() for line in command_lines(step)
+              if shlex.split(line)[0] == "python"}
+    scripts = {f"experiments/{p.name}" for p in (ROOT / "experiments").glob("*.py")}
+    assert scripts - called == {"experiments/regenerate_results.py"}
+
+
 def test_regenerate_cli_lists_and_rejects_unknown_steps():
     proc = script("regenerate_results.py", "--list")
     assert proc.returncode == 0, proc.stderr
