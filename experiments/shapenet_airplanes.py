@@ -5,7 +5,8 @@ Trains as a user would (resumable; a finished run is only scored again)::
 
     python train.py preset=shapenet_airplanes seed=<s> [overrides]
 
-(the preset restarts a run from seed + 1000 whose clusters are not the types at epoch 20)
+(the preset trains starts from seed, seed + 1000, ... to epoch 20 until two cluster the planes
+alike, and continues the first of them; ``--agreement`` prints that comparison)
 
 and scores the checkpoint on ``test.h5`` (160 planes, never trained on): the test planes'
 clusters (nearest centroid of g) against the types, and on the 80 four-engine planes the
@@ -16,6 +17,7 @@ d(outer) - d(inner), with PCA curvature and the geometric contrast beside::
     python experiments/shapenet_airplanes.py --label pointcnn --seeds 0 --overrides backbone=pointcnn
     python experiments/shapenet_airplanes.py --table      # docs/results/shapenet_airplanes.csv
     python experiments/shapenet_airplanes.py --figure <run>/checkpoints/last.ckpt
+    python experiments/shapenet_airplanes.py --agreement 2=<run>/checkpoints/attempt0.ckpt ...
 
 ``--figure`` draws the paper's Fig. 8 on the real planes: four test planes of each type
 coloured by d, the outer (red) and inner (blue) engines beside (docs/figures/shapenet_airplanes.png).
@@ -31,8 +33,13 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
 from sklearn.metrics import f1_score, normalized_mutual_info_score
 
+from distinct.cluster_evidence import agreement
+from distinct.config import CONFIG_DIR
 from distinct.data.sources import load_h5
 from distinct.detector import Detector
 from distinct.evaluation.baselines import surface_variation
@@ -155,6 +162,39 @@ def figure(ckpt: Path, test: dict[str, np.ndarray], out: Path, per_type: int = 4
     print(f"written {out}")
 
 
+def check_clustering(ckpt: Path, seed: int) -> tuple[np.ndarray, str]:
+    """The clustering the types check makes at the end of a start's epoch ``at_epoch`` (the
+    bank stored in the checkpoint of that epoch, clustered as ``preset=shapenet_airplanes``
+    with ``seed`` clusters it) and its separation figures."""
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        cfg = compose("train", overrides=["preset=shapenet_airplanes", f"seed={seed}"])
+    recluster = instantiate(cfg.callbacks.recluster)
+    state = torch.load(ckpt, map_location="cpu", weights_only=False)
+    recluster.load_state_dict(next(v for k, v in state["callbacks"].items()
+                                   if k.startswith("ReclusterCallback")))
+    figures = recluster.check_types()
+    return figures["assignments"], figures["types_figures"]
+
+
+def agreement_table(starts: list[str]) -> None:
+    """``seed=checkpoint`` pairs of starts at the types check's epoch: each start's clusters
+    against the types (the training planes' labels) and the NMI between every two starts, as
+    ``callbacks/types_check=seed_agreement`` compares them."""
+    with h5py.File(DATA / "train.h5", "r") as f:
+        types = np.asarray(f["label"]).reshape(-1)
+    clusterings = {}
+    for start in starts:
+        seed, ckpt = start.split("=", 1)
+        clusterings[seed], figures = check_clustering(Path(ckpt).expanduser(), int(seed))
+        print(f"seed {seed}: NMI against the types "
+              f"{normalized_mutual_info_score(types, clusterings[seed]):.3f}; {figures}")
+    seeds = list(clusterings)
+    print("| start | " + " | ".join(seeds) + " |\n|---|" + "---|" * len(seeds))
+    for a in seeds:
+        print(f"| {a} | " + " | ".join(f"{agreement(clusterings[a], clusterings[b]):.3f}"
+                                       for b in seeds) + " |")
+
+
 def table(path: Path) -> None:
     """A markdown table of the csv."""
     cols = ("label", "seed", "epochs", "nmi", "test_nmi", "test_four_engine_f1", "clustered",
@@ -181,9 +221,14 @@ def main() -> None:
     ap.add_argument("--table", action="store_true", help="print the csv as a table")
     ap.add_argument("--figure", type=Path, help="a checkpoint: draw Fig. 8 on the test planes")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "figures" / "shapenet_airplanes.png")
+    ap.add_argument("--agreement", nargs="+", metavar="SEED=CKPT",
+                    help="starts' checkpoints at the types check's epoch: their agreement")
     args = ap.parse_args()
     if args.table:
         table(args.csv)
+        return
+    if args.agreement:
+        agreement_table(args.agreement)
         return
     if args.figure:
         figure(args.figure, read_test(DATA / "test.h5"), args.out)

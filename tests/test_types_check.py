@@ -1,15 +1,19 @@
 """The types check: a run whose clusters are not types at ``at_epoch`` restarts from another
-seed; the last attempt is trained to the end."""
+seed, the last attempt trained to the end; the seed-agreement check trains starts until two
+agree and continues the first of them."""
 
 from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 import torch
 from conftest import TINY, TINY_SYNTHETIC, compose_config
+from sklearn.metrics import normalized_mutual_info_score
 
-from distinct.callbacks import TypesCheckCallback
+from distinct.callbacks import SeedAgreementCheck, TypesCheckCallback
+from distinct.config_schema import ConfigError
 from distinct.train import train
 
 FAIL = "callbacks.recluster.clustered_thresholds.cluster_silhouette=2.0"  # never reached
@@ -71,3 +75,72 @@ def test_bad_settings_are_rejected():
         TypesCheckCallback(at_epoch=1)
     with pytest.raises(ValueError, match="max_restarts"):
         TypesCheckCallback(max_restarts=-1)
+
+
+AGREE = ["trainer.max_epochs=3", "callbacks/types_check=seed_agreement",
+         "callbacks.types_check.at_epoch=2"]
+
+
+def fake_attempts(*clusterings: list[int]) -> list[dict]:
+    return [{"seed": 1000 * k, "types_figures": "-", "assignments": np.asarray(a)}
+            for k, a in enumerate(clusterings)]
+
+
+def test_seed_agreement_decisions():
+    check = SeedAgreementCheck(at_epoch=20, max_seeds=3, min_agreement=0.3)
+    types, other = [0, 0, 0, 1, 1, 1], [0, 1, 0, 1, 0, 1]
+    swapped = [1, 1, 1, 0, 0, 0]  # the same clusters under other names: NMI 1
+    first = check.next_attempt(fake_attempts(types), seed=7)
+    assert first.resume is None and first.seed == 1007  # one start: nothing to compare
+    disagree = check.next_attempt(fake_attempts(other, types), seed=7)
+    assert disagree.resume is None and disagree.seed == 2007
+    agreed = check.next_attempt(fake_attempts(other, types, swapped), seed=7)
+    assert agreed.resume == 1 and agreed.seed == 1000  # the first of the agreeing pair
+    assert agreed.figures["seeds_agree"] is True
+    assert agreed.figures["seed_agreement"]["1000-2000"] == 1.0
+    assert agreed.figures["seed_agreement"]["0-1000"] == pytest.approx(
+        normalized_mutual_info_score(other, types), abs=1e-4)
+    none = check.next_attempt(fake_attempts(other, types, [0, 1, 1, 0, 0, 1]), seed=7)
+    assert none.resume == 0 and none.figures["seeds_agree"] is False  # starts used up
+
+
+def test_seed_agreement_continues_the_agreeing_start(tmp_path):
+    # min_agreement 1e-9: any two starts agree, so the first is continued from its checkpoint
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, *AGREE,
+                          "callbacks.types_check.min_agreement=1e-9"], tmp_path)
+    metrics = train(cfg)
+    assert [a["seed"] for a in metrics["restarts"]] == [0, 1000]
+    assert metrics["trained_seed"] == 0 and metrics["epochs"] == 3
+    assert metrics["seeds_agree"] is True and set(metrics["seed_agreement"]) == {"0-1000"}
+    assert metrics["types_check"] == metrics["restarts"][0]["types_figures"]
+    ckpts = tmp_path / "checkpoints"
+    first = torch.load(ckpts / "attempt0.ckpt", map_location="cpu", weights_only=False)
+    last = torch.load(ckpts / "last.ckpt", map_location="cpu", weights_only=False)
+    assert first["epoch"] == 1 and last["epoch"] == 2
+    assert not (tmp_path / "tensorboard" / "attempt2").exists()  # no third start
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    assert "assignments" not in saved["restarts"][0]
+
+
+def test_seed_agreement_continued_start_is_the_uninterrupted_run(tmp_path):
+    # continuing attempt 0 from its checkpoint trains what one run of that seed trains
+    agreed = train(compose_config([*TINY, *TINY_SYNTHETIC, *AGREE,
+                                   "callbacks.types_check.min_agreement=1e-9"],
+                                  tmp_path / "agreed"))
+    plain = train(compose_config([*TINY, *TINY_SYNTHETIC, "trainer.max_epochs=3"],
+                                 tmp_path / "plain"))
+    assert agreed["loss"] == pytest.approx(plain["loss"], rel=1e-6)
+    a, b = (torch.load(tmp_path / run / "checkpoints" / "last.ckpt", map_location="cpu",
+                       weights_only=False)["state_dict"] for run in ("agreed", "plain"))
+    assert all(torch.allclose(a[k], b[k]) for k in a)
+
+
+def test_seed_agreement_needs_the_checkpoint_callback(tmp_path):
+    cfg = compose_config([*TINY, *TINY_SYNTHETIC, *AGREE, "callbacks.checkpoint=null"],
+                         tmp_path)
+    with pytest.raises(ConfigError, match="callbacks.checkpoint"):
+        train(cfg)
+    with pytest.raises(ValueError, match="max_seeds"):
+        SeedAgreementCheck(max_seeds=1)
+    with pytest.raises(ValueError, match="min_agreement"):
+        SeedAgreementCheck(min_agreement=0.0)

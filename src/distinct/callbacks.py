@@ -7,7 +7,7 @@ from __future__ import annotations
 import logging
 import random
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import lightning as L
@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from lightning.pytorch.callbacks import Callback, ModelCheckpoint
 
+from distinct.cluster_evidence import agreement
 from distinct.cluster_quality import resolve_thresholds
 from distinct.ddp import tensorboard
 from distinct.recluster import ReclusterCallback
@@ -85,6 +86,18 @@ class EpochSummaryCallback(Callback):
             log.info(" | ".join(parts))
 
 
+@dataclass(frozen=True)
+class NextAttempt:
+    """What the run trains after an attempt the types check stopped: a new start from
+    ``seed``, or (``resume`` set) the stopped attempt ``resume`` continued from its checkpoint;
+    ``figures`` go to ``metrics.json``, ``reason`` to the log."""
+
+    seed: int
+    resume: int | None = None
+    figures: dict = field(default_factory=dict)
+    reason: str = ""
+
+
 class TypesCheckCallback(Callback):
     """Checks after ``at_epoch`` epochs whether the clusters are types and, with restarts
     left, stops a run whose clusters are not, so that
@@ -103,13 +116,15 @@ class TypesCheckCallback(Callback):
             ``clustered_thresholds``); a run's final verdict keeps its own.
     """
 
+    resumes_attempts = False  # whether next_attempt may continue a stopped attempt
+
     def __init__(self, at_epoch: int = 15, max_restarts: int = 1, seed_stride: int = 1000,
                  thresholds: dict[str, float] | None = None) -> None:
         if at_epoch < 2 or max_restarts < 0:
             raise ValueError(f"callbacks.types_check: at_epoch must be >= 2 and max_restarts "
                              f">= 0, got {at_epoch} and {max_restarts}")
         self.at_epoch, self.max_restarts = int(at_epoch), int(max_restarts)
-        self.may_stop = self.max_restarts > 0  # train.py: False for the last attempt
+        self.may_stop = self.max_restarts > 0  # begin_attempt: False for the last attempt
         self.seed_stride = int(seed_stride)
         self.thresholds = resolve_thresholds(thresholds) if thresholds else None
         self.figures: dict | None = None
@@ -119,6 +134,16 @@ class TypesCheckCallback(Callback):
         """Whether the check found no types and stopped the run for a restart."""
         return self.may_stop and self.figures is not None and not self.figures["clustered"]
 
+    def begin_attempt(self, attempts: list[dict], resumed: bool) -> None:
+        """Before an attempt: ``attempts`` are the ones stopped so far; a ``resumed`` attempt
+        is trained to the end."""
+        self.may_stop = not resumed and len(attempts) < self.max_restarts
+
+    def next_attempt(self, attempts: list[dict], seed: int) -> NextAttempt:
+        """After the check stopped ``attempts[-1]``: a new start from ``seed + k * stride``."""
+        return NextAttempt(seed + self.seed_stride * len(attempts), reason=(
+            f"the clusters are not types ({attempts[-1]['types_figures']})"))
+
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         if trainer.current_epoch + 1 != self.at_epoch:
             return
@@ -127,6 +152,60 @@ class TypesCheckCallback(Callback):
         log.info("epoch %d: types check: %s", self.at_epoch, self.figures["types_figures"])
         if self.stopped:
             trainer.should_stop = True
+
+
+class SeedAgreementCheck(TypesCheckCallback):
+    """Types are what independent starts agree on: trains ``at_epoch`` epochs from up to
+    ``max_seeds`` seeds (``seed + k * seed_stride``) until two of them cluster the collection
+    alike (NMI of their clusterings >= ``min_agreement``), then continues the first of the two
+    that agree best from its checkpoint to the end. A split that is not the types (a start's
+    own split of a continuous variation) is drawn differently by every seed, while the
+    collection's types are found again; a single start's separation figures cannot tell the
+    two apart while the clusters still form (docs/RESULTS.md, "Real airplanes"). When no two
+    starts agree the first is continued, and ``metrics.json`` says so.
+
+    Args:
+        at_epoch: epochs each start trains before the starts are compared.
+        max_seeds: starts at most (>= 2).
+        min_agreement: NMI two starts' clusterings need to count as the same clusters.
+        seed_stride: start ``k`` runs with ``seed + k * seed_stride``.
+    """
+
+    resumes_attempts = True
+
+    def __init__(self, at_epoch: int = 20, max_seeds: int = 3, min_agreement: float = 0.3,
+                 seed_stride: int = 1000) -> None:
+        if max_seeds < 2 or not 0.0 < min_agreement <= 1.0:
+            raise ValueError(f"callbacks.types_check: max_seeds must be >= 2 and min_agreement "
+                             f"in (0, 1], got {max_seeds} and {min_agreement}")
+        super().__init__(at_epoch=at_epoch, max_restarts=max_seeds - 1, seed_stride=seed_stride)
+        self.max_seeds, self.min_agreement = int(max_seeds), float(min_agreement)
+
+    @property
+    def stopped(self) -> bool:
+        """Every start stops at ``at_epoch`` until one is chosen to be continued."""
+        return self.may_stop and self.figures is not None
+
+    def begin_attempt(self, attempts: list[dict], resumed: bool) -> None:
+        self.may_stop = not resumed
+
+    def next_attempt(self, attempts: list[dict], seed: int) -> NextAttempt:
+        """The first of the best-agreeing pair of starts if it agrees enough; else a new start
+        while starts are left; else the first start."""
+        pairs = {(i, j): agreement(attempts[i]["assignments"], attempts[j]["assignments"])
+                 for i in range(len(attempts)) for j in range(i + 1, len(attempts))}
+        best = max(pairs, key=pairs.get) if pairs else None
+        agreed = best is not None and pairs[best] >= self.min_agreement
+        shown = {f"{attempts[i]['seed']}-{attempts[j]['seed']}": round(v, 4)
+                 for (i, j), v in pairs.items()}
+        if not agreed and len(attempts) < self.max_seeds:
+            return NextAttempt(seed + self.seed_stride * len(attempts), reason=(
+                f"no two starts agree yet (NMI {shown or '-'}, needs {self.min_agreement})"))
+        chosen = best[0] if agreed else 0
+        return NextAttempt(attempts[chosen]["seed"], resume=chosen,
+                           figures={"seed_agreement": shown, "seeds_agree": agreed},
+                           reason=f"starts agree: NMI {shown}" if agreed else
+                           f"no two starts agree (NMI {shown}): continuing the first")
 
 
 class DistinctivenessRenderCallback(Callback):

@@ -266,8 +266,8 @@ class ReclusterCallback(Callback):
                     thresholds: dict[str, float] | None = None) -> dict:
         """The verdict on the clusters of the current bank as the next re-clustering would make
         them (:meth:`separation` of that clustering, against this epoch's and the earlier
-        ones, on ``thresholds``, default ``clustered_thresholds``); the bank is unchanged.
-        Rank 0 decides and broadcasts under DDP."""
+        ones, on ``thresholds``, default ``clustered_thresholds``), with that clustering as
+        ``assignments``; the bank is unchanged. Rank 0 decides and broadcasts under DDP."""
         result = None
         if not distributed(trainer) or trainer.is_global_zero:
             assignments = self.method(self.bank, self.num_clusters, seed=self.seed)
@@ -276,6 +276,7 @@ class ReclusterCallback(Callback):
             result = separation_figures(self.bank, assignments, self.num_clusters,
                                         thresholds or self.clustered_thresholds,
                                         self.assignments, history, seed=self.seed)
+            result["assignments"] = np.asarray(assignments)
         if distributed(trainer):
             result = trainer.strategy.broadcast(result, src=0)
         return result

@@ -248,13 +248,19 @@ def build_run(cfg: DictConfig, settings: ScoreSettings, seed: int, version: str 
 
 def keep_attempt(run: Run, seed: int, index: int) -> dict:
     """Keep the checkpoint of an attempt the types check stopped
-    (``checkpoints/attempt<index>.ckpt``, for inspection; none without the checkpoint
-    callback) with its seed and figures."""
+    (``checkpoints/attempt<index>.ckpt``: for inspection, and where a check continues it;
+    none without the checkpoint callback) with its seed, figures and clustering."""
     if run.checkpoint is not None and run.trainer.is_global_zero:
         folder = Path(run.checkpoint.dirpath)
         shutil.copyfile(folder / "last.ckpt", folder / f"attempt{index}.ckpt")
     run.trainer.strategy.barrier()
-    return {"seed": seed, "types_figures": run.types_check.figures["types_figures"]}
+    return {"seed": seed, "types_figures": run.types_check.figures["types_figures"],
+            "assignments": run.types_check.figures["assignments"]}
+
+
+def attempt_version(index: int) -> str:
+    """The logger version of attempt ``index``: the run's own logs for the first."""
+    return f"attempt{index}" if index else ""
 
 
 def train(cfg: DictConfig) -> dict[str, float]:
@@ -277,13 +283,18 @@ def train(cfg: DictConfig) -> dict[str, float]:
     train_set = datamodule.train_collection
     num_skipped = write_skipped_inputs(datamodule, run_dir)
     attempts: list[dict] = []  # attempts stopped by the types check
-    seed, version = int(cfg.seed), ""
+    seed, version, decision = int(cfg.seed), "", None
     while True:
         run = build_run(cfg, settings, seed, version)
         if run.recluster is not None:  # None: the classifier
             run.recluster.check_num_clusters(len(train_set))  # fail before any training
         if run.types_check is not None:  # the last attempt is trained to the end
-            run.types_check.may_stop = len(attempts) < run.types_check.max_restarts
+            if run.types_check.resumes_attempts and run.checkpoint is None:
+                raise ConfigError(f"callbacks.types_check ({type(run.types_check).__name__}) "
+                                  "continues a stopped start from its checkpoint: keep "
+                                  "callbacks.checkpoint")
+            run.types_check.begin_attempt(attempts, resumed=decision is not None
+                                          and decision.resume is not None)
         if not attempts:
             log.info("data: %d training shapes (%s), %d points per cloud; network: %s + %s, "
                      "%d parameters (%.3f M)", len(train_set), cfg.data.get("name", "?"),
@@ -295,12 +306,18 @@ def train(cfg: DictConfig) -> dict[str, float]:
         if run.types_check is None or not run.types_check.stopped:
             break
         attempts.append(keep_attempt(run, seed, len(attempts)))
-        seed = int(cfg.seed) + run.types_check.seed_stride * len(attempts)
-        version, ckpt_path = f"attempt{len(attempts)}", None
-        log.warning("epoch %d: the clusters are not types (%s): restarting from seed %d "
-                    "(restart %d of %d)", run.types_check.at_epoch,
-                    attempts[-1]["types_figures"], seed, len(attempts),
-                    run.types_check.max_restarts)
+        decision = run.types_check.next_attempt(attempts, int(cfg.seed))
+        seed = decision.seed
+        if decision.resume is None:
+            version, ckpt_path = attempt_version(len(attempts)), None
+            log.warning("epoch %d: %s: restarting from seed %d (restart %d of %d)",
+                        run.types_check.at_epoch, decision.reason, seed, len(attempts),
+                        run.types_check.max_restarts)
+        else:
+            version = attempt_version(decision.resume)
+            ckpt_path = str(Path(run.checkpoint.dirpath) / f"attempt{decision.resume}.ckpt")
+            log.info("epoch %d: %s: continuing the start from seed %d to the end",
+                     run.types_check.at_epoch, decision.reason, seed)
     trainer, module, recluster = run.trainer, run.module, run.recluster
     checkpoint, render, logger, num_params = run.checkpoint, run.render, run.logger, run.num_params
     if checkpoint is not None and trainer.current_epoch % checkpoint.every_n_epochs:
@@ -333,8 +350,16 @@ def train(cfg: DictConfig) -> dict[str, float]:
             report_separation(metrics)
         if run.types_check is not None and run.types_check.figures is not None:
             metrics["types_check"] = run.types_check.figures["types_figures"]
+        elif decision is not None and decision.resume is not None:  # checked before stopping
+            metrics["types_check"] = attempts[decision.resume]["types_figures"]
         if attempts:  # restarted: the seed that was finished, and the attempts stopped
-            metrics.update(trained_seed=seed, restarts=attempts)
+            metrics.update(trained_seed=seed, restarts=[
+                {k: v for k, v in a.items() if k != "assignments"} for a in attempts],
+                **decision.figures)
+            if decision.figures.get("seeds_agree") is False:
+                log.warning("no two of %d starts cluster the collection alike (%s): the "
+                            "clusters may not be types", len(attempts),
+                            decision.figures["seed_agreement"])
         metrics.update({"epochs": trainer.current_epoch, "num_parameters": num_params,
                         "skipped_inputs": num_skipped,
                         "wall_time_s": round(time.perf_counter() - t0, 1)})

@@ -2,7 +2,7 @@
 # callbacks.render=null). Order matters: the bank is refreshed before the checkpoint.
 defaults:
   - recluster
-  - types_check
+  - types_check: thresholds
   - checkpoint
   - rng_state
   - epoch_summary
