@@ -53,7 +53,7 @@ DATA = Path(os.environ.get("DISTINCT_DATA_DIR", "../shared/data")).resolve() / "
 CSV = ROOT / "docs" / "results" / "shapenet_airplanes.csv"
 METRIC_KEYS = ("epochs", "nmi", "cluster_sizes", "clustered", "types_test",
                "cluster_silhouette", "cluster_stability", "cluster_consensus", "d_rule",
-               "types_check", "trained_seed")
+               "types_check", "trained_seed", "seed_agreement", "seeds_agree")
 
 
 def read_test(path: Path) -> dict[str, np.ndarray]:
