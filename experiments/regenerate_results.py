@@ -293,6 +293,8 @@ def steps() -> list[Step]:
              [f"{PY} experiments/shapenet_airplanes.py --label default --seeds 0 1 2 3 4",
               f"{PY} experiments/shapenet_airplanes.py --label pointcnn --seeds 0 --overrides "
               "backbone=pointcnn",
+              f"{PY} experiments/shapenet_airplanes.py --agreement "
+              + " ".join(f"{SHAPENET_RUNS}/default_s{s}" for s in range(5)),
               f"{PY} experiments/shapenet_airplanes.py --figure "
               f"{SHAPENET_RUNS}/default_s0/checkpoints/last.ckpt"],
              "docs/results/shapenet_airplanes.csv"),

@@ -17,7 +17,7 @@ d(outer) - d(inner), with PCA curvature and the geometric contrast beside::
     python experiments/shapenet_airplanes.py --label pointcnn --seeds 0 --overrides backbone=pointcnn
     python experiments/shapenet_airplanes.py --table      # docs/results/shapenet_airplanes.csv
     python experiments/shapenet_airplanes.py --figure <run>/checkpoints/last.ckpt
-    python experiments/shapenet_airplanes.py --agreement 2=<run>/checkpoints/attempt0.ckpt ...
+    python experiments/shapenet_airplanes.py --agreement <run> [<seed>=<ckpt> ...]
 
 ``--figure`` draws the paper's Fig. 8 on the real planes: four test planes of each type
 coloured by d, the outer (red) and inner (blue) engines beside (docs/figures/shapenet_airplanes.png).
@@ -176,6 +176,21 @@ def check_clustering(ckpt: Path, seed: int) -> tuple[np.ndarray, str]:
     return figures["assignments"], figures["types_figures"]
 
 
+def expand_starts(items: list[str]) -> list[str]:
+    """``seed=checkpoint`` items as given; a run folder stands for its stopped starts
+    (``checkpoints/attempt<k>.ckpt`` with the seeds ``metrics.json`` lists)."""
+    out = []
+    for item in items:
+        if "=" in item:
+            out.append(item)
+            continue
+        run = Path(item).expanduser()
+        attempts = json.loads((run / "metrics.json").read_text()).get("restarts", [])
+        out += [f"{a['seed']}={run / 'checkpoints' / f'attempt{k}.ckpt'}"
+                for k, a in enumerate(attempts)]
+    return out
+
+
 def agreement_table(starts: list[str]) -> None:
     """``seed=checkpoint`` pairs of starts at the types check's epoch: each start's clusters
     against the types (the training planes' labels) and the NMI between every two starts, as
@@ -183,7 +198,7 @@ def agreement_table(starts: list[str]) -> None:
     with h5py.File(DATA / "train.h5", "r") as f:
         types = np.asarray(f["label"]).reshape(-1)
     clusterings = {}
-    for start in starts:
+    for start in expand_starts(starts):
         seed, ckpt = start.split("=", 1)
         clusterings[seed], figures = check_clustering(Path(ckpt).expanduser(), int(seed))
         print(f"seed {seed}: NMI against the types "
@@ -221,8 +236,9 @@ def main() -> None:
     ap.add_argument("--table", action="store_true", help="print the csv as a table")
     ap.add_argument("--figure", type=Path, help="a checkpoint: draw Fig. 8 on the test planes")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "figures" / "shapenet_airplanes.png")
-    ap.add_argument("--agreement", nargs="+", metavar="SEED=CKPT",
-                    help="starts' checkpoints at the types check's epoch: their agreement")
+    ap.add_argument("--agreement", nargs="+", metavar="SEED=CKPT|RUN",
+                    help="starts' checkpoints at the types check's epoch (or run folders: "
+                         "their stopped starts): their agreement")
     args = ap.parse_args()
     if args.table:
         table(args.csv)
