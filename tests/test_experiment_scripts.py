@@ -368,3 +368,13 @@ def test_train_run_launches_once_and_resumes(tmp_path):
                     "trainer.enable_progress_bar=false"]
     assert log.read_text().strip() == f"trained {tmp_path}"
     assert train_run(script, ["seed=3"], run_dir, log) == {}  # finished: not trained again
+
+
+def test_shapenet_agreement_expands_run_folders(tmp_path):
+    expand_starts = load_script("shapenet_airplanes").expand_starts
+    run = tmp_path / "default_s2"
+    run.mkdir()
+    (run / "metrics.json").write_text(json.dumps({"restarts": [{"seed": 2}, {"seed": 1002}]}))
+    assert expand_starts([str(run), "7=x.ckpt"]) == [
+        f"2={run}/checkpoints/attempt0.ckpt", f"1002={run}/checkpoints/attempt1.ckpt",
+        "7=x.ckpt"]
