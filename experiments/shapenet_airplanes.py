@@ -5,8 +5,9 @@ Trains as a user would (resumable; a finished run is only scored again)::
 
     python train.py preset=shapenet_airplanes seed=<s> [overrides]
 
-(the preset trains starts from seed, seed + 1000, ... to epoch 20 until two cluster the planes
-alike, and continues the first of them; ``--agreement`` prints that comparison)
+(the preset restarts a run from seed + 1000 whose clusters are not the types at epoch 20;
+``--agreement`` compares starts' clusterings at that epoch, as
+``callbacks/types_check=seed_agreement`` does)
 
 and scores the checkpoint on ``test.h5`` (160 planes, never trained on): the test planes'
 clusters (nearest centroid of g) against the types, and on the 80 four-engine planes the

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 from conftest import TINY, TINY_SYNTHETIC, compose_config
+from hydra.utils import instantiate
 from sklearn.metrics import normalized_mutual_info_score
 
 from distinct.callbacks import SeedAgreementCheck, TypesCheckCallback
@@ -144,3 +145,13 @@ def test_seed_agreement_needs_the_checkpoint_callback(tmp_path):
         SeedAgreementCheck(max_seeds=1)
     with pytest.raises(ValueError, match="min_agreement"):
         SeedAgreementCheck(min_agreement=0.0)
+
+
+@pytest.mark.parametrize("name", ["thresholds", "silhouette_restart", "seed_agreement"])
+def test_every_types_check_option_builds(tmp_path, name):
+    cfg = compose_config([f"callbacks/types_check={name}"], tmp_path)
+    check = instantiate(cfg.callbacks.types_check)
+    assert isinstance(check, TypesCheckCallback)
+    preset = compose_config(["preset=shapenet_airplanes", f"callbacks/types_check={name}"],
+                            tmp_path / "preset")
+    assert preset.callbacks.types_check == cfg.callbacks.types_check  # the preset adds nothing
