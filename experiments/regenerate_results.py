@@ -289,12 +289,18 @@ def steps() -> list[Step]:
                 f"cp {TYPE_CSV} docs/results/type_benchmark.csv"],
              "docs/results/type_benchmark.csv"),
         Step("shapenet_airplanes", "Real airplanes: ShapeNetPart four- vs two-engine planes, "
-             "the default on seeds 0-2 and held-out seeds 3-4, PointCNN, the figure",
-             [f"{PY} experiments/shapenet_airplanes.py --label default --seeds 0 1 2 3 4",
+             "the default on seeds 0-2 and held-out seed 3, seed 3's first start continued, "
+             "PointCNN, the starts' agreement, the figure",
+             [f"{PY} experiments/shapenet_airplanes.py --label default --seeds 0 1 2 3",
+              f"{PY} train.py preset=shapenet_airplanes seed=3 "
+              f"ckpt_path={SHAPENET_RUNS}/default_s3/checkpoints/attempt0.ckpt "
+              f"hydra.run.dir={SHAPENET_RUNS}/first_start_s3 trainer.enable_progress_bar=false",
+              f"{PY} experiments/shapenet_airplanes.py --label first_start --seeds 3",
               f"{PY} experiments/shapenet_airplanes.py --label pointcnn --seeds 0 --overrides "
               "backbone=pointcnn",
               f"{PY} experiments/shapenet_airplanes.py --agreement "
-              + " ".join(f"{SHAPENET_RUNS}/default_s{s}" for s in range(5)),
+              + " ".join(f"{SHAPENET_RUNS}/{run}" for run in ("default_s2", "default_s3",
+                                                             "pointcnn_s0")),
               f"{PY} experiments/shapenet_airplanes.py --figure "
               f"{SHAPENET_RUNS}/default_s0/checkpoints/last.ckpt"],
              "docs/results/shapenet_airplanes.csv"),

@@ -193,17 +193,18 @@ def expand_starts(items: list[str]) -> list[str]:
 
 
 def agreement_table(starts: list[str]) -> None:
-    """``seed=checkpoint`` pairs of starts at the types check's epoch: each start's clusters
-    against the types (the training planes' labels) and the NMI between every two starts, as
-    ``callbacks/types_check=seed_agreement`` compares them."""
+    """``seed=checkpoint`` (or ``name:seed=checkpoint``) starts at the types check's epoch:
+    each start's clusters against the types (the training planes' labels) and the NMI between
+    every two starts, as ``callbacks/types_check=seed_agreement`` compares them."""
     with h5py.File(DATA / "train.h5", "r") as f:
         types = np.asarray(f["label"]).reshape(-1)
     clusterings = {}
     for start in expand_starts(starts):
-        seed, ckpt = start.split("=", 1)
-        clusterings[seed], figures = check_clustering(Path(ckpt).expanduser(), int(seed))
-        print(f"seed {seed}: NMI against the types "
-              f"{normalized_mutual_info_score(types, clusterings[seed]):.3f}; {figures}")
+        name, ckpt = start.split("=", 1)  # "<seed>" or "<name>:<seed>"
+        seed = int(name.rsplit(":", 1)[-1])
+        clusterings[name], figures = check_clustering(Path(ckpt).expanduser(), seed)
+        print(f"{name}: NMI against the types "
+              f"{normalized_mutual_info_score(types, clusterings[name]):.3f}; {figures}")
     seeds = list(clusterings)
     print("| start | " + " | ".join(seeds) + " |\n|---|" + "---|" * len(seeds))
     for a in seeds:
