@@ -74,7 +74,7 @@ TYPE_RUNS = [
      "air_engine_span air_fin_size lamp_bulb", "--overrides callbacks.recluster.init_bank=random"),
 ]
 TYPE_CSV = "outputs/type_benchmark/type_benchmark.csv"
-SHAPENET_RUNS = "~/.cache/distinct-runs/shapenet/runs"  # shapenet_airplanes.py's --runs
+SHAPENET_RUNS = str(Path.home() / ".cache/distinct-runs/shapenet/runs")  # shapenet_airplanes.py's --runs
 EFFECT_OF_C = (2, 5, 10, 20)
 AIRPLANE_BACKBONES = ("pointnet", "pointnet2", "pointnet2_local", "pointcnn")
 
