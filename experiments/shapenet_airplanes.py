@@ -165,8 +165,8 @@ def figure(ckpt: Path, test: dict[str, np.ndarray], out: Path, per_type: int = 4
 
 def check_clustering(ckpt: Path, seed: int) -> tuple[np.ndarray, str]:
     """The clustering the types check makes at the end of a start's epoch ``at_epoch`` (the
-    bank stored in the checkpoint of that epoch, clustered as ``preset=shapenet_airplanes``
-    with ``seed`` clusters it) and its separation figures."""
+    bank stored in that epoch's checkpoint, clustered as ``preset=shapenet_airplanes`` with
+    ``seed`` would cluster it) and its separation figures."""
     with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
         cfg = compose("train", overrides=["preset=shapenet_airplanes", f"seed={seed}"])
     recluster = instantiate(cfg.callbacks.recluster)
@@ -205,11 +205,11 @@ def agreement_table(starts: list[str]) -> None:
         clusterings[name], figures = check_clustering(Path(ckpt).expanduser(), seed)
         print(f"{name}: NMI against the types "
               f"{normalized_mutual_info_score(types, clusterings[name]):.3f}; {figures}")
-    seeds = list(clusterings)
-    print("| start | " + " | ".join(seeds) + " |\n|---|" + "---|" * len(seeds))
-    for a in seeds:
+    names = list(clusterings)
+    print("| start | " + " | ".join(names) + " |\n|---|" + "---|" * len(names))
+    for a in names:
         print(f"| {a} | " + " | ".join(f"{agreement(clusterings[a], clusterings[b]):.3f}"
-                                       for b in seeds) + " |")
+                                       for b in names) + " |")
 
 
 def table(path: Path) -> None:
