@@ -150,6 +150,20 @@ def rotation_about_axis(angle: float, axis: int = 2) -> np.ndarray:
     return rot
 
 
+def view_rotation(view: int, views: int, axis: int = 2) -> np.ndarray:
+    """(3, 3) rotation of view ``view`` of ``views``: ``view / views`` of a turn about ``axis``.
+
+    The views of one shape that the scorer and the memory bank average over."""
+    return rotation_about_axis(2 * np.pi * view / views, axis)
+
+
+def unit_rows(features: np.ndarray) -> np.ndarray:
+    """Rows scaled to unit length (zero rows stay zero), float32: a shape feature from the sum
+    of its views' features."""
+    norm = np.linalg.norm(features, axis=-1, keepdims=True)
+    return (features / np.where(norm > 0, norm, 1)).astype(np.float32)
+
+
 SMOOTH_CHUNK_NEIGHBOURS = 1 << 22
 """Neighbour entries (shapes x points x k) :func:`smooth_scores` holds at once: memory stays
 bounded (tens of MB) however many shapes a run scores."""

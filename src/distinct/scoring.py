@@ -43,8 +43,9 @@ from distinct.distinctiveness import (
     nearest_centroid,
     predict_distinctiveness,
     raw_distinctiveness,
-    rotation_about_axis,
     smooth_scores,
+    unit_rows,
+    view_rotation,
 )
 from distinct.ops import three_nn_interpolate
 from distinct.projection import project_to_vertices
@@ -275,8 +276,7 @@ class Scorer:
                 view = np.take_along_axis(source, idx[..., None], axis=1)
             else:
                 view = source
-            rot = rotation_about_axis(2 * np.pi * t / settings.passes,
-                                      settings.up_axis).astype(np.float32)
+            rot = view_rotation(t, settings.passes, settings.up_axis).astype(np.float32)
             refine = keep_refined and t == 0 and view is points
             out = self._forward(view @ rot.T if t else view, settings.reduce, refine,
                                 per_cluster)
@@ -302,8 +302,7 @@ class Scorer:
             per_group = np.zeros((inverse.max() + 1, g_sum.shape[-1]))
             np.add.at(per_group, inverse, g_sum)
             g_sum = per_group[inverse]
-        norm = np.linalg.norm(g_sum, axis=-1, keepdims=True)
-        g = (g_sum / np.where(norm > 0, norm, 1)).astype(np.float32)
+        g = unit_rows(g_sum)
         result["g"] = g
         if has_spatial:
             result["spatial_weights"] = channels[..., 1].astype(np.float32)
@@ -365,7 +364,7 @@ class Scorer:
             raw = out["raw"].reshape(-1)
         g = out["g"].mean(axis=0)
         result = {"raw": raw.astype(np.float32), "d": normalize_d(raw).astype(np.float32),
-                  "g": (g / max(float(np.linalg.norm(g)), 1e-12)).astype(np.float32)}
+                  "g": unit_rows(g)}
         if vertices is not None:
             if samples is None:
                 raise ValueError("score_shape: vertices need the samples they are projected from")
