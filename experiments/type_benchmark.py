@@ -164,6 +164,50 @@ def descriptor_row(root: Path, name: str) -> dict:
             "beats_null": null["p_value"] <= 0.05, "cpu": cpu_name()}
 
 
+def rebank_row(root: Path, run_name: str, views: list[int]) -> dict:
+    """A finished run's last network, its bank recomputed with each number of ``views`` (the
+    scorer's views: rotations about z, fresh 1024-point subsets of each pool) and clustered
+    as the run clusters its bank: NMI against the types. Shows whether the final network
+    tells the types apart where a single-view bank does not."""
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+    from sklearn.metrics import normalized_mutual_info_score
+
+    from distinct.data.sources import load_mesh_folder
+    from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
+    from distinct.data.triplets import FixedSampleDataset
+    from distinct.detector import Detector
+
+    label, name, seed = parse_run_name(run_name)
+    folder = TYPE_BENCHMARK[name]
+    run_dir = root / "runs" / run_name
+    collection = load_mesh_folder(write_folders(root, name)[0], pool_size=2048,
+                                  cache_dir=Path.home() / ".cache/distinct/meshes")
+    bank_clouds = FixedSampleDataset(collection, 1024, seed).all_points()
+    method = instantiate(OmegaConf.load(ROOT / "conf" / "cluster" / "spectral.yaml"))
+    scorer = Detector.from_checkpoint(run_dir / "checkpoints" / "last.ckpt").scorer
+    num_clusters = len(json.loads((run_dir / "metrics.json").read_text())["cluster_sizes"])
+    row = {"label": label, "folder": name, "kind": folder.kind, "split": folder.split,
+           "seed": seed, "num_clusters": num_clusters, "cpu": cpu_name()}
+    for count in views:
+        g = scorer.score(bank_clouds, pools=collection.points, passes=count)["g"]
+        clusters = method(g, num_clusters, seed=seed)
+        row[f"nmi_views{count}"] = round(normalized_mutual_info_score(collection.labels,
+                                                                      clusters), 3)
+    return row
+
+
+def parse_run_name(run_name: str) -> tuple[str, str, int]:
+    """``<label>_<folder>_s<seed>`` -> (label, folder, seed); labels may hold underscores."""
+    from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
+
+    stem, seed = run_name.rsplit("_s", 1)
+    for name in sorted(TYPE_BENCHMARK, key=len, reverse=True):
+        if stem.endswith("_" + name):
+            return stem[: -len(name) - 1], name, int(seed)
+    raise ValueError(f"{run_name}: not a type benchmark run folder")
+
+
 def figure(path: Path) -> None:
     """One held-out shape of every type of every folder, its differing parts in red."""
     import matplotlib
@@ -321,6 +365,9 @@ def main() -> None:
     parser.add_argument("--labels", nargs="+", default=None, help="with --table: only these")
     parser.add_argument("--figure", type=Path, default=None,
                         help="draw one shape of every type of every folder and stop")
+    parser.add_argument("--rebank", nargs="+", type=int, default=None, metavar="VIEWS",
+                        help="recluster finished runs' banks with these numbers of views "
+                             "(with --labels: only these labels' runs) and stop")
     parser.add_argument("--descriptors", action="store_true",
                         help="the first clusters of init_bank=descriptor against the null, "
                              "one row per folder (seconds; no training)")
@@ -337,6 +384,20 @@ def main() -> None:
     names = args.folders or [n for n, f in TYPE_BENCHMARK.items()
                              if args.split in ("all", f.split)
                              and (args.kinds is None or f.kind in args.kinds)]
+    if args.rebank:
+        runs = sorted(p.parent.parent.name for p in (args.root / "runs").glob(
+            "*/checkpoints/last.ckpt") if (p.parent.parent / "metrics.json").exists())
+        rows = []
+        for run_name in runs:
+            label, name, _ = parse_run_name(run_name)
+            if (args.labels and label not in args.labels) or name not in names or \
+                    TYPE_BENCHMARK[name].num_types < 2:
+                continue
+            rows.append(rebank_row(args.root, run_name, args.rebank))
+            print(json.dumps({k: v for k, v in rows[-1].items() if k != "cpu"}), flush=True)
+        if args.csv:
+            write_csv(args.csv, rows, append=False)
+        return
     if args.descriptors:
         rows = [descriptor_row(args.root, name) for name in names]
         for row in rows:

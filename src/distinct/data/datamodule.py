@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import lightning as L
 from torch.utils.data import DataLoader, DistributedSampler
 
 from distinct.data.augment import Augmentation
 from distinct.data.sources import ShapeCollection
 from distinct.data.triplets import FixedSampleDataset, TripletDataset
+from distinct.data.unit_sphere import check_frame, to_frame
 
 
 class ShapeDataModule(L.LightningDataModule):
@@ -22,6 +25,8 @@ class ShapeDataModule(L.LightningDataModule):
         augmentation: applied independently to every cloud.
         num_workers: DataLoader workers (0 on small CPUs: workers compete for the cores).
         seed: sampling seed; the fixed bank clouds use it too.
+        frame: the frame the network sees the shapes in (:data:`~distinct.data.unit_sphere.FRAMES`:
+            ``unit_sphere`` as loaded, or ``box``, each axis scaled to the shape's extent).
         sources: the data config's other keys (``path``, ``root``, ``up_axis``, ...), which its
             ``train`` / ``eval`` entries read; ``train.py`` rejects a key nothing reads.
     """
@@ -35,9 +40,14 @@ class ShapeDataModule(L.LightningDataModule):
         eval: ShapeCollection | None = None,  # noqa: A002 - the config key users type
         num_workers: int = 0,
         seed: int = 0,
+        frame: str = "unit_sphere",
         **sources: object,
     ) -> None:
         super().__init__()
+        self.frame = check_frame(frame)
+        if frame != "unit_sphere":
+            train = replace(train, points=to_frame(train.points, frame))
+            eval = eval and replace(eval, points=to_frame(eval.points, frame))
         self.train_collection = train
         self.eval_collection = eval
         self.num_points = int(num_points)
