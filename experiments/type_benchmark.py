@@ -183,14 +183,15 @@ def rebank_row(root: Path, run_name: str, views: list[int]) -> dict:
     run_dir = root / "runs" / run_name
     collection = load_mesh_folder(write_folders(root, name)[0], pool_size=2048,
                                   cache_dir=Path.home() / ".cache/distinct/meshes")
-    bank_clouds = FixedSampleDataset(collection, 1024, seed).all_points()
+    detector = Detector.from_checkpoint(run_dir / "checkpoints" / "last.ckpt")
+    bank_clouds = detector.training_frame(FixedSampleDataset(collection, 1024, seed).all_points())
+    pools = detector.training_frame(collection.points)
     method = instantiate(OmegaConf.load(ROOT / "conf" / "cluster" / "spectral.yaml"))
-    scorer = Detector.from_checkpoint(run_dir / "checkpoints" / "last.ckpt").scorer
     num_clusters = len(json.loads((run_dir / "metrics.json").read_text())["cluster_sizes"])
     row = {"label": label, "folder": name, "kind": folder.kind, "split": folder.split,
            "seed": seed, "num_clusters": num_clusters, "cpu": cpu_name()}
     for count in views:
-        g = scorer.score(bank_clouds, pools=collection.points, passes=count)["g"]
+        g = detector.scorer.score(bank_clouds, pools=pools, passes=count)["g"]
         clusters = method(g, num_clusters, seed=seed)
         row[f"nmi_views{count}"] = round(normalized_mutual_info_score(collection.labels,
                                                                       clusters), 3)

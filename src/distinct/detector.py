@@ -28,7 +28,7 @@ from distinct.checkpointing import (
 )
 from distinct.data.readers import InputError, InputShape, check_points, read_shapes
 from distinct.data.sources import sample_mesh_surface
-from distinct.data.unit_sphere import check_frame, to_frame, unit_sphere_transform
+from distinct.data.unit_sphere import scale_axes_to_extent, unit_sphere_transform
 from distinct.data.up_axis import UP_AXIS_TO_Z, check_up_axis
 from distinct.runtime import check_bf16_speed
 from distinct.scoring import PRECISIONS, Clustering, Scorer, ScoreSettings
@@ -124,8 +124,11 @@ class Detector:
         # scored in the z-up frame the network was trained in
         self.up_axis = check_up_axis(self.config.get("up_axis") or "z", "checkpoint up_axis")
         self._to_z_up = UP_AXIS_TO_Z[self.up_axis].astype(np.float32)
-        # the training frame on top of the unit sphere (data.frame): every input is put in it
-        self.frame = check_frame(self.config.get("frame") or "unit_sphere", "checkpoint frame")
+        # data.scale_axes of the training run: every input is scaled so too
+        self.scale_axes = self.config.get("scale_axes", False)
+        if not isinstance(self.scale_axes, bool):
+            raise ValueError(f"checkpoint scale_axes must be true or false, got "
+                             f"{self.scale_axes!r}")
         self.scorer = Scorer(self.net, settings, clustering, self.device, precision)
 
     @classmethod
@@ -183,7 +186,8 @@ class Detector:
                       rule: str | None = None, seed: int = 0, pools: np.ndarray | None = None,
                       groups: np.ndarray | None = None, **overrides) -> dict[str, np.ndarray]:
         """Score (B, N, 3) clouds (or one (N, 3) cloud) in the z-up unit sphere (each cloud is
-        put in the checkpoint's ``frame`` here, with its ``pools``), with the
+        scaled per axis here, with its ``pools``, when the checkpoint was trained with
+        ``data.scale_axes``), with the
         checkpoint's settings (``rule``, ``reduce`` and other
         :class:`~distinct.scoring.ScoreSettings` fields override them); ``pools`` (B, P, 3)
         are the points the views are drawn from (default: ``points``); clouds with the same
@@ -202,10 +206,9 @@ class Detector:
             raise ValueError(f"points must be (B, N, 3) or (N, 3), got {points.shape}")
         if batch_size is not None:
             self.scorer.batch_size = int(batch_size)
-        points = to_frame(points, self.frame)
-        out = self.scorer.score(points, pools=None if pools is None else to_frame(
-                                    np.asarray(pools, np.float32).reshape(len(points), -1, 3),
-                                    self.frame),
+        points = self.training_frame(points)
+        out = self.scorer.score(points, pools=None if pools is None else self.training_frame(
+                                    np.asarray(pools, np.float32).reshape(len(points), -1, 3)),
                                 seed=seed, keep_refined=keep_refined, rule=rule, reduce=reduce,
                                 groups=groups, **overrides)
         return {k: v[0] for k, v in out.items()} if single else out
@@ -319,4 +322,8 @@ class Detector:
         batch_size = run.pop("batch_size", None)
         if batch_size is not None:
             self.scorer.batch_size = int(batch_size)
-        return self.scorer.score_shape(to_frame(clouds, self.frame), **merge, **run)
+        return self.scorer.score_shape(self.training_frame(clouds), **merge, **run)
+
+    def training_frame(self, clouds: np.ndarray) -> np.ndarray:
+        """z-up unit-sphere clouds as the network was trained on them (``data.scale_axes``)."""
+        return scale_axes_to_extent(clouds) if self.scale_axes else clouds

@@ -58,7 +58,7 @@ def checkpoint_config(cfg: DictConfig) -> dict:
             "pooling": part("pooling"),
             "num_points": part("data.num_points"), "data_name": part("data.name"),
             "num_clusters": part("num_clusters"), "reduce": part("scoring.reduce"),
-            "up_axis": part("data.up_axis") or "z", "frame": part("data.frame") or "unit_sphere"}
+            "up_axis": part("data.up_axis") or "z", "scale_axes": bool(part("data.scale_axes"))}
 
 
 def build_module(cfg: DictConfig) -> L.LightningModule:

@@ -10,7 +10,7 @@ from torch.utils.data import DataLoader, DistributedSampler
 from distinct.data.augment import Augmentation
 from distinct.data.sources import ShapeCollection
 from distinct.data.triplets import FixedSampleDataset, TripletDataset
-from distinct.data.unit_sphere import check_frame, to_frame
+from distinct.data.unit_sphere import scale_axes_to_extent
 
 
 class ShapeDataModule(L.LightningDataModule):
@@ -25,8 +25,8 @@ class ShapeDataModule(L.LightningDataModule):
         augmentation: applied independently to every cloud.
         num_workers: DataLoader workers (0 on small CPUs: workers compete for the cores).
         seed: sampling seed; the fixed bank clouds use it too.
-        frame: the frame the network sees the shapes in (:data:`~distinct.data.unit_sphere.FRAMES`:
-            ``unit_sphere`` as loaded, or ``box``, each axis scaled to the shape's extent).
+        scale_axes: scale every shape per axis to its extent
+            (:func:`~distinct.data.unit_sphere.scale_axes_to_extent`) before training on it.
         sources: the data config's other keys (``path``, ``root``, ``up_axis``, ...), which its
             ``train`` / ``eval`` entries read; ``train.py`` rejects a key nothing reads.
     """
@@ -40,14 +40,16 @@ class ShapeDataModule(L.LightningDataModule):
         eval: ShapeCollection | None = None,  # noqa: A002 - the config key users type
         num_workers: int = 0,
         seed: int = 0,
-        frame: str = "unit_sphere",
+        scale_axes: bool = False,
         **sources: object,
     ) -> None:
         super().__init__()
-        self.frame = check_frame(frame)
-        if frame != "unit_sphere":
-            train = replace(train, points=to_frame(train.points, frame))
-            eval = eval and replace(eval, points=to_frame(eval.points, frame))
+        if not isinstance(scale_axes, bool):
+            raise ValueError(f"data.scale_axes must be true or false, got {scale_axes!r}")
+        self.scale_axes = scale_axes
+        if scale_axes:
+            train = replace(train, points=scale_axes_to_extent(train.points))
+            eval = eval and replace(eval, points=scale_axes_to_extent(eval.points))
         self.train_collection = train
         self.eval_collection = eval
         self.num_points = int(num_points)

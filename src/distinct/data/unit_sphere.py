@@ -1,5 +1,5 @@
-"""The frames shapes are normalised into: the unit sphere (PointNet ModelNet h5 convention),
-and optionally the unit box on top of it (``data.frame``)."""
+"""The unit-sphere frame every shape is normalised into (PointNet ModelNet h5 convention), and
+the per-axis scaling a run may add on top of it (``data.scale_axes``)."""
 
 from __future__ import annotations
 
@@ -32,29 +32,14 @@ def normalize_unit_sphere(points: np.ndarray) -> np.ndarray:
     return work.astype(pts.dtype)
 
 
-FRAMES = ("unit_sphere", "box")
-"""``unit_sphere``: every shape in the unit sphere, its proportions kept. ``box``: then each axis
-scaled so the shape spans [-1, 1] along it: overall proportions (length against span against
-height) are factored out, so a folder whose largest variation is its shapes' proportions is
-clustered by what else tells them apart."""
 
-
-def check_frame(frame: str, key: str = "data.frame") -> str:
-    """``frame`` if it is one of :data:`FRAMES`, else a one-line error naming ``key``."""
-    if frame not in FRAMES:
-        raise ValueError(f"{key} must be one of {', '.join(FRAMES)}, got {frame!r}")
-    return frame
-
-
-def to_frame(points: np.ndarray, frame: str) -> np.ndarray:
-    """(..., P, 3) unit-sphere clouds in ``frame`` (each cloud independently; float32 kept).
-
-    ``box``: centred on its bounding box and scaled per axis to a half extent of 1 (an axis
-    along which the cloud is flat is left unscaled)."""
-    check_frame(frame)
+def scale_axes_to_extent(points: np.ndarray) -> np.ndarray:
+    """(..., P, 3) clouds centred on their bounding box and scaled per axis to a half extent
+    of 1 (each cloud independently; an axis along which a cloud is flat is left unscaled;
+    float dtypes kept). ``data.scale_axes``: overall proportions (length against span against
+    height) are factored out, so a folder whose largest variation is its shapes' proportions
+    is clustered by what else tells them apart."""
     pts = np.asarray(points)
-    if frame == "unit_sphere":
-        return pts
     work = pts.astype(np.float64)
     lo, hi = work.min(axis=-2, keepdims=True), work.max(axis=-2, keepdims=True)
     half = (hi - lo) / 2
