@@ -133,9 +133,11 @@ def run(name: str, seed: int, root: Path, label: str, clusters: int | None,
     return row
 
 
-def descriptor_row(root: Path, name: str) -> dict:
+def descriptor_row(root: Path, name: str, scale_axes: bool = False) -> dict:
     """The training-free first clustering of a folder's training meshes, as ``init_bank=
-    descriptor`` computes it, against the types and against the Gaussian null."""
+    descriptor`` computes it (with ``scale_axes``: of the shapes scaled per axis, as
+    ``data.scale_axes=true`` trains on them), against the types and against the Gaussian
+    null."""
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
     from sklearn.metrics import normalized_mutual_info_score
@@ -143,6 +145,7 @@ def descriptor_row(root: Path, name: str) -> dict:
     from distinct.cluster_evidence import null_silhouette_test
     from distinct.data.sources import load_mesh_folder
     from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
+    from distinct.data.unit_sphere import scale_axes_to_extent
 
     # the descriptor and its clustering as callbacks.recluster.init_bank=descriptor builds them
     recluster = OmegaConf.load(ROOT / "conf" / "callbacks" / "recluster.yaml").recluster
@@ -152,12 +155,13 @@ def descriptor_row(root: Path, name: str) -> dict:
     train, _ = write_folders(root, name)
     collection = load_mesh_folder(train, pool_size=2048,
                                   cache_dir=Path.home() / ".cache/distinct/meshes")
-    embedding = descriptor(collection.points, seed=0)
+    points = scale_axes_to_extent(collection.points) if scale_axes else collection.points
+    embedding = descriptor(points, seed=0)
     labels = method(embedding, 2, seed=0)
     null = null_silhouette_test(embedding, 2, method, labels=labels)
     types = folder.num_types > 1
     return {"folder": name, "domain": folder.domain, "kind": folder.kind, "split": folder.split,
-            "nmi": (round(normalized_mutual_info_score(collection.labels, labels), 3)
+            "scale_axes": scale_axes, "nmi": (round(normalized_mutual_info_score(collection.labels, labels), 3)
                     if types else None),
             "silhouette": round(null["statistic"], 3), "null_mean": round(null["null_mean"], 3),
             "null_q95": round(null["null_q95"], 3), "p_value": null["p_value"],
@@ -371,7 +375,8 @@ def main() -> None:
                              "(with --labels: only these labels' runs) and stop")
     parser.add_argument("--descriptors", action="store_true",
                         help="the first clusters of init_bank=descriptor against the null, "
-                             "one row per folder (seconds; no training)")
+                             "one row per folder, as loaded and with its axes scaled "
+                             "(seconds; no training)")
     args = parser.parse_args()
     if args.summary:
         summary(args.summary)
@@ -400,7 +405,8 @@ def main() -> None:
             write_csv(args.csv, rows, append=False)
         return
     if args.descriptors:
-        rows = [descriptor_row(args.root, name) for name in names]
+        rows = [descriptor_row(args.root, name, scale_axes)
+                for scale_axes in (False, True) for name in names]
         for row in rows:
             print(json.dumps({k: v for k, v in row.items() if k != "cpu"}))
         if args.csv:
