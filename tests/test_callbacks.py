@@ -45,10 +45,9 @@ class Recorder(L.Callback):
 
 
 def make(tmp_path, epochs=2, init_bank="random", precision="32-true", num_clusters=3,
-         augmentation=None, **recluster_kwargs):
+         **recluster_kwargs):
     col = load_synthetic("airplanes", num_shapes=12, pool_size=256, seed=0)
-    dm = ShapeDataModule(col, num_points=128, batch_size=4,
-                         augmentation=augmentation or NoAugmentation())
+    dm = ShapeDataModule(col, num_points=128, batch_size=4, augmentation=NoAugmentation())
     net = DistinctNet(PointNetBackbone(out_channels=16, local_mlp=[16], global_mlp=[32],
                                        seg_mlp=[32]), CBAMAttention(16))
     module = DistinctModule(net, JointLoss(), functools.partial(torch.optim.Adam, lr=1e-3))
@@ -91,35 +90,6 @@ def test_network_initialised_bank(tmp_path):
     expected = initial(torch.from_numpy(dm.bank_set.all_points()))["g"].detach().numpy()
     trainer.fit(module, datamodule=dm)
     assert np.allclose(rec.seen[0]["bank"], expected, atol=1e-4)
-
-
-@pytest.mark.parametrize("rotation", ["none", "z"])
-def test_bank_views_average_g_over_turned_fresh_subsets(tmp_path, rotation):
-    """bank_views=3: each bank row is the unit mean of g over the bank's own cloud and two
-    fresh subsets of the pool, turned by a third and two thirds of a turn about z when the
-    training rotates the clouds, computed here by hand."""
-    from distinct.data.augment import Augmentation
-    from distinct.data.triplets import FixedSampleDataset
-
-    trainer, module, dm, rc, _ = make(tmp_path, epochs=1, bank_views=3,
-                                      augmentation=Augmentation(rotation=rotation))
-    trainer.fit(module, datamodule=dm)
-    net = module.net.eval()
-    total = 0.0
-    for view in range(3):
-        clouds = FixedSampleDataset(dm.train_collection, 128, seed=dm.seed + 1000 * view)
-        points = clouds.all_points()
-        if view and rotation == "z":
-            a = 2 * np.pi * view / 3
-            turn = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
-            points = (points @ turn.T).astype(np.float32)
-        if view:
-            assert not np.allclose(points, dm.bank_set.all_points())  # another view
-        total = total + net(torch.from_numpy(points))["g"].detach().numpy().astype(np.float64)
-    expected = total / np.linalg.norm(total, axis=1, keepdims=True)
-    np.testing.assert_allclose(rc.bank, expected, atol=1e-4)
-    with pytest.raises(ValueError, match="bank_views"):
-        ReclusterCallback(2, kmeans, bank_views=0)
 
 
 def trust_every_first_clustering(monkeypatch):

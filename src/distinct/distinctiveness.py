@@ -153,7 +153,7 @@ def rotation_about_axis(angle: float, axis: int = 2) -> np.ndarray:
 def view_rotation(view: int, views: int, axis: int = 2) -> np.ndarray:
     """(3, 3) rotation of view ``view`` of ``views``: ``view / views`` of a turn about ``axis``.
 
-    The views of one shape that the scorer and the memory bank average over."""
+    The views of one shape the scorer averages over."""
     return rotation_about_axis(2 * np.pi * view / views, axis)
 
 

@@ -21,7 +21,7 @@ from distinct.cluster_quality import (
 from distinct.clustering import bank_silhouette, cluster_sizes, unit_centroids
 from distinct.data.triplets import FixedSampleDataset
 from distinct.ddp import distributed, shard_indices, tensorboard
-from distinct.distinctiveness import predict_distinctiveness, unit_rows, view_rotation
+from distinct.distinctiveness import predict_distinctiveness
 from distinct.first_clusters import (
     descriptor_clusters,
     first_clustering_figures,
@@ -34,11 +34,6 @@ from distinct.rendering import render_embedding
 log = logging.getLogger(__name__)
 
 
-VIEW_SEED_STRIDE = 1000
-"""Seed offset between the fixed clouds of a bank's views (the view-agreement bank's clouds are
-seeded one above the bank's, so the two never share a view)."""
-
-
 class ReclusterCallback(Callback):
     """Owns the memory bank (one g per training shape) and the clusters derived from it.
 
@@ -46,10 +41,7 @@ class ReclusterCallback(Callback):
     ``num_clusters`` clusters with ``method(bank, num_clusters, seed)``, computes unit
     centroids and hands assignments + centroids to the module (``set_clusters``) and to the
     triplet dataset (negatives come from other clusters). At the end of every epoch it
-    recomputes the whole bank with an eval-mode pass over fixed clouds of every shape: one,
-    or with ``bank_views`` > 1 the renormalised mean g of that many views (fresh subsets of
-    the pool, turned about the up axis when training rotates the clouds), as the scorer
-    averages its views.
+    recomputes the whole bank with an eval-mode pass over one fixed cloud per shape.
 
     Under DDP every rank embeds only its shard of the shapes and the rows are all-gathered,
     so every rank holds the same complete bank; rank 0 clusters it and broadcasts
@@ -86,9 +78,6 @@ class ReclusterCallback(Callback):
         dump_rank_state: write ``rank_state/rank<r>_epoch<e>.npz`` (bank, assignments,
             centroids) under the run folder on every rank after every epoch, and
             ``rank<r>_final.npz`` at the end: shows that DDP ranks agree.
-        bank_views: views each bank g is averaged over (1: the one fixed cloud, the
-            authors' code). A network trained on rotated clouds embeds a single view with
-            its pose and sampling; their mean is what tells shapes apart.
     """
 
     INIT_BANKS = ("descriptor", "random", "network")
@@ -107,10 +96,7 @@ class ReclusterCallback(Callback):
         seed: int = 0,
         dump_rank_state: bool = False,
         clustered_thresholds: dict[str, float] | None = None,
-        bank_views: int = 1,
     ) -> None:
-        if int(bank_views) < 1:
-            raise ValueError(f"callbacks.recluster.bank_views must be >= 1, got {bank_views!r}")
         if init_bank not in self.INIT_BANKS:
             raise ValueError(f"callbacks.recluster.init_bank must be one of {self.INIT_BANKS}, "
                              f"got {init_bank!r}")
@@ -128,7 +114,6 @@ class ReclusterCallback(Callback):
         self.every_n_epochs = max(1, int(every_n_epochs))
         self.init_bank = init_bank
         self.bank_batch_size = int(bank_batch_size)
-        self.bank_views = int(bank_views)
         self.embedding_every_n_epochs = int(embedding_every_n_epochs)
         self.seed = int(seed)
         self.dump_rank_state = bool(dump_rank_state)
@@ -171,16 +156,10 @@ class ReclusterCallback(Callback):
         clouds = clouds or dm.bank_set
         g = np.zeros((0, dim), np.float32)
         if len(mine):
-            g_sum = 0.0
-            for view, view_clouds in enumerate(self.view_sets(clouds)):
-                points = view_clouds.points(mine)
-                if view and dm.augmentation.rotation != "none":  # as the network was trained
-                    points = points @ view_rotation(view, self.bank_views).T.astype(np.float32)
-                with trainer.precision_plugin.forward_context():
-                    g_sum = g_sum + predict_distinctiveness(
-                        pl_module.net, points, batch_size=self.bank_batch_size,
-                        device=pl_module.device)["g"].astype(np.float64)
-            g = unit_rows(g_sum) if self.bank_views > 1 else g_sum.astype(np.float32)
+            with trainer.precision_plugin.forward_context():
+                g = predict_distinctiveness(pl_module.net, clouds.points(mine),
+                                            batch_size=self.bank_batch_size,
+                                            device=pl_module.device)["g"].astype(np.float32)
         if world == 1:
             return g
         rows = max(len(shard_indices(dm.num_shapes, world, r)) for r in range(world))
@@ -189,14 +168,6 @@ class ReclusterCallback(Callback):
         gathered = pl_module.all_gather(padded).cpu().numpy()  # (world, rows, M)
         return np.concatenate([gathered[r][: len(shard_indices(dm.num_shapes, world, r))]
                                for r in range(world)]).astype(np.float32)
-
-    def view_sets(self, clouds: FixedSampleDataset) -> list[FixedSampleDataset]:
-        """The ``bank_views`` fixed clouds of every shape a bank averages g over: ``clouds``
-        and fresh subsets of the same pools (view ``t`` is also turned ``t / bank_views`` of a
-        turn about the up axis by :meth:`compute_bank`)."""
-        return [clouds] + [FixedSampleDataset(clouds.collection, clouds.num_points,
-                                              seed=clouds.seed + VIEW_SEED_STRIDE * view)
-                           for view in range(1, self.bank_views)]
 
     def recluster(self, pl_module: L.LightningModule | None = None,
                   trainer: L.Trainer | None = None) -> None:

@@ -21,8 +21,6 @@ recluster:
                            # Gaussian null are trained until the bank reproduces them; others
                            # are only reported and the run starts from the random bank
   bank_batch_size: 64
-  bank_views: 1            # g of each shape averaged over this many views (fresh subsets of
-                           # its pool, turned about the up axis), as the scorer averages them
   embedding_every_n_epochs: 5
   seed: ${seed}
   clustered_thresholds:    # a run has found types when every figure reaches its threshold
