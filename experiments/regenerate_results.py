@@ -62,16 +62,19 @@ OWN_SEEDS = {"airplanes tails synthetic_mix": "0 1 2", "airplanes_two": "0 1 2 4
 OWN = ("--root outputs/own_collection --label final15 "
        "--overrides callbacks.recluster.init_bank=descriptor")
 # "Does a folder have types?", seed 0 as its tables: (label, folders, extra arguments)
+SPHERE = "data.scale_axes=false"  # the shapes' proportions kept: the default before scale_axes
 TYPE_RUNS = [
+    ("default", "--split choose", ""),
     ("default", "--split heldout", ""),
-    ("default", "--folders air_two_vs_no_engines", ""),
-    ("c4", "--folders air_two_vs_no_engines", "--clusters 4"),
-    ("c8", "--folders air_two_vs_no_engines one_four_engine_planes", "--clusters 8"),
-    ("e80", "--folders block_knob_and_handle lamp_bulb", "--overrides trainer.max_epochs=80"),
+    ("unit_sphere", "--split choose", f"--overrides {SPHERE}"),
+    ("unit_sphere", "--split heldout", f"--overrides {SPHERE}"),
+    ("c4", "--folders air_two_vs_no_engines", f"--clusters 4 --overrides {SPHERE}"),
+    ("c8", "--folders air_two_vs_no_engines one_four_engine_planes",
+     f"--clusters 8 --overrides {SPHERE}"),
+    ("e80", "--folders block_knob_and_handle lamp_bulb",
+     f"--overrides trainer.max_epochs=80 {SPHERE}"),
     ("old_default", "--folders air_two_vs_no_engines",
-     "--overrides callbacks.recluster.init_bank=descriptor"),
-    ("random", "--folders air_two_vs_no_engines one_four_engine_planes one_lamps "
-     "air_engine_span air_fin_size lamp_bulb", "--overrides callbacks.recluster.init_bank=random"),
+     f"--overrides callbacks.recluster.init_bank=descriptor {SPHERE}"),
 ]
 TYPE_CSV = "outputs/type_benchmark/type_benchmark.csv"
 SHAPENET_RUNS = str(Path.home() / ".cache/distinct-runs/shapenet/runs")  # shapenet_airplanes.py's --runs
@@ -285,7 +288,9 @@ def steps() -> list[Step]:
              + [f"{PY} experiments/type_benchmark.py {folders} --seeds 0 --label {label} "
                 f"{extra} --csv {TYPE_CSV}".replace("  ", " ")
                 for label, folders, extra in TYPE_RUNS]
-             + [f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV}",
+             + [f"{PY} experiments/type_benchmark.py --rebank 1 2 4 8 --labels unit_sphere "
+                "--csv docs/results/type_benchmark_rebank.csv",
+                f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV}",
                 f"cp {TYPE_CSV} docs/results/type_benchmark.csv"],
              "docs/results/type_benchmark.csv"),
         Step("shapenet_airplanes", "Real airplanes: ShapeNetPart four- vs two-engine planes, "

@@ -148,10 +148,13 @@ def test_real_data_defaults(tmp_path):
     assert (meshes.scoring.passes, meshes.scoring.smooth_k) == (8, 64)
     assert meshes.backbone._target_.endswith("PointNet2SSGBackbone") and not meshes.backbone.global_mlp
     assert meshes.callbacks.recluster.init_bank == "random"  # grids split by proportions
+    assert meshes.data.scale_axes is True  # proportions factored out
+    assert compose_config(["data=meshes", "data.root=/x"], tmp_path).data.scale_axes is False
     assert list(meshes.callbacks.recluster.clustered_thresholds) == [
         "cluster_silhouette", "cluster_stability", "cluster_consensus"]
     modelnet = compose_config(["preset=modelnet10"], tmp_path)
     assert (modelnet.scoring.reduce, modelnet.scoring.temperature) == ("contrast", 0.07)
+    assert modelnet.data.scale_axes is False
 
 
 @pytest.mark.parametrize("name", ["gpu", "ddp"])
