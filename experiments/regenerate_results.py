@@ -57,10 +57,11 @@ AIR = "outputs/backbones_airplanes/pointcnn/checkpoints/last.ckpt"
 VIEWS_EPOCH14 = {"base": "", "p16": "passes:16", "k32": "smooth_k:32", "k128": "smooth_k:128",
                  "p16_k128": "passes:16,smooth_k:128"}
 # "Your own collection": the four folders and their seeds (label final15: first clusters
-# from occupancy grids held until the bank reproduces them, no longer the default)
+# from occupancy grids held until the bank reproduces them, and the proportions kept: neither is
+# the default now)
 OWN_SEEDS = {"airplanes tails synthetic_mix": "0 1 2", "airplanes_two": "0 1 2 4 5"}
 OWN = ("--root outputs/own_collection --label final15 "
-       "--overrides callbacks.recluster.init_bank=descriptor")
+       "--overrides callbacks.recluster.init_bank=descriptor data.scale_axes=false")
 # "Does a folder have types?", seed 0 as its tables: (label, folders, extra arguments)
 SPHERE = "data.scale_axes=false"  # the shapes' proportions kept: the default before scale_axes
 TYPE_RUNS = [
