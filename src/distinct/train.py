@@ -42,7 +42,6 @@ from distinct.scoring import Clustering, Scorer, ScoreSettings
 log = logging.getLogger(__name__)
 
 
-
 def count_parameters(module: torch.nn.Module) -> int:
     """Number of trainable parameters."""
     return sum(p.numel() for p in module.parameters() if p.requires_grad)
@@ -55,9 +54,9 @@ def checkpoint_config(cfg: DictConfig) -> dict:
         return OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
 
     return {"backbone": part("backbone"), "attention": part("attention"),
-            "pooling": part("pooling"),
-            "num_points": part("data.num_points"), "data_name": part("data.name"),
-            "num_clusters": part("num_clusters"), "reduce": part("scoring.reduce"),
+            "pooling": part("pooling"), "num_points": part("data.num_points"),
+            "data_name": part("data.name"), "num_clusters": part("num_clusters"),
+            "reduce": part("scoring.reduce"),
             "up_axis": part("data.up_axis") or "z", "scale_axes": bool(part("data.scale_axes"))}
 
 
