@@ -296,7 +296,7 @@ def steps() -> list[Step]:
              "docs/results/type_benchmark.csv"),
         Step("shapenet_airplanes", "Real airplanes: ShapeNetPart four- vs two-engine planes, "
              "the default on seeds 0-2 and held-out seed 3, seed 3's first start continued, "
-             "PointCNN, the starts' agreement, the figure",
+             "PointCNN, the starts' agreement (with a fresh start from seed 1003), the figure",
              [f"{PY} experiments/shapenet_airplanes.py --label default --seeds 0 1 2 3",
               f"{PY} train.py preset=shapenet_airplanes seed=3 "
               f"ckpt_path={SHAPENET_RUNS}/default_s3/checkpoints/attempt0.ckpt "
@@ -304,9 +304,12 @@ def steps() -> list[Step]:
               f"{PY} experiments/shapenet_airplanes.py --label first_start --seeds 3",
               f"{PY} experiments/shapenet_airplanes.py --label pointcnn --seeds 0 --overrides "
               "backbone=pointcnn",
+              # 1003*: a fresh start from seed 1003 (its stopped first attempt)
+              f"{PY} train.py preset=shapenet_airplanes seed=1003 "
+              f"hydra.run.dir={SHAPENET_RUNS}/fresh_s1003 trainer.enable_progress_bar=false",
               f"{PY} experiments/shapenet_airplanes.py --agreement "
               + " ".join(f"{SHAPENET_RUNS}/{run}" for run in ("default_s2", "default_s3",
-                                                             "pointcnn_s0")),
+                                                             "fresh_s1003", "pointcnn_s0")),
               f"{PY} experiments/shapenet_airplanes.py --figure "
               f"{SHAPENET_RUNS}/default_s0/checkpoints/last.ckpt"],
              "docs/results/shapenet_airplanes.csv"),
