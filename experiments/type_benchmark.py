@@ -285,16 +285,41 @@ def verdict(row: dict, thresholds: dict[str, float]) -> str:
     return "True" if result.has_types else f"False ({result.test})"
 
 
-def summary(path: Path) -> None:
+def either_rows(rows: list[dict], first: str, second: str,
+                thresholds: dict[str, float]) -> list[dict]:
+    """The rule "train ``first`` and ``second`` side by side, keep the run that reports types"
+    on the runs both labels made: ``first`` where it reports types (or neither does), else
+    ``second``; its wall is the longer of the two (one thread each on two cores, as the
+    benchmark's runs are timed)."""
+    by_label: dict[str, dict] = {first: {}, second: {}}
+    for r in rows:
+        if r["label"] in by_label:
+            by_label[r["label"]][(r["folder"], r["seed"], r["num_clusters"])] = r
+    out = []
+    for key, a in by_label[first].items():
+        b = by_label[second].get(key)
+        if b is None:
+            continue
+        keep = b if verdict(a, thresholds) != "True" and verdict(b, thresholds) == "True" else a
+        walls = [float(r["wall_s"]) for r in (a, b) if r.get("wall_s")]
+        out.append({**keep, "label": f"either({first},{second})",
+                    "wall_s": max(walls) if walls else ""})
+    return out
+
+
+def summary(path: Path, either: list[str] | None = None) -> None:
     """Per label and split: share of pairs at NMI >= 0.9 and reported clustered, share of
     one-type folders reported as having no types, AUROC of d where clustered, median wall
-    (the verdicts count only runs that report every thresholded figure)."""
+    (the verdicts count only runs that report every thresholded figure); ``either``: two
+    labels, also summarised as :func:`either_rows` combines them."""
     from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
 
     with open(path, newline="") as f:
         latest = {(r["label"], r["folder"], r["seed"], r["num_clusters"]): r
                   for r in csv.DictReader(f)}  # a rescored run: its last row
     rows = list(latest.values())
+    if either:
+        rows += either_rows(rows, *either, default_thresholds())
     groups: dict[tuple[str, str], list[dict]] = {}
     for r in rows:  # the benchmark's split, also for rows written before a folder moved
         groups.setdefault((r["label"], TYPE_BENCHMARK[r["folder"]].split), []).append(r)
@@ -365,6 +390,9 @@ def main() -> None:
     parser.add_argument("--csv", type=Path, default=None)
     parser.add_argument("--write", action="store_true", help="write the folders and stop")
     parser.add_argument("--summary", type=Path, default=None, help="summarise a csv and stop")
+    parser.add_argument("--either", nargs=2, default=None, metavar=("FIRST", "SECOND"),
+                        help="with --summary: also the rule that trains both labels and "
+                             "keeps the one that reports types")
     parser.add_argument("--table", type=Path, default=None,
                         help="one markdown row per run of a csv and stop")
     parser.add_argument("--labels", nargs="+", default=None, help="with --table: only these")
@@ -379,7 +407,7 @@ def main() -> None:
                              "(seconds; no training)")
     args = parser.parse_args()
     if args.summary:
-        summary(args.summary)
+        summary(args.summary, args.either)
         return
     if args.figure:
         figure(args.figure)

@@ -126,3 +126,34 @@ def test_the_benchmark_summary_judges_rows_with_the_current_thresholds(tmp_path,
     # 1 of 2 pairs at NMI >= 0.9 and found; the one-type folder judged is not reported as
     # types, the one without a consensus figure is not counted
     assert line.split(" | ")[2:6] == ["1/2", "1/2", "1/1", "1/1"]
+
+
+def test_the_either_rule_keeps_the_run_that_reports_types(tmp_path, capsys):
+    import importlib.util
+
+    from conftest import ROOT
+
+    spec = importlib.util.spec_from_file_location(
+        "type_benchmark", ROOT / "experiments" / "type_benchmark.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    thresholds = bench.default_thresholds()
+    base = {"seed": "0", "num_clusters": "2", "cluster_sizes": "[50, 50]",
+            "cluster_silhouette": "0.8", "cluster_stability": "1.0", "kind": "small_part"}
+    found = {"cluster_consensus": "1.0", "nmi": "1.0"}
+    lost = {"cluster_consensus": "0.6", "nmi": "0.0"}
+    rows = [  # chair_arms: only b finds it; mug_handle: both; chair_base: neither; b only
+        {**base, **lost, "label": "a", "folder": "chair_arms", "wall_s": "300"},
+        {**base, **found, "label": "b", "folder": "chair_arms", "wall_s": "360"},
+        {**base, **found, "label": "a", "folder": "mug_handle", "wall_s": "300", "auroc_d": "1"},
+        {**base, **found, "label": "b", "folder": "mug_handle", "wall_s": "200", "auroc_d": "0"},
+        {**base, **lost, "label": "a", "folder": "chair_base", "wall_s": "300"},
+        {**base, **lost, "label": "b", "folder": "chair_base", "wall_s": "300"},
+        {**base, **found, "label": "b", "folder": "block_knob", "wall_s": "300"},
+    ]
+    either = {r["folder"]: r for r in bench.either_rows(rows, "a", "b", thresholds)}
+    assert set(either) == {"chair_arms", "mug_handle", "chair_base"}  # runs both made
+    assert either["chair_arms"]["nmi"] == "1.0" and either["chair_arms"]["wall_s"] == 360.0
+    assert either["mug_handle"]["auroc_d"] == "1"  # both report types: the first
+    assert either["chair_base"]["nmi"] == "0.0"
+    assert {r["label"] for r in either.values()} == {"either(a,b)"}
