@@ -291,7 +291,7 @@ def steps() -> list[Step]:
                 for label, folders, extra in TYPE_RUNS]
              + [f"{PY} experiments/type_benchmark.py --rebank 1 2 4 8 --labels unit_sphere "
                 "--csv docs/results/type_benchmark_rebank.csv",
-                f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV}",
+                f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV} --either default unit_sphere",
                 f"cp {TYPE_CSV} docs/results/type_benchmark.csv"],
              "docs/results/type_benchmark.csv"),
         Step("shapenet_airplanes", "Real airplanes: ShapeNetPart four- vs two-engine planes, "
