@@ -63,19 +63,17 @@ OWN_SEEDS = {"airplanes tails synthetic_mix": "0 1 2", "airplanes_two": "0 1 2 4
 OWN = ("--root outputs/own_collection --label final15 "
        "--overrides callbacks.recluster.init_bank=descriptor data.scale_axes=false")
 # "Does a folder have types?", seed 0 as its tables: (label, folders, extra arguments)
-SPHERE = "data.scale_axes=false"  # the shapes' proportions kept: the default before scale_axes
+SCALED = "data.scale_axes=true"  # every shape scaled per axis to its extent
 TYPE_RUNS = [
     ("default", "--split choose", ""),
     ("default", "--split heldout", ""),
-    ("unit_sphere", "--split choose", f"--overrides {SPHERE}"),
-    ("unit_sphere", "--split heldout", f"--overrides {SPHERE}"),
-    ("c4", "--folders air_two_vs_no_engines", f"--clusters 4 --overrides {SPHERE}"),
-    ("c8", "--folders air_two_vs_no_engines one_four_engine_planes",
-     f"--clusters 8 --overrides {SPHERE}"),
-    ("e80", "--folders block_knob_and_handle lamp_bulb",
-     f"--overrides trainer.max_epochs=80 {SPHERE}"),
+    ("scale_axes", "--split choose", f"--overrides {SCALED}"),
+    ("scale_axes", "--split heldout", f"--overrides {SCALED}"),
+    ("c4", "--folders air_two_vs_no_engines", "--clusters 4"),
+    ("c8", "--folders air_two_vs_no_engines one_four_engine_planes", "--clusters 8"),
+    ("e80", "--folders block_knob_and_handle lamp_bulb", "--overrides trainer.max_epochs=80"),
     ("old_default", "--folders air_two_vs_no_engines",
-     f"--overrides callbacks.recluster.init_bank=descriptor {SPHERE}"),
+     "--overrides callbacks.recluster.init_bank=descriptor"),
 ]
 TYPE_CSV = "outputs/type_benchmark/type_benchmark.csv"
 SHAPENET_RUNS = str(Path.home() / ".cache/distinct-runs/shapenet/runs")  # shapenet_airplanes.py's --runs
@@ -289,9 +287,9 @@ def steps() -> list[Step]:
              + [f"{PY} experiments/type_benchmark.py {folders} --seeds 0 --label {label} "
                 f"{extra} --csv {TYPE_CSV}".replace("  ", " ")
                 for label, folders, extra in TYPE_RUNS]
-             + [f"{PY} experiments/type_benchmark.py --rebank 1 2 4 8 --labels unit_sphere "
+             + [f"{PY} experiments/type_benchmark.py --rebank 1 2 4 8 --labels default "
                 "--csv docs/results/type_benchmark_rebank.csv",
-                f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV} --either default unit_sphere",
+                f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV} --either scale_axes default",
                 f"cp {TYPE_CSV} docs/results/type_benchmark.csv"],
              "docs/results/type_benchmark.csv"),
         Step("shapenet_airplanes", "Real airplanes: ShapeNetPart four- vs two-engine planes, "

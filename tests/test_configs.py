@@ -148,8 +148,7 @@ def test_real_data_defaults(tmp_path):
     assert (meshes.scoring.passes, meshes.scoring.smooth_k) == (8, 64)
     assert meshes.backbone._target_.endswith("PointNet2SSGBackbone") and not meshes.backbone.global_mlp
     assert meshes.callbacks.recluster.init_bank == "random"  # grids split by proportions
-    assert meshes.data.scale_axes is True  # proportions factored out
-    assert compose_config(["data=meshes", "data.root=/x"], tmp_path).data.scale_axes is False
+    assert meshes.data.scale_axes is False  # proportions kept: d marks the parts better
     assert list(meshes.callbacks.recluster.clustered_thresholds) == [
         "cluster_silhouette", "cluster_stability", "cluster_consensus"]
     modelnet = compose_config(["preset=modelnet10"], tmp_path)

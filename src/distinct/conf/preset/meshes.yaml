@@ -3,16 +3,14 @@
 # The settings measured best on folders (docs/RESULTS.md, "Your own collection" and "Does a
 # folder have types?"): the read-out that marks the parts types differ in, the backbone that
 # finds types differing in small parts, a learning rate that decays over the run so the
-# clusters settle, the random first bank of the authors' code, and every shape scaled per
-# axis to its extent, so that a folder whose largest variation is its shapes' proportions is
-# clustered by what else tells them apart.
+# clusters settle, and the random first bank of the authors' code. Shapes keep their
+# proportions (data.scale_axes=false): scaled per axis, d marks the parts types differ in less
+# well.
 defaults:
   - override /data: meshes
   - override /scoring: network_mean
   - override /backbone: pointnet2_local
   - override /scheduler: run_decay
-data:
-  scale_axes: true         # false: proportions kept (types that differ only in them)
 num_clusters: 8            # set it to the number of types you expect
 trainer:
   max_epochs: 40
