@@ -153,7 +153,7 @@ def test_real_data_defaults(tmp_path):
         "cluster_silhouette", "cluster_stability", "cluster_consensus"]
     modelnet = compose_config(["preset=modelnet10"], tmp_path)
     assert (modelnet.scoring.reduce, modelnet.scoring.temperature) == ("contrast", 0.07)
-    assert modelnet.data.scale_axes is False
+    assert modelnet.data.get("scale_axes", False) is False  # proportions kept
 
 
 @pytest.mark.parametrize("name", ["gpu", "ddp"])

@@ -10,8 +10,6 @@ num_workers: 0
 num_classes: 10
 up_axis: z                 # the files' up axis (x | y | z; ShapeNet: y): points are rotated
                            # to z up for training, and the model keeps it for predict.py
-scale_axes: false          # true: every shape scaled per axis to its extent (proportions
-                           # factored out; docs/RESULTS.md, "Does a folder have types?")
 seed: ${seed}
 train:
   _target_: distinct.data.sources.load_h5
