@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -29,6 +31,15 @@ TINY = [
     "callbacks.render.every_n_epochs=0",
 ]
 TINY_SYNTHETIC = ["data.num_shapes=8", "data.num_eval_shapes=4", "data.pool_size=256"]
+
+
+def load_script(name: str):
+    """An ``experiments/`` script imported as a module (its functions under test)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up while the file executes
+    spec.loader.exec_module(module)
+    return module
 
 
 def compose_config(overrides: list[str], output_dir: Path, return_hydra_config: bool = False):

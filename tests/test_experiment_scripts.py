@@ -4,26 +4,17 @@ comparison figures. The long runs themselves are not run here; their commands mu
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import shlex
 import subprocess
 import sys
 
 import pytest
-from conftest import CONF, MODELNET, ROOT, TINY, TINY_SYNTHETIC
+from conftest import CONF, MODELNET, ROOT, TINY, TINY_SYNTHETIC, load_script
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 
 PRETRAINED = ROOT / "pretrained" / "modelnet10_pointcnn_c10.ckpt"
-
-
-def load_script(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up while the file executes
-    spec.loader.exec_module(module)
-    return module
 
 
 def script(name: str, *args: str) -> subprocess.CompletedProcess:

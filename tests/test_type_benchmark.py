@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import load_script
 
 from distinct.data.synthetic import make_airplane, make_synthetic_set, write_mesh_folder
 from distinct.data.synthetic.benchmark import BENCHMARK_KINDS, TYPE_BENCHMARK
@@ -90,14 +91,8 @@ def test_a_folder_writes_and_samples_the_same_shapes(tmp_path):
 
 def test_the_benchmark_summary_judges_rows_with_the_current_thresholds(tmp_path, capsys):
     import csv
-    import importlib.util
 
-    from conftest import ROOT
-
-    spec = importlib.util.spec_from_file_location(
-        "type_benchmark", ROOT / "experiments" / "type_benchmark.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script("type_benchmark")
     thresholds = bench.default_thresholds()
     assert thresholds == {"cluster_silhouette": 0.25, "cluster_stability": 0.9,
                           "cluster_consensus": 0.9}
@@ -129,14 +124,7 @@ def test_the_benchmark_summary_judges_rows_with_the_current_thresholds(tmp_path,
 
 
 def test_the_either_rule_keeps_the_run_that_reports_types(tmp_path, capsys):
-    import importlib.util
-
-    from conftest import ROOT
-
-    spec = importlib.util.spec_from_file_location(
-        "type_benchmark", ROOT / "experiments" / "type_benchmark.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script("type_benchmark")
     thresholds = bench.default_thresholds()
     base = {"seed": "0", "num_clusters": "2", "cluster_sizes": "[50, 50]",
             "cluster_silhouette": "0.8", "cluster_stability": "1.0", "kind": "small_part"}
