@@ -283,7 +283,7 @@ def steps() -> list[Step]:
              "(seed 0; C = 2, 4, 8; about 6 min a run)",
              [f"{PY} experiments/type_benchmark.py --figure docs/figures/type_benchmark.png",
               f"{PY} experiments/type_benchmark.py --descriptors "
-              "--csv docs/results/type_benchmark_descriptors.csv"]
+              "--csv docs/results/type_benchmark_first_clusters.csv"]
              + [f"{PY} experiments/type_benchmark.py {folders} --seeds 0 --label {label} "
                 f"{extra} --csv {TYPE_CSV}".replace("  ", " ")
                 for label, folders, extra in TYPE_RUNS]

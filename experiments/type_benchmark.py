@@ -21,7 +21,7 @@ checkpoint's rule), of PCA curvature and of the geometric contrast.
     python experiments/type_benchmark.py --split heldout --seeds 0 1 2 --csv docs/results/type_benchmark.csv
     python experiments/type_benchmark.py --folders air_four_vs_two_engines --clusters 4 --label c4
     python experiments/type_benchmark.py --summary docs/results/type_benchmark.csv
-    python experiments/type_benchmark.py --descriptors --csv docs/results/type_benchmark_descriptors.csv
+    python experiments/type_benchmark.py --descriptors --csv docs/results/type_benchmark_first_clusters.csv
 """
 
 from __future__ import annotations
@@ -133,39 +133,48 @@ def run(name: str, seed: int, root: Path, label: str, clusters: int | None,
     return row
 
 
-def descriptor_row(root: Path, name: str, scale_axes: bool = False) -> dict:
+def descriptor_row(root: Path, name: str, first_clusters: str = "occupancy",
+                   scale_axes: bool = False) -> dict:
     """The training-free first clustering of a folder's training meshes, as ``init_bank=
-    descriptor`` computes it (with ``scale_axes``: of the shapes scaled per axis, as
-    ``data.scale_axes=true`` trains on them), against the types and against the Gaussian
-    null."""
+    descriptor`` with ``first_clusters=<first_clusters>`` computes it
+    (:func:`~distinct.first_clusters.descriptor_clusters`; with ``scale_axes``: of the shapes
+    scaled per axis, as ``data.scale_axes=true`` trains on them), against the types and
+    against that option's null."""
+    import time
+
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
     from sklearn.metrics import normalized_mutual_info_score
 
-    from distinct.cluster_evidence import null_silhouette_test
     from distinct.data.sources import load_mesh_folder
     from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
     from distinct.data.unit_sphere import scale_axes_to_extent
+    from distinct.first_clusters import descriptor_clusters, trusted
 
-    # the descriptor and its clustering as callbacks.recluster.init_bank=descriptor builds them
-    recluster = OmegaConf.load(ROOT / "conf" / "callbacks" / "recluster.yaml").recluster
-    descriptor = instantiate(recluster.descriptor)
-    method = instantiate(recluster.descriptor_method)
+    option = OmegaConf.load(ROOT / "conf" / "first_clusters" / f"{first_clusters}.yaml")
+    threshold = OmegaConf.load(ROOT / "conf" / "callbacks" / "recluster.yaml").recluster
+    threshold = option.get("trusted_silhouette", threshold.trusted_silhouette)
     folder = TYPE_BENCHMARK[name]
     train, _ = write_folders(root, name)
     collection = load_mesh_folder(train, pool_size=2048,
                                   cache_dir=Path.home() / ".cache/distinct/meshes")
     points = scale_axes_to_extent(collection.points) if scale_axes else collection.points
-    embedding = descriptor(points, seed=0)
-    labels = method(embedding, 2, seed=0)
-    null = null_silhouette_test(embedding, 2, method, labels=labels)
+    start = time.perf_counter()
+    _, labels, _, null = descriptor_clusters(
+        instantiate(option.descriptor), instantiate(option.descriptor_method), points, 2, 32,
+        0, instantiate(option.descriptor_null))
     types = folder.num_types > 1
     return {"folder": name, "domain": folder.domain, "kind": folder.kind, "split": folder.split,
-            "scale_axes": scale_axes, "nmi": (round(normalized_mutual_info_score(collection.labels, labels), 3)
+            "first_clusters": first_clusters, "scale_axes": scale_axes,
+            "nmi": (round(normalized_mutual_info_score(collection.labels, labels), 3)
                     if types else None),
-            "silhouette": round(null["statistic"], 3), "null_mean": round(null["null_mean"], 3),
-            "null_q95": round(null["null_q95"], 3), "p_value": null["p_value"],
-            "beats_null": null["p_value"] <= 0.05, "cpu": cpu_name()}
+            "silhouette": round(null["silhouette"], 3),
+            "statistic": round(null["statistic"], 4), "null_mean": round(null["null_mean"], 4),
+            "null_q95": round(null["null_q95"], 3) if "null_q95" in null else None,
+            "null_q05": round(null["null_q05"], 4) if "null_q05" in null else None,
+            "p_value": null["p_value"], "beats_null": null["p_value"] <= 0.05,
+            "trusted": trusted(null, threshold),
+            "wall_s": round(time.perf_counter() - start, 1), "cpu": cpu_name()}
 
 
 def rebank_row(root: Path, run_name: str, views: list[int]) -> dict:
@@ -405,6 +414,9 @@ def main() -> None:
                         help="the first clusters of init_bank=descriptor against the null, "
                              "one row per folder, as loaded and with its axes scaled "
                              "(seconds; no training)")
+    parser.add_argument("--first-clusters", nargs="+", default=["occupancy", "aligned_parts"],
+                        help="with --descriptors: these first_clusters options (conf/"
+                             "first_clusters/); occupancy also with its axes scaled")
     args = parser.parse_args()
     if args.summary:
         summary(args.summary, args.either)
@@ -433,12 +445,17 @@ def main() -> None:
             write_csv(args.csv, rows, append=False)
         return
     if args.descriptors:
-        rows = [descriptor_row(args.root, name, scale_axes)
-                for scale_axes in (False, True) for name in names]
-        for row in rows:
-            print(json.dumps({k: v for k, v in row.items() if k != "cpu"}))
-        if args.csv:
-            write_csv(args.csv, rows, append=False)
+        rows = []
+        if args.csv and args.csv.exists():
+            args.csv.unlink()  # written afresh, row by row
+        for option in args.first_clusters:
+            for scale_axes in ((False, True) if option == "occupancy" else (False,)):
+                for name in names:
+                    rows.append(descriptor_row(args.root, name, option, scale_axes))
+                    print(json.dumps({k: v for k, v in rows[-1].items() if k != "cpu"}),
+                          flush=True)
+                    if args.csv:
+                        write_csv(args.csv, [rows[-1]], append=True)
         return
     if args.write:
         for name in names:

@@ -45,6 +45,7 @@ def test_every_group_has_the_expected_options():
     assert {"code"} <= set(options("bn_schedule"))
     assert {"geometric_contrast", "paper", "network_contrast"} <= set(options("scoring"))
     assert {"tensorboard", "csv"} <= set(options("logger"))
+    assert {"occupancy", "aligned_parts"} <= set(options("first_clusters"))
     assert {"paper", "wo_atten", "wo_cont", "center_cont", "hier_b", "weak_sup",
             "classifier"} <= set(options("experiment"))
 
@@ -84,6 +85,7 @@ def test_data_options_train(tmp_path, name, monkeypatch):
     *[("cluster", c) for c in options("cluster")],
     *[("logger", lg) for lg in options("logger")],
     *[("scoring", s) for s in options("scoring")],
+    *[("first_clusters", f) for f in options("first_clusters")],
     ("bn_schedule", "code"),
     ("trainer", "cpu"),
     ("trainer", "cpu_bf16"),

@@ -6,6 +6,9 @@ Three kinds of evidence are computed, each against what it would be without type
 - :func:`null_silhouette_test`: the clustering's silhouette against the silhouettes of the
   same clustering of Gaussian reference data with the embedding's principal variances (the
   gap statistic's reference distribution);
+- :func:`null_spectral_gap_test`: how nearly the embedding's kNN graph falls apart into C
+  pieces (the C-th eigenvalue of its normalised Laplacian) against the same Gaussian
+  references: types leave few edges between them, a continuum does not;
 - :func:`consensus`: agreement of the final clustering with those of the last epochs (a
   split of a continuum drifts from epoch to epoch, types stay);
 - view agreement: :func:`agreement` of the clusterings of two banks computed from
@@ -21,11 +24,13 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.sparse.csgraph import laplacian
 from sklearn.metrics import normalized_mutual_info_score
 
-from distinct.clustering import bank_silhouette
+from distinct.clustering import bank_silhouette, knn_affinity
 
-__all__ = ["TypesVerdict", "agreement", "consensus", "null_silhouette_test", "types_verdict"]
+__all__ = ["TypesVerdict", "agreement", "consensus", "null_silhouette_test",
+           "null_spectral_gap_test", "spectral_gap", "types_verdict"]
 
 
 def null_silhouette_test(embedding: np.ndarray, num_clusters: int,
@@ -62,20 +67,67 @@ def null_silhouette_test(embedding: np.ndarray, num_clusters: int,
     if labels is None:
         labels = cluster(z.astype(np.float32), num_clusters, seed=seed)
     observed = bank_silhouette(z, labels, seed=seed, metric=metric)
-    mean = z.mean(axis=0)
-    _, singular, basis = np.linalg.svd(z - mean, full_matrices=False)
-    scale = singular / np.sqrt(max(len(z) - 1, 1))
-    unit = bool(np.allclose(np.linalg.norm(z, axis=1), 1.0, atol=1e-3))
+    draw = _gaussian_reference(z, rng)
     null = np.empty(int(num_references))
     for b in range(len(null)):
-        ref = (rng.normal(size=(len(z), len(scale))) * scale) @ basis + mean
-        if unit:
-            ref /= np.maximum(np.linalg.norm(ref, axis=1, keepdims=True), 1e-12)
+        ref = draw()
         null[b] = bank_silhouette(ref, cluster(ref.astype(np.float32), num_clusters, seed=seed),
                                   seed=seed, metric=metric)
     return {"statistic": float(observed), "null_mean": float(null.mean()),
             "null_q95": float(np.quantile(null, 0.95)),
             "p_value": float((1 + np.sum(null >= observed)) / (len(null) + 1))}
+
+
+def _gaussian_reference(z: np.ndarray, rng: np.random.Generator) -> Callable[[], np.ndarray]:
+    """Draws of Gaussian data with the mean and principal variances of ``z`` (rows put back
+    on the unit sphere when those of ``z`` are unit length): the gap statistic's reference."""
+    mean = z.mean(axis=0)
+    _, singular, basis = np.linalg.svd(z - mean, full_matrices=False)
+    scale = singular / np.sqrt(max(len(z) - 1, 1))
+    unit = bool(np.allclose(np.linalg.norm(z, axis=1), 1.0, atol=1e-3))
+
+    def draw() -> np.ndarray:
+        ref = (rng.normal(size=(len(z), len(scale))) * scale) @ basis + mean
+        if unit:
+            ref /= np.maximum(np.linalg.norm(ref, axis=1, keepdims=True), 1e-12)
+        return ref
+    return draw
+
+
+def spectral_gap(embedding: np.ndarray, num_clusters: int, n_neighbors: int = 10) -> float:
+    """The ``num_clusters``-th smallest eigenvalue of the normalised Laplacian of the
+    embedding's kNN graph (:func:`~distinct.clustering.knn_affinity`, the graph
+    ``spectral_knn`` cuts): 0 when the graph has C separate pieces, larger the more edges any
+    C-way cut must break."""
+    z = np.asarray(embedding, dtype=np.float64)
+    k = max(1, min(int(n_neighbors), len(z) - 1))
+    graph = laplacian(knn_affinity(z.astype(np.float32), k, "exact").astype(np.float64)
+                      .toarray(), normed=True)
+    return float(max(np.sort(np.linalg.eigvalsh(graph))[int(num_clusters) - 1], 0.0))
+
+
+def null_spectral_gap_test(embedding: np.ndarray, num_clusters: int, n_neighbors: int = 10,
+                           num_references: int = 19, seed: int = 0, max_shapes: int = 1000,
+                           **_: object) -> dict[str, float]:
+    """:func:`spectral_gap` of the embedding against Gaussian references with its principal
+    variances (a sample without types, as in :func:`null_silhouette_test`).
+
+    Returns:
+        ``statistic`` (the observed gap, smaller is more separated), ``null_mean``,
+        ``null_q05`` (the references' 5th percentile) and ``p_value`` (share of the
+        references, the observation counted among them, at most as large).
+    """
+    z = np.asarray(embedding, dtype=np.float64)
+    rng = np.random.default_rng(seed)
+    if len(z) > max_shapes:
+        z = z[np.sort(rng.choice(len(z), int(max_shapes), replace=False))]
+    observed = spectral_gap(z, num_clusters, n_neighbors)
+    draw = _gaussian_reference(z, rng)
+    null = np.array([spectral_gap(draw(), num_clusters, n_neighbors)
+                     for _ in range(int(num_references))])
+    return {"statistic": observed, "null_mean": float(null.mean()),
+            "null_q05": float(np.quantile(null, 0.05)),
+            "p_value": float((1 + np.sum(null <= observed)) / (len(null) + 1))}
 
 
 def agreement(labels: np.ndarray, other: np.ndarray) -> float:

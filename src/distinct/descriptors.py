@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.ndimage import gaussian_filter
+from scipy.spatial import cKDTree
 from sklearn.decomposition import PCA
 
 
@@ -59,3 +60,93 @@ def occupancy_embedding(points: np.ndarray, resolution: int = 16, sigma: float =
     z = PCA(n_components=k, random_state=seed).fit_transform(grids - grids.mean(axis=0))
     z /= np.maximum(np.linalg.norm(z, axis=1, keepdims=True), 1e-12)
     return z.astype(np.float32)
+
+
+def _frame_extent(points: np.ndarray) -> np.ndarray:
+    """Clouds centred on their bounding boxes and scaled per axis to ``[-1, 1]``."""
+    lo, hi = points.min(axis=1, keepdims=True), points.max(axis=1, keepdims=True)
+    return (points - 0.5 * (lo + hi)) / np.maximum(0.5 * (hi - lo), 1e-9)
+
+
+def _align_scale(source: np.ndarray, tree: cKDTree, target: np.ndarray, iterations: int,
+                 trim: float, max_scale: float) -> np.ndarray:
+    """``source`` moved onto ``target`` by a per-axis scale and a translation (trimmed ICP:
+    each step fits the closest ``trim`` share of the matches), so that a continuum of
+    proportions aligns while a part one shape lacks stays unmatched."""
+    moved = source
+    for _ in range(iterations):
+        dist, idx = tree.query(moved)
+        keep = dist <= np.quantile(dist, trim)
+        a, b = moved[keep], target[idx[keep]]
+        ma, mb = a.mean(axis=0), b.mean(axis=0)
+        scale = ((a - ma) * (b - mb)).sum(axis=0) / np.maximum(((a - ma) ** 2).sum(axis=0),
+                                                                 1e-12)
+        moved = (moved - ma) * np.clip(scale, 1.0 / max_scale, max_scale) + mb
+    return moved
+
+
+def aligned_part_distances(points: np.ndarray, num_points: int = 512, quantile: float = 0.98,
+                           iterations: int = 6, trim: float = 0.9, max_scale: float = 1.4,
+                           seed: int = 0) -> np.ndarray:
+    """Pairwise distances that a part present in one shape and absent (or elsewhere) in the
+    other makes large, and a continuum of proportions does not.
+
+    Each shape of a pair is aligned onto the other by a per-axis scale and translation
+    (:func:`_align_scale`, in each shape's bounding-box frame); the distance is the
+    ``quantile`` of its points' distances to the other's nearest points, the larger of both
+    directions. A high quantile
+    looks at the few points with no counterpart (an engine is ~6 % of a plane's surface)
+    rather than at the mean misfit that proportions leave.
+
+    Args:
+        points: (S, P, 3) clouds.
+        num_points: points per shape used (drawn with ``seed``); the cost is
+            O(S^2 * num_points log num_points).
+        quantile: the share of nearest-neighbour distances below the distance.
+        iterations, trim, max_scale: the alignment (:func:`_align_scale`).
+        seed: draws the points.
+
+    Returns:
+        (S, S) symmetric float64, zero diagonal.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 3 or pts.shape[-1] != 3 or pts.shape[1] == 0:
+        raise ValueError(f"points must be (S, P, 3) with P >= 1, got {pts.shape}")
+    if not 0.0 < quantile <= 1.0:
+        raise ValueError(f"quantile must be in (0, 1], got {quantile}")
+    rng = np.random.default_rng(seed)
+    take = min(int(num_points), pts.shape[1])
+    clouds = _frame_extent(pts[:, rng.choice(pts.shape[1], take, replace=False)])
+    trees = [cKDTree(c) for c in clouds]
+    dist = np.zeros((len(clouds), len(clouds)))
+    for i in range(len(clouds)):
+        for j in range(len(clouds)):
+            if i != j:  # each shape aligned onto the other: what it has that the other lacks
+                moved = _align_scale(clouds[i], trees[j], clouds[j], iterations, trim,
+                                     max_scale)
+                dist[i, j] = np.quantile(trees[j].query(moved)[0], quantile)
+    return np.maximum(dist, dist.T)
+
+
+def classical_mds(distances: np.ndarray, dims: int) -> np.ndarray:
+    """Torgerson's classical scaling: (S, dims) coordinates whose Euclidean distances
+    approximate ``distances`` (the leading eigenvectors of the double-centred squared
+    distances; negative eigenvalues are dropped)."""
+    d = np.asarray(distances, dtype=np.float64)
+    n = len(d)
+    centring = np.eye(n) - 1.0 / n
+    gram = -0.5 * centring @ (d ** 2) @ centring
+    values, vectors = np.linalg.eigh(gram)
+    order = np.argsort(-values)[:max(1, min(int(dims), n - 1))]
+    return vectors[:, order] * np.sqrt(np.maximum(values[order], 0.0))
+
+
+def aligned_part_embedding(points: np.ndarray, num_points: int = 512, quantile: float = 0.98,
+                           dims: int = 20, seed: int = 0) -> np.ndarray:
+    """:func:`aligned_part_distances` as (S, dims) float32 coordinates
+    (:func:`classical_mds`), for a clustering of :mod:`distinct.clustering` (``spectral_knn``:
+    its kNN graph follows the distances' neighbourhoods)."""
+    if len(points) < 2:
+        raise ValueError(f"a descriptor clustering needs >= 2 shapes, got {len(points)}")
+    dist = aligned_part_distances(points, num_points=num_points, quantile=quantile, seed=seed)
+    return classical_mds(dist, dims).astype(np.float32)

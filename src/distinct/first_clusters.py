@@ -14,6 +14,7 @@ import numpy as np
 
 from distinct.cluster_evidence import agreement, null_silhouette_test
 from distinct.cluster_quality import STABLE
+from distinct.clustering import bank_silhouette
 
 log = logging.getLogger(__name__)
 
@@ -36,16 +37,23 @@ def orthonormal_centroids(feature_dim: int, num_clusters: int, seed: int) -> np.
 
 def descriptor_clusters(descriptor: Callable[..., np.ndarray],
                         method: Callable[..., np.ndarray], points: np.ndarray,
-                        num_clusters: int, feature_dim: int, seed: int
+                        num_clusters: int, feature_dim: int, seed: int,
+                        null_test: Callable[..., dict] | None = None,
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
     """First clusters of the training pools ``points`` from ``descriptor`` clustered by
     ``method``: ``(embedding (S, D), assignments (S,), centroids (C, feature_dim), null)``
-    with :func:`orthonormal_centroids` and ``null`` the descriptor's silhouette against
-    Gaussian references (:func:`~distinct.cluster_evidence.null_silhouette_test`)."""
+    with :func:`orthonormal_centroids` and ``null`` the result of ``null_test(embedding, C,
+    cluster=method, labels=assignments, seed=seed)`` against data without types (default:
+    :func:`~distinct.cluster_evidence.null_silhouette_test`), its ``silhouette`` added (the
+    Euclidean silhouette of the first clusters in the descriptor space)."""
     embedding = descriptor(points, seed=seed)
     assignments = np.asarray(method(embedding, num_clusters, seed=seed), dtype=np.int64)
     centroids = orthonormal_centroids(feature_dim, num_clusters, seed)
-    null = null_silhouette_test(embedding, num_clusters, method, labels=assignments, seed=seed)
+    null = dict((null_test or null_silhouette_test)(embedding, num_clusters, cluster=method,
+                                                    labels=assignments, seed=seed))
+    null["silhouette"] = (null["statistic"] if null_test is None else
+                          bank_silhouette(np.asarray(embedding, np.float64), assignments,
+                                          seed=seed, metric="euclidean"))
     return embedding.astype(np.float32), assignments, centroids.astype(np.float32), null
 
 
@@ -54,8 +62,11 @@ def first_clustering_figures(metrics: dict[str, float], null: dict) -> dict[str,
     clusters (``cluster/<name>`` keys), the descriptor silhouette, the Gaussian references'
     95th percentile and the p-value."""
     figures = {k.replace("cluster/", "first_clustering_"): v for k, v in metrics.items()}
-    figures["first_clustering_silhouette"] = float(null["statistic"])
-    figures["first_clustering_null_q95"] = null["null_q95"]
+    figures["first_clustering_silhouette"] = float(null["silhouette"])
+    figures["first_clustering_null_statistic"] = float(null["statistic"])
+    for key in ("null_q95", "null_q05"):
+        if key in null:
+            figures[f"first_clustering_{key}"] = float(null[key])
     figures["first_clustering_p_value"] = null["p_value"]
     return figures
 
@@ -64,7 +75,7 @@ def trusted(null: dict, trusted_silhouette: float) -> bool:
     """Whether first clusters are clear types: they separate the descriptor at least
     ``trusted_silhouette`` well and also beat the null of a collection without types
     (p-value at most :data:`NULL_P_VALUE`)."""
-    return null["statistic"] >= trusted_silhouette and null["p_value"] <= NULL_P_VALUE
+    return null["silhouette"] >= trusted_silhouette and null["p_value"] <= NULL_P_VALUE
 
 
 def log_first_clustering(figures: dict[str, float], hold_epochs: int,

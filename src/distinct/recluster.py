@@ -59,6 +59,10 @@ class ReclusterCallback(Callback):
         descriptor: ``descriptor(points (S, P, 3), seed=...) -> (S, D)`` for
             ``init_bank="descriptor"``.
         descriptor_method: the clustering of the descriptor (default: ``method``).
+        descriptor_null: the test of the first clusters against data without types,
+            ``null(embedding, C, cluster=..., labels=..., seed=...) -> {"statistic",
+            "p_value", ...}`` (default:
+            :func:`~distinct.cluster_evidence.null_silhouette_test`).
         trusted_silhouette: with ``init_bank="descriptor"``, first clusters that separate
             the descriptor at least this well (Euclidean silhouette in the descriptor space)
             and better than Gaussian references
@@ -90,6 +94,7 @@ class ReclusterCallback(Callback):
         init_bank: str = "random",
         descriptor: Callable[..., np.ndarray] | None = None,
         descriptor_method: Callable[..., np.ndarray] | None = None,
+        descriptor_null: Callable[..., dict] | None = None,
         trusted_silhouette: float = 1.0,
         bank_batch_size: int = 64,
         embedding_every_n_epochs: int = 5,
@@ -105,6 +110,7 @@ class ReclusterCallback(Callback):
                              "callbacks.recluster.descriptor")
         self.descriptor = descriptor
         self.descriptor_method = descriptor_method or method
+        self.descriptor_null = descriptor_null
         self.hold_epochs = 0  # epochs the first clusters are trained (trusted: the run's)
         self.trusted_silhouette = float(trusted_silhouette)
         self.first_clustering: dict[str, float] = {}
@@ -208,7 +214,7 @@ class ReclusterCallback(Callback):
         if not distributed(trainer) or trainer.is_global_zero:
             result = descriptor_clusters(self.descriptor, self.descriptor_method,
                                          collection.points, self.num_clusters, feature_dim,
-                                         self.seed)
+                                         self.seed, self.descriptor_null)
         if distributed(trainer):
             result = trainer.strategy.broadcast(result, src=0)
         self.bank, self.assignments, self.centroids, null = result

@@ -7,6 +7,7 @@ defaults:
   - backbone: pointcnn          # the paper's network (X-Conv encoder + interpolation decoder)
   - scheduler: staircase   # the authors' learning-rate decay (conf/scheduler/)
   - callbacks: default
+  - first_clusters: occupancy  # init_bank=descriptor's first clusters (conf/first_clusters/)
   - data: airplanes        # after the groups a data config may override (data/meshes.yaml)
   - attention: cbam
   - pooling: mean          # F_r -> g: the paper's mean; max / gem (conf/pooling/)

@@ -7,15 +7,7 @@ recluster:
   init_bank: random        # random (the code: random unit vectors) | descriptor (first
                            # clusters from occupancy grids) | network (g of the
                            # untrained network)
-  descriptor:              # init_bank=descriptor: training-free embedding of the pools
-    _target_: distinct.descriptors.occupancy_embedding
-    _partial_: true
-    resolution: 16
-    sigma: 0.7
-    dims: 32
-  descriptor_method:       # and its clustering
-    _target_: distinct.clustering.agglomerative
-    _partial_: true
+  # descriptor, descriptor_method, descriptor_null: the first_clusters group (conf/first_clusters/)
   trusted_silhouette: 0.3  # init_bank=descriptor: first clusters this well separated
                            # (Euclidean silhouette in the descriptor space) and beating the
                            # Gaussian null are trained until the bank reproduces them; others

@@ -1,0 +1,22 @@
+# @package callbacks.recluster
+# First clusters from parts without a counterpart: every pair of shapes aligned by a per-axis
+# scale (distinct.descriptors.aligned_part_distances), the distances embedded by classical
+# scaling and cut by spectral clustering of their kNN graph; trusted when that graph falls
+# apart into C pieces more nearly than the graph of Gaussian references does
+# (distinct.cluster_evidence.null_spectral_gap_test). Costs O(S^2) alignments.
+init_bank: descriptor
+trusted_silhouette: -1.0   # the spectral-gap test alone decides
+descriptor:
+  _target_: distinct.descriptors.aligned_part_embedding
+  _partial_: true
+  num_points: 512
+  quantile: 0.98
+  dims: 20
+descriptor_method:
+  _target_: distinct.clustering.spectral_knn
+  _partial_: true
+  n_neighbors: 10
+descriptor_null:
+  _target_: distinct.cluster_evidence.null_spectral_gap_test
+  _partial_: true
+  n_neighbors: 10

@@ -1,0 +1,101 @@
+"""The aligned-part descriptor and the spectral-gap test of first clusters, against cases
+whose answer is known by construction."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.distance import cdist
+
+from distinct.cluster_evidence import null_spectral_gap_test, spectral_gap
+from distinct.clustering import spectral_knn
+from distinct.descriptors import aligned_part_distances, aligned_part_embedding, classical_mds
+from distinct.first_clusters import descriptor_clusters, trusted
+
+
+def box_surface(rng: np.random.Generator, n: int, extent=(1.0, 0.5, 0.3)) -> np.ndarray:
+    """``n`` points on the surface of an axis-aligned box of half-extents ``extent``."""
+    pts = rng.uniform(-1, 1, size=(n, 3))
+    axis = rng.integers(0, 3, size=n)
+    pts[np.arange(n), axis] = rng.choice([-1.0, 1.0], size=n)
+    return pts * np.asarray(extent)
+
+
+def with_knob(rng: np.random.Generator, n: int, extent=(1.0, 0.5, 0.3)) -> np.ndarray:
+    """A box whose last 6 % of points form a knob above its top face."""
+    pts = box_surface(rng, n, extent)
+    knob = int(0.06 * n)
+    pts[-knob:] = rng.normal(scale=0.04, size=(knob, 3)) + [0.0, 0.0, extent[2] + 0.25]
+    return pts
+
+
+def test_a_stretched_copy_is_at_distance_zero_and_a_missing_part_is_far():
+    rng = np.random.default_rng(0)
+    box = box_surface(rng, 600)
+    stretched = box * [1.25, 0.85, 1.1] + [0.3, -0.2, 0.1]  # proportions and position only
+    knobbed = with_knob(np.random.default_rng(0), 600)
+    dist = aligned_part_distances(np.stack([box, stretched, knobbed]), num_points=600)
+    assert dist[0, 1] < 1e-6 and np.allclose(dist, dist.T) and np.all(np.diag(dist) == 0)
+    assert dist[0, 2] > 20 * max(dist[0, 1], 1e-3)
+    # the high quantile sees the knob (6 % of the points); the median does not
+    median = aligned_part_distances(np.stack([box, knobbed]), num_points=600, quantile=0.5)
+    assert median[0, 1] < 0.2 * dist[0, 2]
+
+
+def test_distance_is_the_quantile_of_brute_force_nearest_distances_for_aligned_shapes():
+    rng = np.random.default_rng(1)
+    a = box_surface(rng, 300)
+    b = a.copy()
+    b[:30] += [0.0, 0.0, 0.05]  # a shift too small to change the bounding box
+    b[:30, 2] = np.clip(b[:30, 2], -0.3, 0.3)
+    want = max(np.quantile(cdist(a, b).min(axis=1), 0.9), np.quantile(cdist(b, a).min(axis=1), 0.9))
+    got = aligned_part_distances(np.stack([a, b]), num_points=300, quantile=0.9, iterations=0)
+    assert got[0, 1] == pytest.approx(want, rel=1e-9)
+
+
+def test_classical_mds_recovers_euclidean_distances():
+    x = np.random.default_rng(2).normal(size=(30, 3))
+    z = classical_mds(cdist(x, x), dims=3)
+    assert z.shape == (30, 3)
+    assert np.allclose(cdist(z, z), cdist(x, x), atol=1e-8)
+
+
+def test_spectral_gap_is_zero_for_separate_groups_and_the_test_tells_them_from_one_group():
+    rng = np.random.default_rng(3)
+    two = np.concatenate([rng.normal(size=(40, 5)), rng.normal(size=(40, 5)) + 12.0])
+    one = rng.normal(size=(80, 5))
+    assert spectral_gap(two, 2) == pytest.approx(0.0, abs=1e-9)
+    assert spectral_gap(one, 2) > 0.01
+    separated = null_spectral_gap_test(two, 2, num_references=9, seed=0)
+    single = null_spectral_gap_test(one, 2, num_references=9, seed=0)
+    assert separated["p_value"] == pytest.approx(0.1)  # the smallest with 9 references
+    assert separated["statistic"] < separated["null_q05"]
+    assert single["p_value"] > 0.1
+
+
+def test_aligned_first_clusters_find_the_knob_and_are_trusted_only_with_types():
+    shapes, labels = [], []
+    rng = np.random.default_rng(4)
+    for i in range(24):
+        extent = rng.uniform(0.8, 1.2, size=3) * [1.0, 0.5, 0.3]  # a continuum of proportions
+        make = with_knob if i % 2 else box_surface
+        shapes.append(make(rng, 400, tuple(extent)))
+        labels.append(i % 2)
+    points, labels = np.stack(shapes), np.asarray(labels)
+    _, assignments, centroids, null = descriptor_clusters(
+        aligned_part_embedding, spectral_knn, points, 2, 16, 0, null_spectral_gap_test)
+    assert (assignments == labels).all() or (assignments == 1 - labels).all()
+    assert centroids.shape == (2, 16) and trusted(null, -1.0)
+    plain = points[labels == 0]
+    _, _, _, null_one = descriptor_clusters(
+        aligned_part_embedding, spectral_knn, plain, 2, 16, 0, null_spectral_gap_test)
+    assert not trusted(null_one, -1.0)
+
+
+def test_bad_arguments_name_the_value():
+    with pytest.raises(ValueError, match="points must be"):
+        aligned_part_distances(np.zeros((3, 4)))
+    with pytest.raises(ValueError, match="quantile"):
+        aligned_part_distances(np.zeros((2, 4, 3)), quantile=0.0)
+    with pytest.raises(ValueError, match=">= 2 shapes"):
+        aligned_part_embedding(np.zeros((1, 4, 3)))
