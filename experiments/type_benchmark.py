@@ -160,9 +160,12 @@ def descriptor_row(root: Path, name: str, first_clusters: str = "occupancy",
                                   cache_dir=Path.home() / ".cache/distinct/meshes")
     points = scale_axes_to_extent(collection.points) if scale_axes else collection.points
     start = time.perf_counter()
-    _, labels, _, null = descriptor_clusters(
+    embedding, labels, _, null = descriptor_clusters(
         instantiate(option.descriptor), instantiate(option.descriptor_method), points, 2, 32,
         0, instantiate(option.descriptor_null))
+    saved = root / "first_clusters" / f"{first_clusters}{'_scaled' if scale_axes else ''}_{name}.npz"
+    saved.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(saved, embedding=embedding, clusters=labels, labels=collection.labels)
     types = folder.num_types > 1
     return {"folder": name, "domain": folder.domain, "kind": folder.kind, "split": folder.split,
             "first_clusters": first_clusters, "scale_axes": scale_axes,
@@ -173,6 +176,7 @@ def descriptor_row(root: Path, name: str, first_clusters: str = "occupancy",
             "null_q95": round(null["null_q95"], 3) if "null_q95" in null else None,
             "null_q05": round(null["null_q05"], 4) if "null_q05" in null else None,
             "p_value": null["p_value"], "beats_null": null["p_value"] <= 0.05,
+            "gap_ratio": round(null["gap_ratio"], 3) if "gap_ratio" in null else None,
             "trusted": trusted(null, threshold),
             "wall_s": round(time.perf_counter() - start, 1), "cpu": cpu_name()}
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
-from distinct.cluster_evidence import null_spectral_gap_test, spectral_gap
+from distinct.cluster_evidence import laplacian_spectrum, null_spectral_gap_test, spectral_gap
 from distinct.clustering import spectral_knn
 from distinct.descriptors import aligned_part_distances, aligned_part_embedding, classical_mds
 from distinct.first_clusters import descriptor_clusters, trusted
@@ -71,6 +71,23 @@ def test_spectral_gap_is_zero_for_separate_groups_and_the_test_tells_them_from_o
     assert separated["p_value"] == pytest.approx(0.1)  # the smallest with 9 references
     assert separated["statistic"] < separated["null_q05"]
     assert single["p_value"] > 0.1
+
+
+def test_eigengap_ratio_is_small_for_two_groups_and_not_for_a_continuum():
+    rng = np.random.default_rng(5)
+    two = np.concatenate([rng.uniform(size=(50, 3)), rng.uniform(size=(50, 3)) + [3.0, 0, 0]])
+    box = rng.uniform(size=(100, 3))  # a continuum in every direction
+    separated = null_spectral_gap_test(two, 2, num_references=9)
+    continuum = null_spectral_gap_test(box, 2, num_references=9)
+    values = laplacian_spectrum(two)
+    assert separated["gap_ratio"] == pytest.approx(values[1] / values[2])
+    assert separated["gap_ratio"] < 0.05 and separated["separated"] == 1.0
+    assert continuum["gap_ratio"] > 0.35 and continuum["separated"] == 0.0
+    assert not trusted({**continuum, "silhouette": 1.0, "p_value": 0.0}, -1.0)
+    # a rod is a continuum whose eigengap looks like types; its Gaussian references cut alike
+    rod = rng.uniform(size=(100, 3)) * [10.0, 1.0, 1.0]
+    assert not trusted({**null_spectral_gap_test(rod, 2, num_references=19), "silhouette": 1.0},
+                       -1.0)
 
 
 def test_aligned_first_clusters_find_the_knob_and_are_trusted_only_with_types():

@@ -8,7 +8,7 @@ Three kinds of evidence are computed, each against what it would be without type
   gap statistic's reference distribution);
 - :func:`null_spectral_gap_test`: how nearly the embedding's kNN graph falls apart into C
   pieces (the C-th eigenvalue of its normalised Laplacian) against the same Gaussian
-  references: types leave few edges between them, a continuum does not;
+  references, and how much more nearly than into C + 1 (the eigengap);
 - :func:`consensus`: agreement of the final clustering with those of the last epochs (a
   split of a continuum drifts from epoch to epoch, types stay);
 - view agreement: :func:`agreement` of the clusterings of two banks computed from
@@ -30,7 +30,7 @@ from sklearn.metrics import normalized_mutual_info_score
 from distinct.clustering import bank_silhouette, knn_affinity
 
 __all__ = ["TypesVerdict", "agreement", "consensus", "null_silhouette_test",
-           "null_spectral_gap_test", "spectral_gap", "types_verdict"]
+           "laplacian_spectrum", "null_spectral_gap_test", "spectral_gap", "types_verdict"]
 
 
 def null_silhouette_test(embedding: np.ndarray, num_clusters: int,
@@ -94,40 +94,54 @@ def _gaussian_reference(z: np.ndarray, rng: np.random.Generator) -> Callable[[],
     return draw
 
 
-def spectral_gap(embedding: np.ndarray, num_clusters: int, n_neighbors: int = 10) -> float:
-    """The ``num_clusters``-th smallest eigenvalue of the normalised Laplacian of the
-    embedding's kNN graph (:func:`~distinct.clustering.knn_affinity`, the graph
-    ``spectral_knn`` cuts): 0 when the graph has C separate pieces, larger the more edges any
-    C-way cut must break."""
-    z = np.asarray(embedding, dtype=np.float64)
+def laplacian_spectrum(embedding: np.ndarray, n_neighbors: int = 10) -> np.ndarray:
+    """Ascending eigenvalues of the normalised Laplacian of the embedding's kNN graph
+    (:func:`~distinct.clustering.knn_affinity`, the graph ``spectral_knn`` cuts)."""
+    z = np.asarray(embedding, dtype=np.float32)
     k = max(1, min(int(n_neighbors), len(z) - 1))
-    graph = laplacian(knn_affinity(z.astype(np.float32), k, "exact").astype(np.float64)
-                      .toarray(), normed=True)
-    return float(max(np.sort(np.linalg.eigvalsh(graph))[int(num_clusters) - 1], 0.0))
+    graph = knn_affinity(z, k, "exact").astype(np.float64).toarray()
+    return np.sort(np.linalg.eigvalsh(laplacian(graph, normed=True)))
+
+
+def spectral_gap(embedding: np.ndarray, num_clusters: int, n_neighbors: int = 10) -> float:
+    """The ``num_clusters``-th smallest eigenvalue of :func:`laplacian_spectrum`: 0 when the
+    graph has C separate pieces, larger the more edges any C-way cut must break."""
+    return float(max(laplacian_spectrum(embedding, n_neighbors)[int(num_clusters) - 1], 0.0))
 
 
 def null_spectral_gap_test(embedding: np.ndarray, num_clusters: int, n_neighbors: int = 10,
-                           num_references: int = 19, seed: int = 0, max_shapes: int = 1000,
+                           max_gap_ratio: float = 0.35, num_references: int = 19,
+                           seed: int = 0, max_shapes: int = 1000,
                            **_: object) -> dict[str, float]:
     """:func:`spectral_gap` of the embedding against Gaussian references with its principal
-    variances (a sample without types, as in :func:`null_silhouette_test`).
+    variances (a sample without types, as in :func:`null_silhouette_test`), and the eigengap:
+    the ratio of the C-th to the (C+1)-th eigenvalue.
+
+    A continuum of shapes is not Gaussian in the embedding and often cuts more cleanly than
+    its references do; what sets C types apart is that C pieces are much more nearly separate
+    than C + 1 (the eigengap heuristic of spectral clustering), so ``separated`` also asks
+    for ``gap_ratio <= max_gap_ratio``.
 
     Returns:
         ``statistic`` (the observed gap, smaller is more separated), ``null_mean``,
-        ``null_q05`` (the references' 5th percentile) and ``p_value`` (share of the
-        references, the observation counted among them, at most as large).
+        ``null_q05`` (the references' 5th percentile), ``p_value`` (share of the references,
+        the observation counted among them, at most as large), ``gap_ratio`` and
+        ``separated`` (1.0 when ``gap_ratio <= max_gap_ratio``, else 0.0).
     """
     z = np.asarray(embedding, dtype=np.float64)
     rng = np.random.default_rng(seed)
     if len(z) > max_shapes:
         z = z[np.sort(rng.choice(len(z), int(max_shapes), replace=False))]
-    observed = spectral_gap(z, num_clusters, n_neighbors)
+    values = np.maximum(laplacian_spectrum(z, n_neighbors), 0.0)
+    observed = float(values[int(num_clusters) - 1])
+    ratio = observed / max(float(values[min(int(num_clusters), len(values) - 1)]), 1e-12)
     draw = _gaussian_reference(z, rng)
     null = np.array([spectral_gap(draw(), num_clusters, n_neighbors)
                      for _ in range(int(num_references))])
     return {"statistic": observed, "null_mean": float(null.mean()),
             "null_q05": float(np.quantile(null, 0.05)),
-            "p_value": float((1 + np.sum(null <= observed)) / (len(null) + 1))}
+            "p_value": float((1 + np.sum(null <= observed)) / (len(null) + 1)),
+            "gap_ratio": float(ratio), "separated": float(ratio <= max_gap_ratio)}
 
 
 def agreement(labels: np.ndarray, other: np.ndarray) -> float:

@@ -64,7 +64,7 @@ def first_clustering_figures(metrics: dict[str, float], null: dict) -> dict[str,
     figures = {k.replace("cluster/", "first_clustering_"): v for k, v in metrics.items()}
     figures["first_clustering_silhouette"] = float(null["silhouette"])
     figures["first_clustering_null_statistic"] = float(null["statistic"])
-    for key in ("null_q95", "null_q05"):
+    for key in ("null_q95", "null_q05", "gap_ratio", "separated"):
         if key in null:
             figures[f"first_clustering_{key}"] = float(null[key])
     figures["first_clustering_p_value"] = null["p_value"]
@@ -74,8 +74,10 @@ def first_clustering_figures(metrics: dict[str, float], null: dict) -> dict[str,
 def trusted(null: dict, trusted_silhouette: float) -> bool:
     """Whether first clusters are clear types: they separate the descriptor at least
     ``trusted_silhouette`` well and also beat the null of a collection without types
-    (p-value at most :data:`NULL_P_VALUE`)."""
-    return null["silhouette"] >= trusted_silhouette and null["p_value"] <= NULL_P_VALUE
+    (p-value at most :data:`NULL_P_VALUE`), and pass the test's own ``separated`` criterion
+    when it has one (:func:`~distinct.cluster_evidence.null_spectral_gap_test`)."""
+    return (null["silhouette"] >= trusted_silhouette and null["p_value"] <= NULL_P_VALUE
+            and bool(null.get("separated", 1.0)))
 
 
 def log_first_clustering(figures: dict[str, float], hold_epochs: int,

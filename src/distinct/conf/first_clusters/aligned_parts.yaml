@@ -2,8 +2,9 @@
 # First clusters from parts without a counterpart: every pair of shapes aligned by a per-axis
 # scale (distinct.descriptors.aligned_part_distances), the distances embedded by classical
 # scaling and cut by spectral clustering of their kNN graph; trusted when that graph falls
-# apart into C pieces more nearly than the graph of Gaussian references does
-# (distinct.cluster_evidence.null_spectral_gap_test). Costs O(S^2) alignments.
+# apart into C pieces more nearly than the graph of Gaussian references does and much more
+# nearly than into C + 1 (distinct.cluster_evidence.null_spectral_gap_test). Costs O(S^2)
+# alignments.
 init_bank: descriptor
 trusted_silhouette: -1.0   # the spectral-gap test alone decides
 descriptor:
@@ -20,3 +21,4 @@ descriptor_null:
   _target_: distinct.cluster_evidence.null_spectral_gap_test
   _partial_: true
   n_neighbors: 10
+  max_gap_ratio: 0.35      # between the pairs' and the one-type folders' ratios, choose part
