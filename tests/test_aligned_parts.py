@@ -9,7 +9,12 @@ from scipy.spatial.distance import cdist
 
 from distinct.cluster_evidence import laplacian_spectrum, null_spectral_gap_test, spectral_gap
 from distinct.clustering import spectral_knn
-from distinct.descriptors import aligned_part_distances, aligned_part_embedding, classical_mds
+from distinct.descriptors import (
+    aligned_part_distances,
+    aligned_part_embedding,
+    classical_mds,
+    landmark_mds,
+)
 from distinct.first_clusters import descriptor_clusters, trusted
 
 
@@ -58,6 +63,23 @@ def test_classical_mds_recovers_euclidean_distances():
     z = classical_mds(cdist(x, x), dims=3)
     assert z.shape == (30, 3)
     assert np.allclose(cdist(z, z), cdist(x, x), atol=1e-8)
+
+
+def test_landmark_mds_places_every_shape_as_classical_scaling_does():
+    x = np.random.default_rng(6).normal(size=(40, 4))
+    full = cdist(x, x)
+    landmarks = np.arange(0, 40, 3)
+    z = landmark_mds(full[:, landmarks], landmarks, dims=4)
+    assert np.allclose(cdist(z, z), full, atol=1e-8)  # Euclidean distances: exact
+
+
+def test_embedding_on_landmarks_measures_only_against_them():
+    rng = np.random.default_rng(7)
+    shapes = np.stack([box_surface(rng, 200) * rng.uniform(0.8, 1.2, size=3) for _ in range(8)])
+    all_pairs = aligned_part_distances(shapes, num_points=200)
+    some = aligned_part_distances(shapes, num_points=200, columns=np.array([1, 4]))
+    assert np.allclose(some, all_pairs[:, [1, 4]])
+    assert aligned_part_embedding(shapes, num_points=200, dims=3, landmarks=4).shape == (8, 3)
 
 
 def test_spectral_gap_is_zero_for_separate_groups_and_the_test_tells_them_from_one_group():

@@ -75,8 +75,9 @@ def test_broken_files_are_skipped_listed_and_the_rest_trains(mesh_folder, tmp_pa
     with pytest.warns(UserWarning, match="skipping mesh"):
         metrics = train(mesh_cfg(mesh_folder, run_dir))
     assert metrics["skipped_inputs"] == len(BROKEN) + 1 and metrics["epochs"] == 1
-    # a folder starts from the random bank: no first clustering, a verdict on its types
-    assert "first_clustering_silhouette" not in metrics
+    # a folder's first clusters come from aligned parts, with their test; a verdict on types
+    assert 0.0 < metrics["first_clustering_p_value"] <= 1.0
+    assert metrics["first_clustering_separated"] in (0.0, 1.0)
     assert metrics["types_test"] in ("all", "cluster_silhouette", "cluster_stability")
     listed = dict(line.split("\t") for line in
                   (run_dir / "skipped_inputs.txt").read_text().splitlines())

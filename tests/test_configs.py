@@ -149,7 +149,11 @@ def test_real_data_defaults(tmp_path):
     assert (meshes.scoring.rule, meshes.scoring.reduce) == ("network", "mean")
     assert (meshes.scoring.passes, meshes.scoring.smooth_k) == (8, 64)
     assert meshes.backbone._target_.endswith("PointNet2SSGBackbone") and not meshes.backbone.global_mlp
-    assert meshes.callbacks.recluster.init_bank == "random"  # grids split by proportions
+    # first clusters from aligned parts, trusted only past their spectral-gap test
+    assert meshes.callbacks.recluster.init_bank == "descriptor"
+    assert meshes.callbacks.recluster.descriptor._target_.endswith("aligned_part_embedding")
+    assert meshes.callbacks.recluster.descriptor_null._target_.endswith(
+        "null_spectral_gap_test")
     assert meshes.data.scale_axes is False  # proportions kept: d marks the parts better
     assert list(meshes.callbacks.recluster.clustered_thresholds) == [
         "cluster_silhouette", "cluster_stability", "cluster_consensus"]

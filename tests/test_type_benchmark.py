@@ -145,3 +145,22 @@ def test_the_either_rule_keeps_the_run_that_reports_types(tmp_path, capsys):
     assert either["mug_handle"]["auroc_d"] == "1"  # both report types: the first
     assert either["chair_base"]["nmi"] == "0.0"
     assert {r["label"] for r in either.values()} == {"either(a,b)"}
+
+
+@pytest.mark.parametrize("option", ["occupancy", "aligned_parts"])
+def test_descriptor_rows_test_each_first_clusters_option_as_a_run_would(tmp_path, monkeypatch,
+                                                                       option):
+    """``--descriptors``: the first clusters of a (shrunk) folder through
+    ``descriptor_clusters`` with the option's descriptor, clustering and null, and the
+    embedding saved beside the row."""
+    bench = load_script("type_benchmark")
+    monkeypatch.setattr(bench, "TRAIN_SHAPES", 12)
+    monkeypatch.setattr(bench, "HELDOUT_SHAPES", 2)
+    monkeypatch.setenv("HOME", str(tmp_path))  # the mesh cache
+    row = bench.descriptor_row(tmp_path, "block_knob_place", option)
+    assert row["first_clusters"] == option and row["split"] == "choose"
+    assert 0.0 <= row["nmi"] <= 1.0 and 0.0 < row["p_value"] <= 1.0
+    assert isinstance(row["trusted"], bool)
+    assert (row["gap_ratio"] is None) == (option == "occupancy")
+    saved = np.load(tmp_path / "first_clusters" / f"{option}_block_knob_place.npz")
+    assert saved["embedding"].shape[0] == 12 == len(saved["clusters"]) == len(saved["labels"])

@@ -87,27 +87,28 @@ def _align_scale(source: np.ndarray, tree: cKDTree, target: np.ndarray, iteratio
 
 def aligned_part_distances(points: np.ndarray, num_points: int = 512, quantile: float = 0.98,
                            iterations: int = 6, trim: float = 0.9, max_scale: float = 1.4,
-                           seed: int = 0) -> np.ndarray:
+                           seed: int = 0, columns: np.ndarray | None = None) -> np.ndarray:
     """Pairwise distances that a part present in one shape and absent (or elsewhere) in the
     other makes large, and a continuum of proportions does not.
 
     Each shape of a pair is aligned onto the other by a per-axis scale and translation
     (:func:`_align_scale`, in each shape's bounding-box frame); the distance is the
     ``quantile`` of its points' distances to the other's nearest points, the larger of both
-    directions. A high quantile
-    looks at the few points with no counterpart (an engine is ~6 % of a plane's surface)
-    rather than at the mean misfit that proportions leave.
+    directions. A high quantile looks at the few points with no counterpart (an engine is
+    ~6 % of a plane's surface) rather than at the mean misfit that proportions leave.
 
     Args:
         points: (S, P, 3) clouds.
         num_points: points per shape used (drawn with ``seed``); the cost is
-            O(S^2 * num_points log num_points).
+            O(S * L * num_points log num_points) for L columns.
         quantile: the share of nearest-neighbour distances below the distance.
         iterations, trim, max_scale: the alignment (:func:`_align_scale`).
         seed: draws the points.
+        columns: the shapes to measure every shape against (default: all of them).
 
     Returns:
-        (S, S) symmetric float64, zero diagonal.
+        (S, L) float64: the distance of every shape to each of the ``columns`` shapes
+        (symmetric with a zero diagonal when ``columns`` is all of them).
     """
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim != 3 or pts.shape[-1] != 3 or pts.shape[1] == 0:
@@ -118,35 +119,66 @@ def aligned_part_distances(points: np.ndarray, num_points: int = 512, quantile: 
     take = min(int(num_points), pts.shape[1])
     clouds = _frame_extent(pts[:, rng.choice(pts.shape[1], take, replace=False)])
     trees = [cKDTree(c) for c in clouds]
-    dist = np.zeros((len(clouds), len(clouds)))
+    cols = np.arange(len(clouds)) if columns is None else np.asarray(columns, dtype=np.int64)
+
+    done: dict[tuple[int, int], float] = {}
+
+    def one_way(i: int, j: int) -> float:
+        # shape i aligned onto shape j: what i has that j lacks (each ordered pair once)
+        if (i, j) not in done:
+            moved = _align_scale(clouds[i], trees[j], clouds[j], iterations, trim, max_scale)
+            done[i, j] = float(np.quantile(trees[j].query(moved)[0], quantile))
+        return done[i, j]
+
+    dist = np.zeros((len(clouds), len(cols)))
     for i in range(len(clouds)):
-        for j in range(len(clouds)):
-            if i != j:  # each shape aligned onto the other: what it has that the other lacks
-                moved = _align_scale(clouds[i], trees[j], clouds[j], iterations, trim,
-                                     max_scale)
-                dist[i, j] = np.quantile(trees[j].query(moved)[0], quantile)
-    return np.maximum(dist, dist.T)
+        for c, j in enumerate(cols):
+            if i != j:
+                dist[i, c] = max(one_way(i, j), one_way(j, i))
+    return dist
 
 
 def classical_mds(distances: np.ndarray, dims: int) -> np.ndarray:
     """Torgerson's classical scaling: (S, dims) coordinates whose Euclidean distances
     approximate ``distances`` (the leading eigenvectors of the double-centred squared
     distances; negative eigenvalues are dropped)."""
-    d = np.asarray(distances, dtype=np.float64)
-    n = len(d)
-    centring = np.eye(n) - 1.0 / n
-    gram = -0.5 * centring @ (d ** 2) @ centring
-    values, vectors = np.linalg.eigh(gram)
-    order = np.argsort(-values)[:max(1, min(int(dims), n - 1))]
-    return vectors[:, order] * np.sqrt(np.maximum(values[order], 0.0))
+    return landmark_mds(distances, np.arange(len(distances)), dims)
+
+
+def landmark_mds(distances: np.ndarray, landmarks: np.ndarray, dims: int) -> np.ndarray:
+    """Landmark MDS (de Silva and Tenenbaum): classical scaling of the landmarks' own
+    distances, every shape placed from its distances to them.
+
+    Args:
+        distances: (S, L) distances of every shape to the L landmark shapes.
+        landmarks: (L,) the landmarks' rows in ``distances``.
+        dims: coordinates kept (at most L - 1; eigenvalues <= 0 are dropped).
+
+    Returns:
+        (S, dims) coordinates; the landmarks' are their classical scaling.
+    """
+    d2 = np.asarray(distances, dtype=np.float64) ** 2
+    own = d2[np.asarray(landmarks)]
+    num = len(own)
+    centring = np.eye(num) - 1.0 / num
+    values, vectors = np.linalg.eigh(-0.5 * centring @ own @ centring)
+    order = np.argsort(-values)[:max(1, min(int(dims), num - 1))]
+    values, vectors = np.maximum(values[order], 0.0), vectors[:, order]
+    pseudo = vectors / np.where(values > 1e-12, np.sqrt(values), np.inf)  # (L, dims)
+    return -0.5 * (d2 - own.mean(axis=0)) @ pseudo
 
 
 def aligned_part_embedding(points: np.ndarray, num_points: int = 512, quantile: float = 0.98,
-                           dims: int = 20, seed: int = 0) -> np.ndarray:
-    """:func:`aligned_part_distances` as (S, dims) float32 coordinates
-    (:func:`classical_mds`), for a clustering of :mod:`distinct.clustering` (``spectral_knn``:
+                           dims: int = 20, landmarks: int = 300, seed: int = 0) -> np.ndarray:
+    """:func:`aligned_part_distances` as (S, dims) float32 coordinates (:func:`landmark_mds`
+    on ``landmarks`` shapes drawn with ``seed``; all of them, classical scaling, for a
+    collection no larger), for a clustering of :mod:`distinct.clustering` (``spectral_knn``:
     its kNN graph follows the distances' neighbourhoods)."""
     if len(points) < 2:
         raise ValueError(f"a descriptor clustering needs >= 2 shapes, got {len(points)}")
-    dist = aligned_part_distances(points, num_points=num_points, quantile=quantile, seed=seed)
-    return classical_mds(dist, dims).astype(np.float32)
+    num = len(points)
+    chosen = (np.arange(num) if num <= landmarks else
+              np.sort(np.random.default_rng(seed).choice(num, int(landmarks), replace=False)))
+    dist = aligned_part_distances(points, num_points=num_points, quantile=quantile, seed=seed,
+                                  columns=chosen)
+    return landmark_mds(dist, chosen, dims).astype(np.float32)

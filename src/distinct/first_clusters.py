@@ -85,11 +85,13 @@ def log_first_clustering(figures: dict[str, float], hold_epochs: int,
     """One log line: the first clustering's figures and how long it is held."""
     use = (f"held for at most {hold_epochs} epochs" if hold_epochs else
            "not used: the run starts from a random bank")
+    eigengap = (" and separated (the eigengap ratio gap_ratio at most the test's "
+                "max_gap_ratio)" if "first_clustering_separated" in figures else "")
     log.info("first clustering (training-free descriptor): %s; %s (trusted: silhouette "
-             ">= trusted_silhouette %.2f and p_value <= %.2f against Gaussian references)",
+             ">= trusted_silhouette %.2f and p_value <= %.2f against Gaussian references%s)",
              ", ".join(f"{k.removeprefix('first_clustering_')} {v:.3f}"
                        for k, v in figures.items()),
-             use, trusted_silhouette, NULL_P_VALUE)
+             use, trusted_silhouette, NULL_P_VALUE, eigengap)
 
 
 def reproduces(method: Callable[..., np.ndarray], bank: np.ndarray, assignments: np.ndarray,

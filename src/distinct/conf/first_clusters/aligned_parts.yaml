@@ -13,6 +13,7 @@ descriptor:
   num_points: 512
   quantile: 0.98
   dims: 20
+  landmarks: 300           # larger collections: landmark MDS on this many shapes (O(S * 300))
 descriptor_method:
   _target_: distinct.clustering.spectral_knn
   _partial_: true
