@@ -64,16 +64,21 @@ OWN = ("--root outputs/own_collection --label final15 "
        "--overrides callbacks.recluster.init_bank=descriptor data.scale_axes=false")
 # "Does a folder have types?", seed 0 as its tables: (label, folders, extra arguments)
 SCALED = "data.scale_axes=true"  # every shape scaled per axis to its extent
+RANDOM_BANK = "callbacks.recluster.init_bank=random"  # the rows measured before aligned parts
 TYPE_RUNS = [
     ("default", "--split choose", ""),
     ("default", "--split heldout", ""),
-    ("scale_axes", "--split choose", f"--overrides {SCALED}"),
-    ("scale_axes", "--split heldout", f"--overrides {SCALED}"),
-    ("c4", "--folders air_two_vs_no_engines", "--clusters 4"),
-    ("c8", "--folders air_two_vs_no_engines one_four_engine_planes", "--clusters 8"),
-    ("e80", "--folders block_knob_and_handle lamp_bulb", "--overrides trainer.max_epochs=80"),
+    ("random_bank", "--split choose", f"--overrides {RANDOM_BANK}"),
+    ("random_bank", "--split heldout", f"--overrides {RANDOM_BANK}"),
+    ("scale_axes", "--split choose", f"--overrides {SCALED} {RANDOM_BANK}"),
+    ("scale_axes", "--split heldout", f"--overrides {SCALED} {RANDOM_BANK}"),
+    ("c4", "--folders air_two_vs_no_engines", f"--clusters 4 --overrides {RANDOM_BANK}"),
+    ("c8", "--folders air_two_vs_no_engines one_four_engine_planes",
+     f"--clusters 8 --overrides {RANDOM_BANK}"),
+    ("e80", "--folders block_knob_and_handle lamp_bulb",
+     f"--overrides trainer.max_epochs=80 {RANDOM_BANK}"),
     ("old_default", "--folders air_two_vs_no_engines",
-     "--overrides callbacks.recluster.init_bank=descriptor"),
+     "--overrides first_clusters=occupancy callbacks.recluster.init_bank=descriptor"),
 ]
 TYPE_CSV = "outputs/type_benchmark/type_benchmark.csv"
 SHAPENET_RUNS = str(Path.home() / ".cache/distinct-runs/shapenet/runs")  # shapenet_airplanes.py's --runs
@@ -287,9 +292,9 @@ def steps() -> list[Step]:
              + [f"{PY} experiments/type_benchmark.py {folders} --seeds 0 --label {label} "
                 f"{extra} --csv {TYPE_CSV}".replace("  ", " ")
                 for label, folders, extra in TYPE_RUNS]
-             + [f"{PY} experiments/type_benchmark.py --rebank 1 2 4 8 --labels default "
+             + [f"{PY} experiments/type_benchmark.py --rebank 1 2 4 8 --labels random_bank "
                 "--csv docs/results/type_benchmark_rebank.csv",
-                f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV} --either scale_axes default",
+                f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV} --either scale_axes random_bank",
                 f"cp {TYPE_CSV} docs/results/type_benchmark.csv"],
              "docs/results/type_benchmark.csv"),
         Step("shapenet_airplanes", "Real airplanes: ShapeNetPart four- vs two-engine planes, "

@@ -320,11 +320,25 @@ def either_rows(rows: list[dict], first: str, second: str,
     return out
 
 
-def summary(path: Path, either: list[str] | None = None) -> None:
+def fill_rows(rows: list[dict], first: str, fallback: str) -> list[dict]:
+    """Rows labelled ``<first>+<fallback>``: ``first``'s run of each (folder, seed, C), else
+    ``fallback``'s. For a label run only where its first clusters were trusted, whose other
+    runs are those of the random bank (``init_bank=descriptor`` untrusted starts exactly as
+    ``init_bank=random``)."""
+    own = {(r["folder"], r["seed"], r["num_clusters"]): r for r in rows if r["label"] == first}
+    other = {(r["folder"], r["seed"], r["num_clusters"]): r for r in rows
+             if r["label"] == fallback}
+    return [{**(own.get(key) or other[key]), "label": f"{first}+{fallback}"}
+            for key in sorted(set(own) | set(other))]
+
+
+def summary(path: Path, either: list[str] | None = None,
+            fill: list[str] | None = None) -> None:
     """Per label and split: share of pairs at NMI >= 0.9 and reported clustered, share of
     one-type folders reported as having no types, AUROC of d where clustered, median wall
     (the verdicts count only runs that report every thresholded figure); ``either``: two
-    labels, also summarised as :func:`either_rows` combines them."""
+    labels, also summarised as :func:`either_rows` combines them; ``fill``: two labels,
+    also summarised as :func:`fill_rows` combines them."""
     from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
 
     with open(path, newline="") as f:
@@ -333,6 +347,8 @@ def summary(path: Path, either: list[str] | None = None) -> None:
     rows = list(latest.values())
     if either:
         rows += either_rows(rows, *either, default_thresholds())
+    if fill:
+        rows += fill_rows(rows, *fill)
     groups: dict[tuple[str, str], list[dict]] = {}
     for r in rows:  # the benchmark's split, also for rows written before a folder moved
         groups.setdefault((r["label"], TYPE_BENCHMARK[r["folder"]].split), []).append(r)
@@ -406,6 +422,9 @@ def main() -> None:
     parser.add_argument("--either", nargs=2, default=None, metavar=("FIRST", "SECOND"),
                         help="with --summary: also the rule that trains both labels and "
                              "keeps the one that reports types")
+    parser.add_argument("--fill", nargs=2, default=None, metavar=("FIRST", "FALLBACK"),
+                        help="with --summary: also FIRST's runs, FALLBACK's where FIRST has "
+                             "none (a label run only where its first clusters were trusted)")
     parser.add_argument("--table", type=Path, default=None,
                         help="one markdown row per run of a csv and stop")
     parser.add_argument("--labels", nargs="+", default=None, help="with --table: only these")
@@ -423,7 +442,7 @@ def main() -> None:
                              "first_clusters/); occupancy also with its axes scaled")
     args = parser.parse_args()
     if args.summary:
-        summary(args.summary, args.either)
+        summary(args.summary, args.either, args.fill)
         return
     if args.figure:
         figure(args.figure)

@@ -147,6 +147,19 @@ def test_the_either_rule_keeps_the_run_that_reports_types(tmp_path, capsys):
     assert {r["label"] for r in either.values()} == {"either(a,b)"}
 
 
+def test_fill_takes_the_first_labels_run_and_the_fallbacks_elsewhere():
+    bench = load_script("type_benchmark")
+    base = {"seed": "0", "num_clusters": "2"}
+    rows = [{**base, "label": "a", "folder": "chair_arms", "nmi": "1.0"},
+            {**base, "label": "b", "folder": "chair_arms", "nmi": "0.0"},
+            {**base, "label": "b", "folder": "mug_handle", "nmi": "0.5"},
+            {**base, "label": "c", "folder": "chair_base", "nmi": "0.7"}]
+    filled = {r["folder"]: r for r in bench.fill_rows(rows, "a", "b")}
+    assert set(filled) == {"chair_arms", "mug_handle"}  # c is neither
+    assert filled["chair_arms"]["nmi"] == "1.0" and filled["mug_handle"]["nmi"] == "0.5"
+    assert {r["label"] for r in filled.values()} == {"a+b"}
+
+
 @pytest.mark.parametrize("option", ["occupancy", "aligned_parts"])
 def test_descriptor_rows_test_each_first_clusters_option_as_a_run_would(tmp_path, monkeypatch,
                                                                        option):
