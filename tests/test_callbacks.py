@@ -8,6 +8,7 @@ import lightning as L
 import numpy as np
 import pytest
 import torch
+from sklearn.metrics import normalized_mutual_info_score
 
 from distinct.clustering import agglomerative, kmeans
 from distinct.data.augment import NoAugmentation
@@ -192,6 +193,11 @@ def test_well_separated_first_clusters_are_held_until_the_bank_reproduces_them(
     if trusted:
         assert all(np.array_equal(a, first_assign) for a in seen.values())
         assert np.array_equal(rc.assignments, first_assign)  # reported as held
+        # held to the end: stability is how well the final bank's own clusters reproduce them
+        own = functools.partial(kmeans, n_init=2)(rc.bank, 2, seed=0)
+        assert np.array_equal(rc.previous_assignments, own)
+        stability = rc.separation()["cluster_stability"]
+        assert stability == pytest.approx(normalized_mutual_info_score(own, first_assign))
     else:
         expected = functools.partial(kmeans, n_init=2)(rec.seen[-1]["bank"], 2, seed=0)
         assert np.array_equal(seen[2], expected)

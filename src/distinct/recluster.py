@@ -59,9 +59,8 @@ class ReclusterCallback(Callback):
         descriptor: ``descriptor(points (S, P, 3), seed=...) -> (S, D)`` for
             ``init_bank="descriptor"``.
         descriptor_method: the clustering of the descriptor (default: ``method``).
-        descriptor_null: the test of the first clusters against data without types,
-            ``null(embedding, C, cluster=..., labels=..., seed=...) -> {"statistic",
-            "p_value", ...}`` (default:
+        descriptor_null: the first clusters' test against data without types, ``null(embedding,
+            C, cluster=, labels=, seed=) -> {"statistic", "p_value", ...}`` (default:
             :func:`~distinct.cluster_evidence.null_silhouette_test`).
         trusted_silhouette: with ``init_bank="descriptor"``, first clusters that separate
             the descriptor at least this well (Euclidean silhouette in the descriptor space)
@@ -239,6 +238,17 @@ class ReclusterCallback(Callback):
             agrees = trainer.strategy.broadcast(agrees, src=0)
         return agrees
 
+    def held_to_the_end(self, trainer: L.Trainer | None = None) -> None:
+        """First clusters held to the end are reported; their stability is the NMI with the
+        final bank's own clustering: whether the network has learnt them."""
+        own = None if distributed(trainer) and not trainer.is_global_zero else \
+            np.asarray(self.method(self.bank, self.num_clusters, seed=self.seed))
+        if distributed(trainer):
+            own = trainer.strategy.broadcast(own, src=0)
+        self.previous_assignments = own
+        log.info("first clusters held to the end: the final bank's own clusters reproduce "
+                 "them at NMI %.3f (cluster_stability)", agreement(own, self.assignments))
+
     def _dump(self, trainer: L.Trainer, tag: str) -> None:
         if not self.dump_rank_state:
             return
@@ -344,6 +354,8 @@ class ReclusterCallback(Callback):
     def on_fit_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         if trainer.current_epoch > self.hold_epochs or self.assignments is None:
             self.recluster(pl_module, trainer)  # the clustering of the final bank is reported
+        else:
+            self.held_to_the_end(trainer)
         dm = trainer.datamodule
         view = FixedSampleDataset(dm.train_collection, dm.num_points, seed=self.seed + 1)
         view_bank = self.compute_bank(trainer, pl_module, view)  # a collective under DDP
