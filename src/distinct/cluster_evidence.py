@@ -55,9 +55,9 @@ def null_silhouette_test(embedding: np.ndarray, num_clusters: int,
             references have as many), so the test costs the same on any collection.
 
     Returns:
-        ``statistic`` (the observed silhouette), ``null_mean``, ``null_q95`` (the references'
-        mean and 95th percentile) and ``p_value`` (share of the references, the observation
-        counted among them, at least as well separated).
+        ``statistic`` and ``silhouette`` (the observed silhouette), ``null_mean``,
+        ``null_q95`` (the references' mean and 95th percentile) and ``p_value`` (share of
+        the references, the observation counted among them, at least as well separated).
     """
     z = np.asarray(embedding, dtype=np.float64)
     rng = np.random.default_rng(seed)
@@ -73,8 +73,8 @@ def null_silhouette_test(embedding: np.ndarray, num_clusters: int,
         ref = draw()
         null[b] = bank_silhouette(ref, cluster(ref.astype(np.float32), num_clusters, seed=seed),
                                   seed=seed, metric=metric)
-    return {"statistic": float(observed), "null_mean": float(null.mean()),
-            "null_q95": float(np.quantile(null, 0.95)),
+    return {"statistic": float(observed), "silhouette": float(observed),
+            "null_mean": float(null.mean()), "null_q95": float(np.quantile(null, 0.95)),
             "p_value": float((1 + np.sum(null >= observed)) / (len(null) + 1))}
 
 
@@ -112,7 +112,8 @@ def spectral_gap(embedding: np.ndarray, num_clusters: int, n_neighbors: int = 10
 def null_spectral_gap_test(embedding: np.ndarray, num_clusters: int, n_neighbors: int = 10,
                            max_gap_ratio: float = 0.35, num_references: int = 19,
                            seed: int = 0, max_shapes: int = 1000,
-                           **_: object) -> dict[str, float]:
+                           cluster: Callable[..., np.ndarray] | None = None,
+                           labels: np.ndarray | None = None) -> dict[str, float]:
     """:func:`spectral_gap` of the embedding against Gaussian references with its principal
     variances (a sample without types, as in :func:`null_silhouette_test`), and the eigengap:
     the ratio of the C-th to the (C+1)-th eigenvalue.
@@ -121,6 +122,9 @@ def null_spectral_gap_test(embedding: np.ndarray, num_clusters: int, n_neighbors
     its references do; what sets C types apart is that C pieces are much more nearly separate
     than C + 1 (the eigengap heuristic of spectral clustering), so ``separated`` also asks
     for ``gap_ratio <= max_gap_ratio``.
+
+    ``cluster`` and ``labels`` are taken for the signature of :func:`null_silhouette_test`
+    and not used: the gap does not depend on a clustering.
 
     Returns:
         ``statistic`` (the observed gap, smaller is more separated), ``null_mean``,

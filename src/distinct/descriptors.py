@@ -15,6 +15,8 @@ from scipy.ndimage import gaussian_filter
 from scipy.spatial import cKDTree
 from sklearn.decomposition import PCA
 
+from distinct.data.unit_sphere import scale_axes_to_extent
+
 
 def occupancy_grid(points: np.ndarray, resolution: int = 16, sigma: float = 0.7) -> np.ndarray:
     """Blurred occupancy histograms of clouds in the unit cube ``[-1, 1]^3``.
@@ -60,12 +62,6 @@ def occupancy_embedding(points: np.ndarray, resolution: int = 16, sigma: float =
     z = PCA(n_components=k, random_state=seed).fit_transform(grids - grids.mean(axis=0))
     z /= np.maximum(np.linalg.norm(z, axis=1, keepdims=True), 1e-12)
     return z.astype(np.float32)
-
-
-def _frame_extent(points: np.ndarray) -> np.ndarray:
-    """Clouds centred on their bounding boxes and scaled per axis to ``[-1, 1]``."""
-    lo, hi = points.min(axis=1, keepdims=True), points.max(axis=1, keepdims=True)
-    return (points - 0.5 * (lo + hi)) / np.maximum(0.5 * (hi - lo), 1e-9)
 
 
 def _align_scale(source: np.ndarray, tree: cKDTree, target: np.ndarray, iterations: int,
@@ -117,7 +113,7 @@ def aligned_part_distances(points: np.ndarray, num_points: int = 512, quantile: 
         raise ValueError(f"quantile must be in (0, 1], got {quantile}")
     rng = np.random.default_rng(seed)
     take = min(int(num_points), pts.shape[1])
-    clouds = _frame_extent(pts[:, rng.choice(pts.shape[1], take, replace=False)])
+    clouds = scale_axes_to_extent(pts[:, rng.choice(pts.shape[1], take, replace=False)])
     trees = [cKDTree(c) for c in clouds]
     cols = np.arange(len(clouds)) if columns is None else np.asarray(columns, dtype=np.int64)
 

@@ -51,9 +51,9 @@ def descriptor_clusters(descriptor: Callable[..., np.ndarray],
     centroids = orthonormal_centroids(feature_dim, num_clusters, seed)
     null = dict((null_test or null_silhouette_test)(embedding, num_clusters, cluster=method,
                                                     labels=assignments, seed=seed))
-    null["silhouette"] = (null["statistic"] if null_test is None else
-                          bank_silhouette(np.asarray(embedding, np.float64), assignments,
-                                          seed=seed, metric="euclidean"))
+    if "silhouette" not in null:  # a test of another statistic
+        null["silhouette"] = bank_silhouette(np.asarray(embedding, np.float64), assignments,
+                                             seed=seed, metric="euclidean")
     return embedding.astype(np.float32), assignments, centroids.astype(np.float32), null
 
 
