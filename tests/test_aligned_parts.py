@@ -9,6 +9,7 @@ from scipy.spatial.distance import cdist
 
 from distinct.cluster_evidence import laplacian_spectrum, null_spectral_gap_test, spectral_gap
 from distinct.clustering import spectral_knn
+from distinct.data.unit_sphere import scale_axes_to_extent
 from distinct.descriptors import (
     aligned_part_distances,
     aligned_part_embedding,
@@ -47,14 +48,17 @@ def test_a_stretched_copy_is_at_distance_zero_and_a_missing_part_is_far():
     assert median[0, 1] < 0.2 * dist[0, 2]
 
 
-def test_distance_is_the_quantile_of_brute_force_nearest_distances_for_aligned_shapes():
+def test_distance_is_the_quantile_of_brute_force_nearest_distances_without_alignment():
     rng = np.random.default_rng(1)
     a = box_surface(rng, 300)
     b = a.copy()
     b[:30] += [0.0, 0.0, 0.05]  # a shift too small to change the bounding box
     b[:30, 2] = np.clip(b[:30, 2], -0.3, 0.3)
-    want = max(np.quantile(cdist(a, b).min(axis=1), 0.9), np.quantile(cdist(b, a).min(axis=1), 0.9))
-    got = aligned_part_distances(np.stack([a, b]), num_points=300, quantile=0.9, iterations=0)
+    fa, fb = scale_axes_to_extent(a), scale_axes_to_extent(b)  # the bounding-box frame
+    want = max(np.quantile(cdist(fa, fb).min(axis=1), 0.98),
+               np.quantile(cdist(fb, fa).min(axis=1), 0.98))
+    got = aligned_part_distances(np.stack([a, b]), num_points=300, quantile=0.98, iterations=0)
+    assert want > 0.05  # the shifted points are what the quantile sees
     assert got[0, 1] == pytest.approx(want, rel=1e-9)
 
 
