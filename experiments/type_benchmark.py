@@ -152,8 +152,8 @@ def descriptor_row(root: Path, name: str, first_clusters: str = "occupancy",
     from distinct.first_clusters import descriptor_clusters, trusted
 
     option = OmegaConf.load(ROOT / "conf" / "first_clusters" / f"{first_clusters}.yaml")
-    threshold = OmegaConf.load(ROOT / "conf" / "callbacks" / "recluster.yaml").recluster
-    threshold = option.get("trusted_silhouette", threshold.trusted_silhouette)
+    recluster = OmegaConf.load(ROOT / "conf" / "callbacks" / "recluster.yaml").recluster
+    threshold = option.get("trusted_silhouette", recluster.trusted_silhouette)
     folder = TYPE_BENCHMARK[name]
     train, _ = write_folders(root, name)
     collection = load_mesh_folder(train, pool_size=2048,
