@@ -10,12 +10,14 @@ import pytest
 import torch
 from sklearn.metrics import normalized_mutual_info_score
 
+from distinct.cluster_quality import CONSENSUS_EPOCHS
 from distinct.clustering import agglomerative, kmeans
 from distinct.data.augment import NoAugmentation
 from distinct.data.datamodule import ShapeDataModule
 from distinct.data.sources import load_synthetic
 from distinct.descriptors import occupancy_embedding
 from distinct.evaluation.metrics import hungarian_accuracy
+from distinct.first_clusters import HAND_OVER, HOLD, RELEASE, HoldRule
 from distinct.losses import JointLoss
 from distinct.models.attention import CBAMAttention
 from distinct.models.backbones import PointNetBackbone
@@ -110,8 +112,8 @@ def test_descriptor_first_clustering_is_held_then_the_bank_takes_over(tmp_path, 
                                         descriptor_method=agglomerative,
                                         **trust_every_first_clustering(monkeypatch))
     asked = []
-    rc.network_agrees = lambda trainer: asked.append(trainer.current_epoch) or \
-        trainer.current_epoch == 2
+    rc.hold_decision = lambda trainer: asked.append(trainer.current_epoch) or \
+        (HAND_OVER if trainer.current_epoch == 2 else HOLD)
     trainer.fit(module, datamodule=dm)
     assert asked == [1, 2]  # asked at every held epoch after the first
     assert rc.hold_epochs == 2
@@ -151,14 +153,17 @@ def test_descriptor_without_hold_starts_from_the_random_bank(tmp_path):
     assert "first_clustering_nmi" in rc.first_clustering  # still reported
 
 
-def test_hold_ends_once_the_bank_reproduces_the_first_clusters(tmp_path, monkeypatch):
+@pytest.mark.parametrize("decision", [HAND_OVER, RELEASE])
+def test_hold_ends_once_the_bank_reproduces_the_first_clusters_or_they_are_released(
+        tmp_path, monkeypatch, decision):
     descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
     trainer, module, dm, rc, rec = make(tmp_path, epochs=2, init_bank="descriptor",
                                         num_clusters=2, descriptor=descriptor,
                                         **trust_every_first_clustering(monkeypatch))
-    rc.network_agrees = lambda trainer: True
+    rc.hold_decision = lambda trainer: decision
     trainer.fit(module, datamodule=dm)
     assert rc.hold_epochs == 1
+    assert rc.first_clustering["first_clustering_released"] == float(decision == RELEASE)
     second = [s for s in rec.seen if s["epoch"] == 1][0]
     expected = functools.partial(kmeans, n_init=2)(second["bank"], 2, seed=0)
     assert np.array_equal(second["callback_assign"], expected)  # re-clustered from g
@@ -181,7 +186,7 @@ def test_well_separated_first_clusters_are_held_until_the_bank_reproduces_them(
     trainer, module, dm, rc, rec = make(
         tmp_path, epochs=3, init_bank="descriptor", num_clusters=2, descriptor=descriptor,
         descriptor_method=agglomerative, trusted_silhouette=silhouette)
-    rc.network_agrees = lambda trainer: False
+    rc.hold_decision = lambda trainer: HOLD
     trainer.fit(module, datamodule=dm)
     embedding = descriptor(dm.train_collection.points, seed=0)
     first_assign = agglomerative(embedding, 2, seed=0)
@@ -203,14 +208,47 @@ def test_well_separated_first_clusters_are_held_until_the_bank_reproduces_them(
         assert np.array_equal(seen[2], expected)
 
 
-def test_network_agrees_compares_the_banks_own_clusters():
+def two_blobs(rng, spread=0.01, per=10):
+    bank = np.r_[np.tile([1.0, 0.0], (per, 1)), np.tile([0.0, 1.0], (per, 1))]
+    return bank + rng.normal(0, spread, bank.shape)
+
+
+def test_hold_decision_compares_the_banks_own_clusters():
     rc = ReclusterCallback(2, functools.partial(kmeans, n_init=2))
-    rc.bank = np.r_[np.tile([1.0, 0.0], (5, 1)), np.tile([0.0, 1.0], (5, 1))]
-    rc.bank += np.random.default_rng(0).normal(0, 0.01, rc.bank.shape)
+    rc.bank = two_blobs(np.random.default_rng(0), per=5)
     rc.assignments = np.repeat([1, 0], 5)  # the same partition, other cluster ids
-    assert rc.network_agrees()
+    assert rc.hold_decision() == HAND_OVER
     rc.assignments = np.tile([0, 1], 5)
-    assert not rc.network_agrees()
+    assert rc.hold_decision() == HOLD  # never released without release_silhouette
+
+
+def test_first_clusters_are_released_after_five_epochs_of_other_clear_types():
+    """Held clusters the bank's own clusters contradict: released once those have been clear
+    types (silhouette >= release_silhouette, stable, consensus) for CONSENSUS_EPOCHS epochs;
+    a bank without clear clusters (a continuum) keeps them held."""
+    rng = np.random.default_rng(0)
+    held = np.tile([0, 1], 10)  # not the blobs
+    rule = HoldRule(release_silhouette=0.9)
+    kmeans2 = functools.partial(kmeans, n_init=2)
+    decisions = []
+    for _ in range(CONSENSUS_EPOCHS + 1):
+        bank = two_blobs(rng)
+        decisions.append(rule.decide(bank, kmeans2(bank, 2), held, 2)[0])
+    assert decisions == [HOLD] * CONSENSUS_EPOCHS + [RELEASE]
+    _, figures = rule.decide(bank, kmeans2(bank, 2), held, 2)
+    assert figures["nmi_with_first_clusters"] < 0.1
+    assert figures["cluster_silhouette"] > 0.9 and figures["cluster_consensus"] == 1.0
+    continuum = HoldRule(release_silhouette=0.9)
+    line = np.c_[np.linspace(0, 1, 20), np.zeros(20)] + 1.0  # one cosine-separable
+    for _ in range(CONSENSUS_EPOCHS + 3):  # continuum: silhouette well below 0.9
+        bank = line + rng.normal(0, 0.05, line.shape)
+        decision, figures = continuum.decide(bank, kmeans2(bank, 2), held, 2)
+        assert decision == HOLD
+    assert figures["cluster_silhouette"] < 0.9
+    never = HoldRule(release_silhouette=None)
+    for _ in range(CONSENSUS_EPOCHS + 1):
+        bank = two_blobs(rng)
+        assert never.decide(bank, kmeans2(bank, 2), held, 2)[0] == HOLD
 
 
 def test_descriptor_init_needs_a_descriptor():
@@ -247,11 +285,14 @@ def test_bank_refresh_runs_in_the_trainers_precision(tmp_path, precision):
 def test_state_round_trip_and_mismatch(tmp_path):
     trainer, module, dm, rc, _ = make(tmp_path, epochs=1)
     trainer.fit(module, datamodule=dm)
+    rc.hold_rule.own_history = [np.arange(12) % 3, np.arange(12) // 4]
     state = rc.state_dict()
     other = ReclusterCallback(num_clusters=3, method=kmeans)
     other.load_state_dict(state)
     assert np.array_equal(other.bank, rc.bank)
     assert np.array_equal(other.assignments, rc.assignments)
+    for mine, theirs in zip(rc.hold_rule.own_history, other.hold_rule.own_history, strict=True):
+        assert np.array_equal(mine, theirs)  # a resumed hold decides as the uninterrupted one
     with pytest.raises(ValueError, match="num_clusters=3"):
         ReclusterCallback(num_clusters=4, method=kmeans).load_state_dict(state)
 

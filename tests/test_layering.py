@@ -96,6 +96,7 @@ RANKS: dict[str, int] = {
     "distinct.detector": 41,
     # 50-52: training (the LightningModule, its callbacks, the final report): the callbacks'
     # DDP helpers, the memory bank's callback, then the other callbacks
+    "distinct.bank_tensorboard": 50,
     "distinct.callbacks": 52,
     "distinct.ddp": 50,
     "distinct.evaluation.report": 50,

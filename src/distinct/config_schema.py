@@ -135,6 +135,7 @@ class ReclusterSchema:
     every_n_epochs: int = allowed(1)
     bank_batch_size: int = allowed(1)
     embedding_every_n_epochs: int = allowed(0)
+    release_silhouette: float | None = allowed(-1, 1)
 
 
 TRAIN_SCHEMA: dict[str, type] = {"": RunSchema, "data": DataSchema, "loss": LossSchema,

@@ -1,6 +1,7 @@
 """A run's first clusters from a training-free descriptor (``init_bank="descriptor"``), and
-the rules that decide how long they are held: trusted when they separate the descriptor well
-and better than Gaussian references, handed over once the bank of g reproduces them.
+the rules that decide how long they are held: trusted when they pass a test against data
+without types, handed over once the bank of g reproduces them, released when the network
+finds other, clear types (:class:`HoldRule`).
 
 :class:`~distinct.recluster.ReclusterCallback` calls these on rank 0 and broadcasts.
 """
@@ -9,11 +10,12 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from distinct.cluster_evidence import agreement, null_silhouette_test
-from distinct.cluster_quality import STABLE
+from distinct.cluster_quality import CONSENSUS_EPOCHS, STABLE, separation_figures
 from distinct.clustering import bank_silhouette
 
 log = logging.getLogger(__name__)
@@ -94,8 +96,50 @@ def log_first_clustering(figures: dict[str, float], hold_epochs: int,
              use, trusted_silhouette, NULL_P_VALUE, eigengap)
 
 
-def reproduces(method: Callable[..., np.ndarray], bank: np.ndarray, assignments: np.ndarray,
-               num_clusters: int, seed: int) -> bool:
-    """Whether clustering ``bank`` with ``method`` reproduces the held clusters
-    ``assignments`` (NMI >= :data:`~distinct.cluster_quality.STABLE`)."""
-    return agreement(assignments, method(bank, num_clusters, seed=seed)) >= STABLE
+def log_hold_decision(epoch: int, decision: str, figures: dict[str, float]) -> None:
+    """One log line when held first clusters are handed over or released."""
+    if decision != HOLD:
+        log.info("epoch %d: the bank's own clusters %s (%s): re-clustering from g from now on",
+                 epoch, "reproduce the first clusters" if decision == HAND_OVER else
+                 "are other clear types: the first clusters are released",
+                 ", ".join(f"{k} {v:.3f}" for k, v in figures.items()))
+
+
+HAND_OVER, RELEASE, HOLD = "hand_over", "release", "hold"
+"""What :class:`HoldRule` decides about held first clusters at the start of an epoch."""
+
+
+@dataclass
+class HoldRule:
+    """How long first clusters are held, decided each epoch from the bank of g: handed over
+    when clustering the bank reproduces them (NMI >= :data:`~distinct.cluster_quality.STABLE`:
+    the network has learnt them); released when, for the last
+    :data:`~distinct.cluster_quality.CONSENSUS_EPOCHS` epochs, the bank's own clusters are
+    other clusters that are types by the run's own verdict, with ``release_silhouette`` for
+    the silhouette (the network, trained on the first clusters, finds other, clearer ones:
+    the descriptor split the collection wrongly); else held. ``release_silhouette=None``
+    never releases.
+
+    ``own_history`` holds the bank's own clusterings of the held epochs."""
+
+    release_silhouette: float | None = None
+    own_history: list[np.ndarray] = field(default_factory=list)
+
+    def decide(self, bank: np.ndarray, own: np.ndarray, held: np.ndarray,
+               num_clusters: int, seed: int = 0) -> tuple[str, dict]:
+        """``(decision, figures)`` for the held clusters ``held`` given ``own``, the
+        clustering of ``bank``: :data:`HAND_OVER`, :data:`RELEASE` or :data:`HOLD`, and the
+        figures of the bank's own clusters it was decided on."""
+        figures = {"nmi_with_first_clusters": agreement(held, own)}
+        history, self.own_history = (self.own_history[-CONSENSUS_EPOCHS:],
+                                     [*self.own_history[-CONSENSUS_EPOCHS + 1:], own])
+        if figures["nmi_with_first_clusters"] >= STABLE:
+            return HAND_OVER, figures
+        if self.release_silhouette is None or len(history) < CONSENSUS_EPOCHS:
+            return HOLD, figures
+        thresholds = {"cluster_silhouette": self.release_silhouette,
+                      "cluster_stability": STABLE, "cluster_consensus": STABLE}
+        verdict = separation_figures(bank, own, num_clusters, thresholds, history[-1],
+                                     history, seed=seed)
+        figures.update({k: verdict[k] for k in thresholds})
+        return (RELEASE if verdict["clustered"] else HOLD), figures

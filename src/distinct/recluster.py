@@ -11,6 +11,7 @@ import numpy as np
 import torch
 from lightning.pytorch.callbacks import Callback
 
+from distinct.bank_tensorboard import log_bank_embedding, log_bank_epoch
 from distinct.cluster_evidence import agreement
 from distinct.cluster_quality import (
     CONSENSUS_EPOCHS,
@@ -18,18 +19,20 @@ from distinct.cluster_quality import (
     resolve_thresholds,
     separation_figures,
 )
-from distinct.clustering import bank_silhouette, cluster_sizes, unit_centroids
+from distinct.clustering import bank_silhouette, unit_centroids
 from distinct.data.triplets import FixedSampleDataset
 from distinct.ddp import distributed, shard_indices, tensorboard
 from distinct.distinctiveness import predict_distinctiveness
 from distinct.first_clusters import (
+    HOLD,
+    RELEASE,
+    HoldRule,
     descriptor_clusters,
     first_clustering_figures,
     log_first_clustering,
-    reproduces,
+    log_hold_decision,
     trusted,
 )
-from distinct.rendering import render_embedding
 
 log = logging.getLogger(__name__)
 
@@ -63,13 +66,12 @@ class ReclusterCallback(Callback):
             C, cluster=, labels=, seed=) -> {"statistic", "p_value", ...}`` (default:
             :func:`~distinct.cluster_evidence.null_silhouette_test`).
         trusted_silhouette: with ``init_bank="descriptor"``, first clusters that separate
-            the descriptor at least this well (Euclidean silhouette in the descriptor space)
-            and better than Gaussian references
-            (:data:`~distinct.first_clusters.NULL_P_VALUE`) are trusted: trained until
-            clustering the bank of g reproduces them (:meth:`network_agrees`), so a partition
-            the network has learnt is not lost to a half-trained bank; a run that ends while
-            they are held reports them. Untrusted first clusters are only reported and the
-            run starts from the random bank, as ``"random"``.
+            the descriptor at least this well (Euclidean silhouette) and pass
+            ``descriptor_null`` are trusted: held (:meth:`hold_decision`) until the bank's
+            own clusters reproduce them or, with ``release_silhouette``, are other clear
+            types; a run that ends while they are held reports them. Untrusted first
+            clusters are only reported and the run starts from the random bank.
+        release_silhouette: :class:`~distinct.first_clusters.HoldRule`'s (None: never).
         bank_batch_size: clouds per forward pass during the bank refresh.
         embedding_every_n_epochs: period of the bank PCA image in TensorBoard (0 = never).
         seed: seeds the random bank and the clustering.
@@ -95,6 +97,7 @@ class ReclusterCallback(Callback):
         descriptor_method: Callable[..., np.ndarray] | None = None,
         descriptor_null: Callable[..., dict] | None = None,
         trusted_silhouette: float = 1.0,
+        release_silhouette: float | None = None,
         bank_batch_size: int = 64,
         embedding_every_n_epochs: int = 5,
         seed: int = 0,
@@ -111,6 +114,7 @@ class ReclusterCallback(Callback):
         self.descriptor_method = descriptor_method or method
         self.descriptor_null = descriptor_null
         self.hold_epochs = 0  # epochs the first clusters are trained (trusted: the run's)
+        self.hold_rule = HoldRule(release_silhouette)
         self.trusted_silhouette = float(trusted_silhouette)
         self.first_clustering: dict[str, float] = {}
         self.previous_assignments: np.ndarray | None = None
@@ -226,17 +230,18 @@ class ReclusterCallback(Callback):
             self.hold_epochs = trainer.max_epochs
         log_first_clustering(self.first_clustering, self.hold_epochs, self.trusted_silhouette)
 
-    def network_agrees(self, trainer: L.Trainer | None = None) -> bool:
-        """Whether clustering the bank of g reproduces the held clusters
-        (:func:`~distinct.first_clusters.reproduces`): the network has learnt them, so
-        handing over to the bank keeps them."""
-        agrees = False
+    def hold_decision(self, trainer: L.Trainer | None = None) -> str:
+        """Whether held first clusters are handed over to the bank, released or still held
+        (:meth:`~distinct.first_clusters.HoldRule.decide` on the bank's own clusters)."""
+        decision = None
         if not distributed(trainer) or trainer.is_global_zero:
-            agrees = reproduces(self.method, self.bank, self.assignments, self.num_clusters,
-                                self.seed)
+            own = np.asarray(self.method(self.bank, self.num_clusters, seed=self.seed))
+            decision, figures = self.hold_rule.decide(self.bank, own, self.assignments,
+                                                      self.num_clusters, self.seed)
+            log_hold_decision(trainer.current_epoch if trainer else -1, decision, figures)
         if distributed(trainer):
-            agrees = trainer.strategy.broadcast(agrees, src=0)
-        return agrees
+            decision = trainer.strategy.broadcast(decision, src=0)
+        return decision
 
     def held_to_the_end(self, trainer: L.Trainer | None = None) -> None:
         """First clusters held to the end are reported; their stability is the NMI with the
@@ -323,10 +328,10 @@ class ReclusterCallback(Callback):
         dm = trainer.datamodule
         dm.train_set.set_epoch(trainer.current_epoch)
         held = trainer.current_epoch < self.hold_epochs and self.assignments is not None
-        if held and trainer.current_epoch > 0 and self.network_agrees(trainer):
-            log.info("epoch %d: the bank's own clusters reproduce the first clustering: "
-                     "re-clustering from g from now on", trainer.current_epoch)
+        decision = self.hold_decision(trainer) if held and trainer.current_epoch > 0 else HOLD
+        if decision != HOLD:
             self.hold_epochs, held = trainer.current_epoch, False
+            self.first_clustering["first_clustering_released"] = float(decision == RELEASE)
         if self.assignments is None or (not held and
                                         trainer.current_epoch % self.every_n_epochs == 0):
             self.recluster(pl_module, trainer)
@@ -338,14 +343,9 @@ class ReclusterCallback(Callback):
                           sync_dist=True)  # identical on every rank under DDP
         tb = tensorboard(trainer)
         if tb is not None:
-            sizes = cluster_sizes(self.assignments, self.num_clusters)
-            tb.add_histogram("cluster/sizes", np.repeat(np.arange(len(sizes)), sizes),
-                             trainer.current_epoch)
-            if self.embedding_every_n_epochs and \
-                    trainer.current_epoch % self.embedding_every_n_epochs == 0:
-                tb.add_figure("bank/pca", render_embedding(self.bank, self.assignments,
-                                                           dm.train_collection.labels),
-                              trainer.current_epoch)
+            log_bank_epoch(tb, trainer.current_epoch, self.bank, self.assignments,
+                           self.num_clusters, dm.train_collection.labels,
+                           self.embedding_every_n_epochs)
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         self.bank = self.compute_bank(trainer, pl_module)
@@ -364,13 +364,8 @@ class ReclusterCallback(Callback):
         self._dump(trainer, "final")
         tb = tensorboard(trainer)
         if tb is not None:
-            labels = trainer.datamodule.train_collection.labels
-            names = trainer.datamodule.train_collection.names
-            meta = [[n, str(c), str(labels[i]) if labels is not None else "-"]
-                    for i, (n, c) in enumerate(zip(names, self.assignments, strict=True))]
-            tb.add_embedding(torch.from_numpy(self.bank), metadata=meta,
-                             metadata_header=["name", "cluster", "label"],
-                             global_step=trainer.current_epoch, tag="memory_bank")
+            log_bank_embedding(tb, trainer.current_epoch, self.bank, self.assignments,
+                               dm.train_collection.names, dm.train_collection.labels)
 
     # ---------------------------------------------------------------- checkpointing
     def state_dict(self) -> dict:
@@ -381,6 +376,7 @@ class ReclusterCallback(Callback):
                 "previous_assignments": as_t(self.previous_assignments),
                 "hold_epochs": self.hold_epochs,
                 "assignment_history": [as_t(h) for h in self.assignment_history],
+                "own_history": [as_t(h) for h in self.hold_rule.own_history],
                 "first_clustering": {k: float(v) for k, v in self.first_clustering.items()}}
 
     def load_state_dict(self, state_dict: dict) -> None:
@@ -397,4 +393,5 @@ class ReclusterCallback(Callback):
         self.hold_epochs = int(state_dict.get("hold_epochs", self.hold_epochs))
         self.first_clustering = dict(state_dict.get("first_clustering", {}))
         self.assignment_history = [as_np(h) for h in state_dict.get("assignment_history", [])]
+        self.hold_rule.own_history = [as_np(h) for h in state_dict.get("own_history", [])]
 

@@ -12,6 +12,8 @@ recluster:
                            # (Euclidean silhouette in the descriptor space) and beating the
                            # Gaussian null are trained until the bank reproduces them; others
                            # are only reported and the run starts from the random bank
+  release_silhouette: null # held first clusters are released once the bank's own clusters are
+                           # other types this well separated (null: never; first_clusters sets it)
   bank_batch_size: 64
   embedding_every_n_epochs: 5
   seed: ${seed}

@@ -7,6 +7,8 @@
 # alignments.
 init_bank: descriptor
 trusted_silhouette: -1.0   # the spectral-gap test alone decides
+release_silhouette: 0.9    # the network's own clear types (silhouette, stability, consensus over
+                           # 5 epochs) override held first clusters they disagree with
 descriptor:
   _target_: distinct.descriptors.aligned_part_embedding
   _partial_: true
