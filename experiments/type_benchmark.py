@@ -42,7 +42,8 @@ TRAIN_SHAPES, HELDOUT_SHAPES, HELDOUT_SEED = 100, 40, 1000
 METRIC_KEYS = ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "cluster_consensus",
                "cluster_view_agreement", "cluster_sizes", "clustered", "types_test",
                "types_figures", "first_clustering_nmi", "first_clustering_silhouette",
-               "first_clustering_p_value", "first_clustering_held_epochs", "d_rule")
+               "first_clustering_p_value", "first_clustering_held_epochs",
+               "first_clustering_released", "d_rule")
 
 
 def write_folders(root: Path, name: str) -> tuple[Path, Path]:
