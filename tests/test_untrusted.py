@@ -245,6 +245,8 @@ def test_hydra_run_folder_counts_as_empty(tmp_path):
     ("optim.lr=0", "optim.lr=0: must be a number > 0"),
     ("callbacks.recluster.bank_batch_size=0",
      "callbacks.recluster.bank_batch_size=0: must be an integer >= 1"),
+    ("callbacks.recluster.release_silhouette=2",
+     r"callbacks.recluster.release_silhouette=2: must be null or a number in \[-1, 1\]"),
     ("callbacks.checkpoint.every_n_epochs=0",
      "callbacks.checkpoint.every_n_epochs=0: must be an integer >= 1"),
 ])
