@@ -123,6 +123,7 @@ def test_descriptor_first_clustering_is_held_then_the_bank_takes_over(tmp_path, 
     after = [s for s in rec.seen if s["epoch"] == 2][0]
     assert hungarian_accuracy(labels, first["callback_assign"]) == 1.0
     assert rc.first_clustering["first_clustering_nmi"] == pytest.approx(1.0)
+    assert rc.first_clustering["first_clustering_released"] == 0.0  # handed over
     np.testing.assert_allclose(first["centroids"] @ first["centroids"].T, np.eye(2), atol=1e-5)
     assert np.array_equal(held["callback_assign"], first["callback_assign"])  # held
     assert np.array_equal(held["centroids"], first["centroids"])
@@ -194,6 +195,7 @@ def test_well_separated_first_clusters_are_held_until_the_bank_reproduces_them(
         silhouette_score(embedding, first_assign))
     assert 0.0 < rc.first_clustering["first_clustering_p_value"] <= 1.0
     assert rc.hold_epochs == (3 if trusted else 0)
+    assert rc.first_clustering.get("first_clustering_released") == (0.0 if trusted else None)
     seen = {s["epoch"]: s["callback_assign"] for s in rec.seen}
     if trusted:
         assert all(np.array_equal(a, first_assign) for a in seen.values())

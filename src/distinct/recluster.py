@@ -229,6 +229,8 @@ class ReclusterCallback(Callback):
             # them to the clustering of a bank that has not (docs/RESULTS.md)
             self.hold_epochs = trainer.max_epochs
         log_first_clustering(self.first_clustering, self.hold_epochs, self.trusted_silhouette)
+        if self.hold_epochs:  # held: 1 once the network's own clear types release them
+            self.first_clustering["first_clustering_released"] = 0.0
 
     def hold_decision(self, trainer: L.Trainer | None = None) -> str:
         """Whether held first clusters are handed over to the bank, released or still held
