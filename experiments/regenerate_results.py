@@ -72,9 +72,11 @@ TYPE_RUNS = [
     ("random_bank", "--split heldout", f"--overrides {RANDOM_BANK}"),
     ("scale_axes", "--split choose", f"--overrides {SCALED} {RANDOM_BANK}"),
     ("scale_axes", "--split heldout", f"--overrides {SCALED} {RANDOM_BANK}"),
-    ("c4", "--folders air_two_vs_no_engines", f"--clusters 4 --overrides {RANDOM_BANK}"),
-    ("c8", "--folders air_two_vs_no_engines one_four_engine_planes",
-     f"--clusters 8 --overrides {RANDOM_BANK}"),
+    # C > types with the default (its first clusters of C = 4 / 8 are untrusted on the c4 /
+    # c8 folders, so those runs start from the random bank, as the csv's were measured)
+    ("c4", "--folders air_two_vs_no_engines", "--clusters 4"),
+    ("c8", "--folders air_two_vs_no_engines one_four_engine_planes", "--clusters 8"),
+    ("release_c4", "--folders block_handle", "--clusters 4"),
     ("e80", "--folders block_knob_and_handle lamp_bulb",
      f"--overrides trainer.max_epochs=80 {RANDOM_BANK}"),
     ("old_default", "--folders air_two_vs_no_engines",

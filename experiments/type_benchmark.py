@@ -289,7 +289,8 @@ def verdict(row: dict, thresholds: dict[str, float]) -> str:
     for a run made before that figure was reported."""
     from distinct.cluster_evidence import types_verdict
 
-    missing = [k for k in thresholds if row.get(k) in (None, "")]
+    reported = row.get("types_figures") or ""  # a figure the run reported as NaN is in it
+    missing = [k for k in thresholds if row.get(k) in (None, "") and k not in reported]
     if missing:  # a run made before the figure existed
         return f"- (no {missing[0].removeprefix('cluster_')})"
     figures = {k: float(row[k]) if row.get(k) not in (None, "") else float("nan")

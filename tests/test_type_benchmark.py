@@ -111,6 +111,9 @@ def test_the_benchmark_summary_judges_rows_with_the_current_thresholds(tmp_path,
     assert bench.verdict(rows[0], thresholds) == "True"
     assert bench.verdict(rows[1], thresholds) == "False (cluster_consensus)"
     assert bench.verdict(rows[3], thresholds) == "- (no consensus)"
+    held = {**rows[3], "types_figures": "cluster_silhouette 0.800 (>= 0.25), cluster_stability "
+            "1.000 (>= 0.90), cluster_consensus nan (>= 0.90)"}  # reported, as NaN
+    assert bench.verdict(held, thresholds) == "False (cluster_consensus)"
     path = tmp_path / "rows.csv"
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
