@@ -96,6 +96,10 @@ def log_first_clustering(figures: dict[str, float], hold_epochs: int,
              use, trusted_silhouette, NULL_P_VALUE, eigengap)
 
 
+HAND_OVER, RELEASE, HOLD = "hand_over", "release", "hold"
+"""What :class:`HoldRule` decides about held first clusters at the start of an epoch."""
+
+
 def log_hold_decision(epoch: int, decision: str, figures: dict[str, float]) -> None:
     """One log line when held first clusters are handed over or released."""
     if decision != HOLD:
@@ -103,10 +107,6 @@ def log_hold_decision(epoch: int, decision: str, figures: dict[str, float]) -> N
                  epoch, "reproduce the first clusters" if decision == HAND_OVER else
                  "are other clear types: the first clusters are released",
                  ", ".join(f"{k} {v:.3f}" for k, v in figures.items()))
-
-
-HAND_OVER, RELEASE, HOLD = "hand_over", "release", "hold"
-"""What :class:`HoldRule` decides about held first clusters at the start of an epoch."""
 
 
 @dataclass
