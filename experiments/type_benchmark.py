@@ -143,18 +143,20 @@ def descriptor_row(root: Path, name: str, first_clusters: str = "occupancy",
     against that option's null."""
     import time
 
+    from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
-    from omegaconf import OmegaConf
     from sklearn.metrics import normalized_mutual_info_score
 
+    from distinct.config import CONFIG_DIR
     from distinct.data.sources import load_mesh_folder
     from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
     from distinct.data.unit_sphere import scale_axes_to_extent
     from distinct.first_clusters import descriptor_clusters, trusted
 
-    option = OmegaConf.load(ROOT / "conf" / "first_clusters" / f"{first_clusters}.yaml")
-    recluster = OmegaConf.load(ROOT / "conf" / "callbacks" / "recluster.yaml").recluster
-    threshold = option.get("trusted_silhouette", recluster.trusted_silhouette)
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        option = compose("train", overrides=["preset=meshes", f"first_clusters={first_clusters}"]
+                         ).callbacks.recluster
+    threshold = option.trusted_silhouette
     folder = TYPE_BENCHMARK[name]
     train, _ = write_folders(root, name)
     collection = load_mesh_folder(train, pool_size=2048,

@@ -11,6 +11,7 @@ from distinct.cluster_evidence import laplacian_spectrum, null_spectral_gap_test
 from distinct.clustering import spectral_knn
 from distinct.data.unit_sphere import scale_axes_to_extent
 from distinct.descriptors import (
+    _region_quantiles,
     aligned_part_distances,
     aligned_part_embedding,
     classical_mds,
@@ -46,6 +47,44 @@ def test_a_stretched_copy_is_at_distance_zero_and_a_missing_part_is_far():
     # the high quantile sees the knob (6 % of the points); the median does not
     median = aligned_part_distances(np.stack([box, knobbed]), num_points=600, quantile=0.5)
     assert median[0, 1] < 0.2 * dist[0, 2]
+
+
+def test_regions_align_a_part_moved_a_little_and_keep_a_missing_part_far():
+    rng = np.random.default_rng(8)
+    knobbed = box_surface(rng, 800)
+    knobbed[-48:] = rng.normal(scale=0.04, size=(48, 3)) + [0.0, 0.0, 1.3]  # its own region
+    moved_knob = knobbed.copy()
+    moved_knob[-48:, 0] += 0.15  # the same knob placed a little further along x
+    plain = box_surface(rng, 800)
+    shapes = np.stack([knobbed, moved_knob, plain])
+    global_only = aligned_part_distances(shapes, num_points=800)
+    regional = aligned_part_distances(shapes, num_points=800, regions=8, max_shift=0.1)
+    converged = aligned_part_distances(shapes, num_points=800, regions=8, max_shift=0.1,
+                                       region_steps=10)
+    assert global_only[0, 1] > 0.1  # one scale cannot move the knob alone
+    assert regional[0, 1] < 0.5 * global_only[0, 1] and converged[0, 1] < 1e-9
+    assert min(regional[0, 2], converged[0, 2]) > 0.4  # the plain box still lacks the knob
+
+
+def test_region_quantiles_are_numpys_quantile_in_each_region():
+    rng = np.random.default_rng(10)
+    for _ in range(50):
+        values = rng.random(int(rng.integers(1, 60)))
+        regions = rng.integers(0, 6, len(values))
+        want = [np.quantile(values[regions == r], 0.9) if (regions == r).any() else 0.0
+                for r in range(7)]
+        assert np.allclose(_region_quantiles(values, regions, 7, 0.9), want)
+
+
+def test_dense_targets_measure_against_every_pool_point():
+    rng = np.random.default_rng(9)
+    shapes = np.stack([box_surface(rng, 400), with_knob(rng, 400)])
+    dense = aligned_part_distances(shapes, num_points=100, target_points=400, iterations=0)
+    framed = scale_axes_to_extent(shapes)
+    drawn = framed[:, np.random.default_rng(0).choice(400, 100, replace=False)]
+    want = max(np.quantile(cdist(drawn[0], framed[1]).min(axis=1), 0.98),
+               np.quantile(cdist(drawn[1], framed[0]).min(axis=1), 0.98))
+    assert dense[0, 1] == pytest.approx(want, rel=1e-9)
 
 
 def test_distance_is_the_quantile_of_brute_force_nearest_distances_without_alignment():
@@ -138,6 +177,8 @@ def test_aligned_first_clusters_find_the_knob_and_are_trusted_only_with_types():
 def test_bad_arguments_name_the_value():
     with pytest.raises(ValueError, match="points must be"):
         aligned_part_distances(np.zeros((3, 4)))
+    with pytest.raises(ValueError, match="regions must be >= 1, got 0"):
+        aligned_part_distances(np.zeros((2, 4, 3)), regions=0)
     with pytest.raises(ValueError, match="quantile"):
         aligned_part_distances(np.zeros((2, 4, 3)), quantile=0.0)
     with pytest.raises(ValueError, match=">= 2 shapes"):

@@ -11,6 +11,7 @@ partition instead of having to find one.
 from __future__ import annotations
 
 import numpy as np
+from scipy.cluster.vq import kmeans2
 from scipy.ndimage import gaussian_filter
 from scipy.spatial import cKDTree
 from sklearn.decomposition import PCA
@@ -81,25 +82,70 @@ def _align_scale(source: np.ndarray, tree: cKDTree, target: np.ndarray, iteratio
     return moved
 
 
+def _region_quantiles(values: np.ndarray, regions: np.ndarray, count: int, q: float) -> np.ndarray:
+    """(count,) the ``q`` quantile of ``values`` within each region (``np.quantile``'s linear
+    interpolation; 0 for an empty region), without a loop over the regions."""
+    order = np.lexsort((values, regions))
+    sizes = np.bincount(regions, minlength=count)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    pos = np.maximum(sizes - 1, 0) * q
+    low = np.floor(pos).astype(np.int64)
+    high = np.minimum(low + 1, np.maximum(sizes - 1, 0))
+    ranked = values[order]
+    at = np.minimum(starts + low, len(values) - 1)
+    above = np.minimum(starts + high, len(values) - 1)
+    return np.where(sizes > 0, ranked[at] + (pos - low) * (ranked[above] - ranked[at]), 0.0)
+
+
+def _align_regions(moved: np.ndarray, regions: np.ndarray, tree: cKDTree, target: np.ndarray,
+                   steps: int, trim: float, max_shift: float) -> np.ndarray:
+    """Each region of ``moved`` shifted by its own translation (the mean offset to the closest
+    ``trim`` share of its matches, at most ``max_shift`` a step), so that a part placed or
+    proportioned a little differently (a swept wing, a taller fin) aligns while a part the
+    target lacks stays unmatched."""
+    count = int(regions.max()) + 1
+    robust = np.bincount(regions, minlength=count) >= 5  # enough points for an offset
+    for _ in range(steps):
+        dist, idx = tree.query(moved)
+        keep = dist <= _region_quantiles(dist, regions, count, trim)[regions]
+        offsets = (target[idx] - moved) * keep[:, None]
+        kept = np.maximum(np.bincount(regions, weights=keep, minlength=count), 1.0)
+        shift = np.stack([np.bincount(regions, weights=offsets[:, a], minlength=count)
+                          for a in range(3)], axis=1) / kept[:, None]
+        norm = np.maximum(np.linalg.norm(shift, axis=1, keepdims=True), 1e-12)
+        shift *= np.minimum(1.0, max_shift / norm) * robust[:, None]
+        moved = moved + shift[regions]
+    return moved
+
+
 def aligned_part_distances(points: np.ndarray, num_points: int = 512, quantile: float = 0.98,
                            iterations: int = 6, trim: float = 0.9, max_scale: float = 1.4,
-                           seed: int = 0, columns: np.ndarray | None = None) -> np.ndarray:
+                           regions: int = 1, region_steps: int = 3, max_shift: float = 0.1,
+                           target_points: int | None = None, seed: int = 0,
+                           columns: np.ndarray | None = None) -> np.ndarray:
     """Pairwise distances that a part present in one shape and absent (or elsewhere) in the
     other makes large, and a continuum of proportions does not.
 
     Each shape of a pair is aligned onto the other by a per-axis scale and translation
-    (:func:`_align_scale`, in each shape's bounding-box frame); the distance is the
-    ``quantile`` of its points' distances to the other's nearest points, the larger of both
-    directions. A high quantile looks at the few points with no counterpart (an engine is
-    ~6 % of a plane's surface) rather than at the mean misfit that proportions leave.
+    (:func:`_align_scale`, in each shape's bounding-box frame), then, with ``regions`` > 1,
+    each of its ``regions`` k-means regions by its own bounded translation
+    (:func:`_align_regions`: proportions of parts drawn independently of each other are not
+    one global scale). The distance is the ``quantile`` of its points' distances to the
+    other's nearest points, the larger of both directions. A high quantile looks at the few
+    points with no counterpart (an engine is ~6 % of a plane's surface) rather than at the
+    mean misfit that proportions leave.
 
     Args:
         points: (S, P, 3) clouds.
-        num_points: points per shape used (drawn with ``seed``); the cost is
-            O(S * L * num_points log num_points) for L columns.
+        num_points: points per shape aligned (drawn with ``seed``); the cost is
+            O(S * L * num_points log target_points) for L columns.
         quantile: the share of nearest-neighbour distances below the distance.
-        iterations, trim, max_scale: the alignment (:func:`_align_scale`).
-        seed: draws the points.
+        iterations, trim, max_scale: the global alignment (:func:`_align_scale`).
+        regions, region_steps, max_shift: the regional alignment (:func:`_align_regions`;
+            ``max_shift`` in the bounding-box frame, whose extent is 2); 1 region: none.
+        target_points: points per shape aligned onto (all P when >= P; default: the same
+            ``num_points``). Denser targets leave less sampling gap in the distances.
+        seed: draws the points and seeds the regions.
         columns: the shapes to measure every shape against (default: all of them).
 
     Returns:
@@ -111,10 +157,21 @@ def aligned_part_distances(points: np.ndarray, num_points: int = 512, quantile: 
         raise ValueError(f"points must be (S, P, 3) with P >= 1, got {pts.shape}")
     if not 0.0 < quantile <= 1.0:
         raise ValueError(f"quantile must be in (0, 1], got {quantile}")
+    if int(regions) < 1:
+        raise ValueError(f"regions must be >= 1, got {regions}")
     rng = np.random.default_rng(seed)
+    framed = scale_axes_to_extent(pts)
     take = min(int(num_points), pts.shape[1])
-    clouds = scale_axes_to_extent(pts[:, rng.choice(pts.shape[1], take, replace=False)])
-    trees = [cKDTree(c) for c in clouds]
+    clouds = framed[:, rng.choice(pts.shape[1], take, replace=False)]
+    if target_points is None:
+        targets = clouds
+    elif int(target_points) >= pts.shape[1]:
+        targets = framed
+    else:
+        targets = framed[:, rng.choice(pts.shape[1], int(target_points), replace=False)]
+    trees = [cKDTree(c) for c in targets]
+    parts = [kmeans2(c, int(regions), seed=seed, minit="++")[1] if regions > 1 else None
+             for c in clouds]
     cols = np.arange(len(clouds)) if columns is None else np.asarray(columns, dtype=np.int64)
 
     done: dict[tuple[int, int], float] = {}
@@ -122,7 +179,10 @@ def aligned_part_distances(points: np.ndarray, num_points: int = 512, quantile: 
     def one_way(i: int, j: int) -> float:
         # shape i aligned onto shape j: what i has that j lacks (each ordered pair once)
         if (i, j) not in done:
-            moved = _align_scale(clouds[i], trees[j], clouds[j], iterations, trim, max_scale)
+            moved = _align_scale(clouds[i], trees[j], targets[j], iterations, trim, max_scale)
+            if parts[i] is not None:
+                moved = _align_regions(moved, parts[i], trees[j], targets[j], region_steps,
+                                       trim, max_shift)
             done[i, j] = float(np.quantile(trees[j].query(moved)[0], quantile))
         return done[i, j]
 
@@ -165,16 +225,20 @@ def landmark_mds(distances: np.ndarray, landmarks: np.ndarray, dims: int) -> np.
 
 
 def aligned_part_embedding(points: np.ndarray, num_points: int = 512, quantile: float = 0.98,
-                           dims: int = 20, landmarks: int = 300, seed: int = 0) -> np.ndarray:
+                           dims: int = 20, landmarks: int = 300, regions: int = 1,
+                           max_shift: float = 0.1, target_points: int | None = None,
+                           seed: int = 0) -> np.ndarray:
     """:func:`aligned_part_distances` as (S, dims) float32 coordinates (:func:`landmark_mds`
     on ``landmarks`` shapes drawn with ``seed``; all of them, classical scaling, for a
     collection no larger), for a clustering of :mod:`distinct.clustering` (``spectral_knn``:
-    its kNN graph follows the distances' neighbourhoods)."""
+    its kNN graph follows the distances' neighbourhoods). ``regions``, ``max_shift`` and
+    ``target_points`` are :func:`aligned_part_distances`'."""
     if len(points) < 2:
         raise ValueError(f"a descriptor clustering needs >= 2 shapes, got {len(points)}")
     num = len(points)
     chosen = (np.arange(num) if num <= landmarks else
               np.sort(np.random.default_rng(seed).choice(num, int(landmarks), replace=False)))
-    dist = aligned_part_distances(points, num_points=num_points, quantile=quantile, seed=seed,
-                                  columns=chosen)
+    dist = aligned_part_distances(points, num_points=num_points, quantile=quantile,
+                                  regions=regions, max_shift=max_shift,
+                                  target_points=target_points, seed=seed, columns=chosen)
     return landmark_mds(dist, chosen, dims).astype(np.float32)

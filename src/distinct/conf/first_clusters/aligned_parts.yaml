@@ -1,6 +1,7 @@
 # @package callbacks.recluster
 # First clusters from parts without a counterpart: every pair of shapes aligned by a per-axis
-# scale (distinct.descriptors.aligned_part_distances), the distances embedded by classical
+# scale, then each of its regions by a bounded shift (distinct.descriptors.aligned_part_distances),
+# measured against every pool point; the distances embedded by classical
 # scaling and cut by spectral clustering of their kNN graph; trusted when that graph falls
 # apart into C pieces more nearly than the graph of Gaussian references does and much more
 # nearly than into C + 1 (distinct.cluster_evidence.null_spectral_gap_test). Costs O(S^2)
@@ -15,6 +16,9 @@ descriptor:
   num_points: 512
   quantile: 0.98
   dims: 20
+  regions: 8               # k-means regions of each shape, each shifted by at most max_shift a step
+  max_shift: 0.1           # in the bounding-box frame (extent 2)
+  target_points: 2048      # aligned onto every pool point
   landmarks: 300           # larger collections: landmark MDS on this many shapes (O(S * 300))
 descriptor_method:
   _target_: distinct.clustering.spectral_knn
