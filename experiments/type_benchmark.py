@@ -338,7 +338,7 @@ def fill_rows(rows: list[dict], first: str, fallback: str) -> list[dict]:
 
 def summary(path: Path, either: list[str] | None = None,
             fill: list[str] | None = None) -> None:
-    """Per label and split: share of pairs at NMI >= 0.9 and reported clustered, share of
+    """Per label, split and seed: share of pairs at NMI >= 0.9 and reported clustered, share of
     one-type folders reported as having no types, AUROC of d where clustered, median wall
     (the verdicts count only runs that report every thresholded figure); ``either``: two
     labels, also summarised as :func:`either_rows` combines them; ``fill``: two labels,
@@ -353,14 +353,15 @@ def summary(path: Path, either: list[str] | None = None,
         rows += either_rows(rows, *either, default_thresholds())
     if fill:
         rows += fill_rows(rows, *fill)
-    groups: dict[tuple[str, str], list[dict]] = {}
+    groups: dict[tuple[str, str, int], list[dict]] = {}
     for r in rows:  # the benchmark's split, also for rows written before a folder moved
-        groups.setdefault((r["label"], TYPE_BENCHMARK[r["folder"]].split), []).append(r)
-    print("| label | split | pairs NMI >= 0.9 | pairs clustered | one-type: no types "
+        key = (r["label"], TYPE_BENCHMARK[r["folder"]].split, int(r["seed"]))
+        groups.setdefault(key, []).append(r)
+    print("| label | split | seed | pairs NMI >= 0.9 | pairs clustered | one-type: no types "
           "| AUROC d >= 0.85 (clustered pairs) | median AUROC d | median wall (min) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     thresholds = default_thresholds()
-    for (label, split), rs in sorted(groups.items()):
+    for (label, split, seed), rs in sorted(groups.items()):
         pairs = [r for r in rs if r["kind"] != "one_type"]
         ones = [r for r in rs if r["kind"] == "one_type"]
         nmi_ok = sum(float(r["nmi"] or 0) >= 0.9 for r in pairs)
@@ -370,7 +371,7 @@ def summary(path: Path, either: list[str] | None = None,
         none = sum(verdict(r, thresholds) != "True" for r in ones)
         aur = [float(r["auroc_d"]) for r in clus if r.get("auroc_d")]
         walls = [float(r["wall_s"]) / 60 for r in rs if r.get("wall_s")]
-        print(f"| {label} | {split} | {nmi_ok}/{len(pairs)} | {len(clus)}/{len(judged)} | "
+        print(f"| {label} | {split} | {seed} | {nmi_ok}/{len(pairs)} | {len(clus)}/{len(judged)} | "
               f"{none}/{len(ones)} | {sum(a >= 0.85 for a in aur)}/{len(aur)} | "
               f"{np.median(aur) if aur else float('nan'):.2f} | "
               f"{np.median(walls) if walls else float('nan'):.1f} |")

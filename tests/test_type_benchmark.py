@@ -118,12 +118,15 @@ def test_the_benchmark_summary_judges_rows_with_the_current_thresholds(tmp_path,
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
-        writer.writerows(rows)
+        writer.writerows(rows + [{**rows[1], "seed": "1", "nmi": "0.95",
+                                  "cluster_consensus": "1.0"}])
     bench.summary(path)
-    line = [r for r in capsys.readouterr().out.splitlines() if "| heldout |" in r][0]
-    # 1 of 2 pairs at NMI >= 0.9 and found; the one-type folder judged is not reported as
-    # types, the one without a consensus figure is not counted
-    assert line.split(" | ")[2:6] == ["1/2", "1/2", "1/1", "1/1"]
+    lines = [r.split(" | ") for r in capsys.readouterr().out.splitlines() if "| heldout |" in r]
+    # seed 0: 1 of 2 pairs at NMI >= 0.9 and found; the one-type folder judged is not
+    # reported as types, the one without a consensus figure is not counted; seed 1 apart
+    assert [line[2] for line in lines] == ["0", "1"]
+    assert lines[0][3:7] == ["1/2", "1/2", "1/1", "1/1"]
+    assert lines[1][3:7] == ["1/1", "1/1", "0/0", "0/1"]  # its d 0.5
 
 
 def test_the_either_rule_keeps_the_run_that_reports_types(tmp_path, capsys):
