@@ -412,7 +412,7 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--folders", nargs="+", default=None, choices=list(TYPE_BENCHMARK))
-    parser.add_argument("--split", choices=("choose", "heldout", "all"), default="all")
+    parser.add_argument("--split", choices=("choose", "heldout", "fresh", "all"), default="all")
     parser.add_argument("--kinds", nargs="+", default=None)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--root", type=Path,

@@ -55,9 +55,10 @@ def test_the_benchmark_has_the_folders_the_issue_asks_for():
     assert set(kinds) == set(BENCHMARK_KINDS)
     assert {f.domain for f in TYPE_BENCHMARK.values()} == {"airplanes", "furniture",
                                                            "primitives"}
-    for split in ("choose", "heldout"):  # both parts hold pairs and negative controls
+    for split in ("choose", "heldout", "fresh"):  # each part holds every kind and domain
         part = [f for f in TYPE_BENCHMARK.values() if f.split == split]
         assert {f.kind for f in part} == set(BENCHMARK_KINDS), split
+        assert {f.domain for f in part} == {"airplanes", "furniture", "primitives"}, split
     assert all(f.spread >= 0.15 for f in TYPE_BENCHMARK.values())
 
 

@@ -13,8 +13,10 @@ of a folder is a continuum of proportions and its types, when it has any, differ
   T-tail; a chair vs a table);
 - ``one_type``: nothing: a negative control, where the right answer is "no types".
 
-Each folder belongs to the ``choose`` part (settings may be chosen on it) or the ``heldout``
-part (reported only). The ground-truth masks are the parts the folder's types differ in.
+Each folder belongs to the ``choose`` part (settings may be chosen on it), the ``heldout`` part
+(reported only) or the ``fresh`` part (added after settings had been chosen with a look at
+held-out results; reported only, never looked at before). The ground-truth masks are the
+parts the folder's types differ in.
 """
 
 from __future__ import annotations
@@ -53,7 +55,7 @@ class BenchmarkFolder:
         spec: the family (types, parts, builder) with the folder's spread applied.
         domain: ``airplanes``, ``furniture`` or ``primitives``.
         kind: one of :data:`BENCHMARK_KINDS`.
-        split: ``choose`` or ``heldout``.
+        split: ``choose``, ``heldout`` or ``fresh``.
         spread: the nuisance spread of every proportion.
         shared_geometry: whether the types are one builder with options, so that the parts
             outside the masks are identical for identically seeded shapes; ``False`` for
@@ -227,7 +229,48 @@ _FOLDERS = [
             {"table": _table(())}, "tables with legs only"),
     _folder("one_blocks", "primitives", "one_type", "heldout", 0.3, BLOCK_PARTS,
             {"block": _block(())}, "blocks with a knob only"),
+    # ---- fresh: a second held-out sample of pairs and controls ---------------------------
+    _folder("air_glider_vs_four_engines", "airplanes", "small_part", "fresh", 0.25,
+            AIRPLANE_PARTS,
+            {"four_engine": _plane("four_engine", parts=(_ENG, _OUT)),
+             "glider": _plane("no_engine")},
+            "four wing engines vs none; mask: the engines"),
+    _folder("air_four_engines_t_tail", "airplanes", "placement", "fresh", 0.25, AIRPLANE_PARTS,
+            {"low_tail": _plane("four_engine", parts=(_HT,)),
+             "t_tail": _plane("four_engine", tail="t", parts=(_HT,))},
+            "four-engine planes with a low vs a T-tail; mask: the horizontal tail"),
+    _folder("air_rear_engine_wings", "airplanes", "shape", "fresh", 0.25, AIRPLANE_PARTS,
+            {"straight": _plane("tail_engine", parts=("wing",),
+                                ranges={"wing_sweep": (0.0, 5.0), "wing_taper": (0.8, 1.0)}),
+             "swept": _plane("tail_engine", parts=("wing",))},
+            "rear-engine planes with straight vs swept wings; mask: the wings"),
+    _folder("swivel_chair_arms", "furniture", "small_part", "fresh", 0.25, CHAIR_PARTS,
+            {"armchair": _chair(("armrest",), base="swivel", arms=True),
+             "chair": _chair((), base="swivel")},
+            "swivel chairs with vs without armrests; mask: the armrests"),
+    _folder("drum_lamp_bulb", "furniture", "small_part", "fresh", 0.2, LAMP_PARTS,
+            {"bulb": _lamp(("bulb",), ranges={"shade_r1": (0.95, 1.05)}),
+             "no_bulb": _lamp((), bulb=False, ranges={"shade_r1": (0.95, 1.05)})},
+            "drum-shaded lamps with vs without a bulb; mask: the bulb"),
+    _folder("armchair_vs_table", "furniture", "several", "fresh", 0.25,
+            list(dict.fromkeys(CHAIR_PARTS + TABLE_PARTS)),
+            {"armchair": _chair(("backrest", "armrest"), arms=True), "table": _table(())},
+            "armchairs vs tables; mask: the backrest and armrests", shared_geometry=False),
+    _folder("block_handle_vs_knob", "primitives", "several", "fresh", 0.25, BLOCK_PARTS,
+            {"handle": _block(("handle",), knob="none", handle=True),
+             "knob": _block(("knob",))},
+            "a block with a handle vs with a knob; mask: the handle and the knob"),
+    _folder("block_side_knob_shape", "primitives", "shape", "fresh", 0.25, BLOCK_PARTS,
+            {"round": _block(("knob",), knob="side"),
+             "square": _block(("knob",), knob="side", shape="square")},
+            "a round vs a square knob on the side; mask: the knob"),
+    _folder("one_gliders", "airplanes", "one_type", "fresh", 0.25, AIRPLANE_PARTS,
+            {"glider": _plane("no_engine")}, "planes without engines only"),
+    _folder("one_swivel_chairs", "furniture", "one_type", "fresh", 0.25, CHAIR_PARTS,
+            {"chair": _chair((), base="swivel")}, "swivel chairs without armrests only"),
+    _folder("one_mugs", "furniture", "one_type", "fresh", 0.25, MUG_PARTS,
+            {"mug": _mug(())}, "mugs with a handle only"),
 ]
 
 TYPE_BENCHMARK: dict[str, BenchmarkFolder] = {f.name: f for f in _FOLDERS}
-"""The benchmark's folders by name: 22 pairs and 6 one-type folders."""
+"""The benchmark's folders by name: 30 pairs and 9 one-type folders."""
