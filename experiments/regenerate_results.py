@@ -62,12 +62,18 @@ VIEWS_EPOCH14 = {"base": "", "p16": "passes:16", "k32": "smooth_k:32", "k128": "
 OWN_SEEDS = {"airplanes tails synthetic_mix": "0 1 2", "airplanes_two": "0 1 2 4 5"}
 OWN = ("--root outputs/own_collection --label final15 "
        "--overrides callbacks.recluster.init_bank=descriptor data.scale_axes=false")
-# "Does a folder have types?", seed 0 as its tables: (label, folders, extra arguments)
+# "Does a folder have types?" as its tables: (label, folders, extra arguments[, seeds]; seed 0
+# unless given)
 SCALED = "data.scale_axes=true"  # every shape scaled per axis to its extent
 RANDOM_BANK = "callbacks.recluster.init_bank=random"  # the rows measured before aligned parts
+GLOBAL_ALIGNMENT = "first_clusters=aligned_parts_global"  # the default before regional shifts
 TYPE_RUNS = [
     ("default", "--split choose", ""),
     ("default", "--split heldout", ""),
+    ("default", "--split fresh", ""),
+    ("release", "--split choose", f"--overrides {GLOBAL_ALIGNMENT}"),
+    ("release", "--split heldout", f"--overrides {GLOBAL_ALIGNMENT}"),
+    ("release", "--split heldout", f"--overrides {GLOBAL_ALIGNMENT}", "1"),
     ("random_bank", "--split choose", f"--overrides {RANDOM_BANK}"),
     ("random_bank", "--split heldout", f"--overrides {RANDOM_BANK}"),
     ("scale_axes", "--split choose", f"--overrides {SCALED} {RANDOM_BANK}"),
@@ -287,16 +293,16 @@ def steps() -> list[Step]:
              "outputs/own_collection/d_quality_mean_vs_contrast.csv"),
         Step("type_benchmark", "Does a folder have types? the benchmark's figure, first "
              "clusters against the null, the default and the other labels of its tables "
-             "(seed 0; C = 2, 4, 8; about 6 min a run)",
+             "(seed 0, the former default also seed 1; C = 2, 4, 8; about 8 min a run)",
              [f"{PY} experiments/type_benchmark.py --figure docs/figures/type_benchmark.png",
               f"{PY} experiments/type_benchmark.py --descriptors "
               "--csv docs/results/type_benchmark_first_clusters.csv"]
-             + [f"{PY} experiments/type_benchmark.py {folders} --seeds 0 --label {label} "
-                f"{extra} --csv {TYPE_CSV}".replace("  ", " ")
-                for label, folders, extra in TYPE_RUNS]
+             + [f"{PY} experiments/type_benchmark.py {run[1]} --seeds {run[3] if len(run) > 3 else 0} "
+                f"--label {run[0]} {run[2]} --csv {TYPE_CSV}".replace("  ", " ")
+                for run in TYPE_RUNS]
              + [f"{PY} experiments/type_benchmark.py --rebank 1 2 4 8 --labels random_bank "
                 "--csv docs/results/type_benchmark_rebank.csv",
-                f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV} --either scale_axes random_bank",
+                f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV} --fill default random_bank",
                 f"cp {TYPE_CSV} docs/results/type_benchmark.csv"],
              "docs/results/type_benchmark.csv"),
         Step("shapenet_airplanes", "Real airplanes: ShapeNetPart four- vs two-engine planes, "

@@ -442,7 +442,8 @@ def main() -> None:
                         help="the first clusters of init_bank=descriptor against the null, "
                              "one row per folder, as loaded and with its axes scaled "
                              "(seconds; no training)")
-    parser.add_argument("--first-clusters", nargs="+", default=["occupancy", "aligned_parts"],
+    parser.add_argument("--first-clusters", nargs="+",
+                        default=["occupancy", "aligned_parts_global", "aligned_parts"],
                         help="with --descriptors: these first_clusters options (conf/"
                              "first_clusters/); occupancy also with its axes scaled")
     args = parser.parse_args()
