@@ -78,8 +78,9 @@ TYPE_RUNS = [
     ("random_bank", "--split heldout", f"--overrides {RANDOM_BANK}"),
     ("scale_axes", "--split choose", f"--overrides {SCALED} {RANDOM_BANK}"),
     ("scale_axes", "--split heldout", f"--overrides {SCALED} {RANDOM_BANK}"),
-    # C > types with the default (its first clusters of C = 4 / 8 are untrusted on the c4 /
-    # c8 folders, so those runs start from the random bank, as the csv's were measured)
+    # C > types with the default (the csv's rows: the global alignment, whose first clusters
+    # of C = 4 / 8 were untrusted on the c4 / c8 folders, so those runs started from the random
+    # bank)
     ("c4", "--folders air_two_vs_no_engines", "--clusters 4"),
     ("c8", "--folders air_two_vs_no_engines one_four_engine_planes", "--clusters 8"),
     ("release_c4", "--folders block_handle", "--clusters 4"),

@@ -126,6 +126,8 @@ def _block(parts: tuple[str, ...], knob: str = "top", shape: str = "round",
 
 _ENG, _OUT, _HT = "inner_wing_engine", "outer_wing_engine", "horizontal_tail"
 _SWIVEL = ("column", "base_disc")
+_STRAIGHT_WING = {"wing_sweep": (0.0, 5.0), "wing_taper": (0.8, 1.0)}  # rectangular, unswept
+_DRUM_SHADE = {"shade_r1": (0.95, 1.05)}  # a shade as wide at the top as at the bottom
 _FOLDERS = [
     # ---- airplanes -----------------------------------------------------------------------
     _folder("air_four_vs_two_engines", "airplanes", "small_part", "heldout", 0.2, AIRPLANE_PARTS,
@@ -152,7 +154,7 @@ _FOLDERS = [
             "two wing engines near the fuselage vs far out; mask: the engines"),
     _folder("air_straight_vs_swept", "airplanes", "shape", "heldout", 0.2, AIRPLANE_PARTS,
             {"straight": _plane("two_engine", parts=("wing", _ENG),
-                                ranges={"wing_sweep": (0.0, 5.0), "wing_taper": (0.8, 1.0)}),
+                                ranges=_STRAIGHT_WING),
              "swept": _plane("two_engine", parts=("wing", _ENG))},
             "straight rectangular vs swept tapered wing; mask: the wings and the engines "
             "they carry"),
@@ -192,7 +194,7 @@ _FOLDERS = [
             "four legs vs a pedestal; mask: the base"),
     _folder("lamp_shade", "furniture", "shape", "choose", 0.2, LAMP_PARTS,
             {"cone": _lamp(("shade",), ranges={"shade_r1": (0.4, 0.55)}),
-             "drum": _lamp(("shade",), ranges={"shade_r1": (0.95, 1.05)})},
+             "drum": _lamp(("shade",), ranges=_DRUM_SHADE)},
             "conical vs cylindrical shade; mask: the shade"),
     _folder("chair_vs_table", "furniture", "several", "heldout", 0.2,
             list(dict.fromkeys(CHAIR_PARTS + TABLE_PARTS)),
@@ -241,7 +243,7 @@ _FOLDERS = [
             "four-engine planes with a low vs a T-tail; mask: the horizontal tail"),
     _folder("air_rear_engine_wings", "airplanes", "shape", "fresh", 0.25, AIRPLANE_PARTS,
             {"straight": _plane("tail_engine", parts=("wing",),
-                                ranges={"wing_sweep": (0.0, 5.0), "wing_taper": (0.8, 1.0)}),
+                                ranges=_STRAIGHT_WING),
              "swept": _plane("tail_engine", parts=("wing",))},
             "rear-engine planes with straight vs swept wings; mask: the wings"),
     _folder("swivel_chair_arms", "furniture", "small_part", "fresh", 0.25, CHAIR_PARTS,
@@ -249,8 +251,8 @@ _FOLDERS = [
              "chair": _chair((), base="swivel")},
             "swivel chairs with vs without armrests; mask: the armrests"),
     _folder("drum_lamp_bulb", "furniture", "small_part", "fresh", 0.2, LAMP_PARTS,
-            {"bulb": _lamp(("bulb",), ranges={"shade_r1": (0.95, 1.05)}),
-             "no_bulb": _lamp((), bulb=False, ranges={"shade_r1": (0.95, 1.05)})},
+            {"bulb": _lamp(("bulb",), ranges=_DRUM_SHADE),
+             "no_bulb": _lamp((), bulb=False, ranges=_DRUM_SHADE)},
             "drum-shaded lamps with vs without a bulb; mask: the bulb"),
     _folder("armchair_vs_table", "furniture", "several", "fresh", 0.25,
             list(dict.fromkeys(CHAIR_PARTS + TABLE_PARTS)),
