@@ -22,6 +22,7 @@ checkpoint's rule), of PCA curvature and of the geometric contrast.
     python experiments/type_benchmark.py --folders air_four_vs_two_engines --clusters 4 --label c4
     python experiments/type_benchmark.py --summary docs/results/type_benchmark.csv
     python experiments/type_benchmark.py --descriptors --csv docs/results/type_benchmark_first_clusters.csv
+    python experiments/type_benchmark.py --support docs/results/type_benchmark.csv --labels default
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ from distinct.runtime import cpu_name
 ROOT = Path(__file__).resolve().parents[1]
 TRAIN_SHAPES, HELDOUT_SHAPES, HELDOUT_SEED = 100, 40, 1000
 METRIC_KEYS = ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "cluster_consensus",
-               "cluster_view_agreement", "cluster_sizes", "clustered", "types_test",
+               "cluster_view_agreement", "cluster_descriptor_support", "cluster_sizes",
+               "clustered", "types_test",
                "types_figures", "first_clustering_nmi", "first_clustering_silhouette",
                "first_clustering_p_value", "first_clustering_held_epochs",
                "first_clustering_released", "d_rule")
@@ -184,6 +186,43 @@ def descriptor_row(root: Path, name: str, first_clusters: str = "occupancy",
             "wall_s": round(time.perf_counter() - start, 1), "cpu": cpu_name()}
 
 
+def descriptor_support_rows(root: Path, path: Path, labels: list[str]) -> list[dict]:
+    """The rows of ``labels``' seed-0 runs in ``path`` with ``cluster_descriptor_support`` of
+    their final clusters (``distinctiveness.npz``) in the embedding ``--descriptors`` saved
+    for ``first_clusters=aligned_parts`` (seed 0, as the run's), as a run now reports it:
+    judges runs made before the figure existed. A row whose saved embedding's first clusters
+    are not the run's (another NMI against the types) is left out."""
+    from sklearn.metrics import normalized_mutual_info_score
+
+    from distinct.cluster_quality import descriptor_support
+
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["label"] in labels and r["seed"] == "0"]
+    out = []
+    for r in rows:
+        saved = root / "first_clusters" / f"aligned_parts_{r['folder']}.npz"
+        arrays = root / "runs" / f"{r['label']}_{r['folder']}_s0" / "distinctiveness.npz"
+        if not (saved.exists() and arrays.exists()):
+            continue
+        first, clusters = np.load(saved), np.load(arrays)["clusters"]
+        if r.get("first_clustering_nmi") and int(r["types"]) > 1 and abs(
+                normalized_mutual_info_score(first["labels"], first["clusters"])
+                - float(r["first_clustering_nmi"])) > 1e-6:
+            print(f"{r['folder']}: the saved first clusters are not the run's; left out")
+            continue
+        reference = silhouette_of(first["embedding"], first["clusters"])
+        out.append({**r, "cluster_descriptor_support": round(descriptor_support(
+            clusters, (first["embedding"], reference)), 4)})
+    return out
+
+
+def silhouette_of(embedding: np.ndarray, clusters: np.ndarray) -> float:
+    """The Euclidean silhouette of first clusters in their descriptor, as a run reports it."""
+    from distinct.clustering import bank_silhouette
+
+    return bank_silhouette(np.asarray(embedding, np.float64), clusters, metric="euclidean")
+
+
 def rebank_row(root: Path, run_name: str, views: list[int]) -> dict:
     """A finished run's last network, its bank recomputed with each number of ``views`` (the
     scorer's views: rotations about z, fresh 1024-point subsets of each pool) and clustered
@@ -278,19 +317,28 @@ def write_csv(path: Path, rows: list[dict], append: bool) -> None:
 
 
 def default_thresholds() -> dict[str, float]:
-    """The ``clustered_thresholds`` of the current default (conf/callbacks/recluster.yaml)."""
+    """The ``clustered_thresholds`` of the current default (``preset=meshes``)."""
+    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    conf = OmegaConf.load(ROOT / "conf" / "callbacks" / "recluster.yaml")
-    return dict(OmegaConf.to_container(conf.recluster.clustered_thresholds))
+    from distinct.config import CONFIG_DIR
+
+    with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base="1.3"):
+        conf = compose("train", overrides=["preset=meshes"])
+    return dict(OmegaConf.to_container(conf.callbacks.recluster.clustered_thresholds))
 
 
 def verdict(row: dict, thresholds: dict[str, float]) -> str:
     """The current default's verdict on a csv row's figures (rows of runs made before a
     threshold was added are judged again): ``True``, ``False (<test>)``, or ``- (no <figure>)``
-    for a run made before that figure was reported."""
+    for a run made before that figure was reported. A row without the descriptor support
+    (a run without first clusters from a descriptor, or made before the figure) is judged
+    without it, as such a run judges itself."""
     from distinct.cluster_evidence import types_verdict
+    from distinct.cluster_quality import DESCRIPTOR_FIGURE
 
+    if row.get(DESCRIPTOR_FIGURE) in (None, ""):
+        thresholds = {k: v for k, v in thresholds.items() if k != DESCRIPTOR_FIGURE}
     reported = row.get("types_figures") or ""  # a figure the run reported as NaN is in it
     missing = [k for k in thresholds if row.get(k) in (None, "") and k not in reported]
     if missing:  # a run made before the figure existed
@@ -438,6 +486,10 @@ def main() -> None:
     parser.add_argument("--rebank", nargs="+", type=int, default=None, metavar="VIEWS",
                         help="recluster finished runs' banks with these numbers of views "
                              "(with --labels: only these labels' runs) and stop")
+    parser.add_argument("--support", type=Path, default=None, metavar="CSV",
+                        help="append the rows of the --labels' seed-0 runs in CSV again with "
+                             "the descriptor support of their final clusters (runs made "
+                             "before it was reported; needs --descriptors' embeddings) and stop")
     parser.add_argument("--descriptors", action="store_true",
                         help="the first clusters of init_bank=descriptor against the null, "
                              "one row per folder, as loaded and with its axes scaled "
@@ -455,6 +507,12 @@ def main() -> None:
         return
     if args.table:
         table(args.table, args.labels)
+        return
+    if args.support:
+        rows = descriptor_support_rows(args.root, args.support, args.labels or ["default"])
+        for r in rows:
+            print(r["label"], r["folder"], r["cluster_descriptor_support"])
+        write_csv(args.support, rows, append=True)
         return
     names = args.folders or [n for n, f in TYPE_BENCHMARK.items()
                              if args.split in ("all", f.split)

@@ -78,7 +78,9 @@ def test_broken_files_are_skipped_listed_and_the_rest_trains(mesh_folder, tmp_pa
     # a folder's first clusters come from aligned parts, with their test; a verdict on types
     assert 0.0 < metrics["first_clustering_p_value"] <= 1.0
     assert metrics["first_clustering_separated"] in (0.0, 1.0)
-    assert metrics["types_test"] in ("all", "cluster_silhouette", "cluster_stability")
+    assert metrics["types_test"] in ("all", "cluster_silhouette", "cluster_stability",
+                                     "cluster_descriptor_support")
+    assert np.isfinite(metrics["cluster_descriptor_support"])  # measured in the descriptor
     listed = dict(line.split("\t") for line in
                   (run_dir / "skipped_inputs.txt").read_text().splitlines())
     assert sorted(Path(p).name for p in listed) == sorted(

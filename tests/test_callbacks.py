@@ -288,9 +288,14 @@ def test_state_round_trip_and_mismatch(tmp_path):
     trainer, module, dm, rc, _ = make(tmp_path, epochs=1)
     trainer.fit(module, datamodule=dm)
     rc.hold_rule.own_history = [np.arange(12) % 3, np.arange(12) // 4]
+    assert rc.descriptor_reference() is None  # a random first bank
+    rc.descriptor_embedding = np.arange(24, dtype=np.float32).reshape(12, 2)
+    rc.first_clustering["first_clustering_silhouette"] = 0.4
     state = rc.state_dict()
     other = ReclusterCallback(num_clusters=3, method=kmeans)
     other.load_state_dict(state)
+    embedding, silhouette = other.descriptor_reference()  # the resumed run's verdict: the same
+    assert np.array_equal(embedding, rc.descriptor_embedding) and silhouette == 0.4
     assert np.array_equal(other.bank, rc.bank)
     assert np.array_equal(other.assignments, rc.assignments)
     for mine, theirs in zip(rc.hold_rule.own_history, other.hold_rule.own_history, strict=True):

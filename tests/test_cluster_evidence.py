@@ -13,6 +13,7 @@ from distinct.cluster_evidence import (
     null_silhouette_test,
     types_verdict,
 )
+from distinct.cluster_quality import descriptor_support
 from distinct.clustering import agglomerative, kmeans
 from distinct.recluster import ReclusterCallback
 
@@ -63,14 +64,19 @@ def test_verdict_names_the_first_failing_test_and_nan_fails():
     assert verdict.summary() == "s 0.100 (>= 0.25), v 0.500 (>= 0.80)"
 
 
-def test_separation_reports_every_figure_and_decides_by_the_configured_thresholds():
+def two_types(thresholds: dict[str, float]) -> ReclusterCallback:
+    """A callback whose bank holds two tight clusters of 6 shapes, assigned as they are."""
     rc = ReclusterCallback(2, functools.partial(kmeans, n_init=2),
-                           clustered_thresholds={"cluster_silhouette": 0.25,
-                                                 "cluster_view_agreement": 0.9})
+                           clustered_thresholds=thresholds)
     rng = np.random.default_rng(0)
     rc.bank = np.r_[np.tile([1.0, 0.0], (6, 1)), np.tile([0.0, 1.0], (6, 1))]
     rc.bank += rng.normal(0, 0.01, rc.bank.shape)
     rc.assignments = np.repeat([0, 1], 6)
+    return rc
+
+
+def test_separation_reports_every_figure_and_decides_by_the_configured_thresholds():
+    rc = two_types({"cluster_silhouette": 0.25, "cluster_view_agreement": 0.9})
     rc.previous_assignments = 1 - rc.assignments
     rc.assignment_history = [rc.assignments, np.tile([0, 1], 6)]
     rc.view_assignments = rc.assignments.copy()
@@ -88,3 +94,53 @@ def test_separation_reports_every_figure_and_decides_by_the_configured_threshold
 def test_unknown_threshold_figure_is_a_clear_error():
     with pytest.raises(ValueError, match="clustered_thresholds.*'silhuette'"):
         ReclusterCallback(2, kmeans, clustered_thresholds={"silhuette": 0.3})
+
+
+def test_descriptor_support_is_the_silhouette_in_the_descriptor_over_its_own_clusters():
+    # 1-D descriptor: two points at 0 and 1 and two at 10 and 11; hand-computed silhouettes
+    embedding = np.array([[0.0], [1.0], [10.0], [11.0]])
+    types = np.array([0, 0, 1, 1])  # a = 1 everywhere, b = 10.5 at 0 and 11, 9.5 at 1 and 10
+    s_types = np.mean([1 - 1 / 10.5, 1 - 1 / 9.5, 1 - 1 / 9.5, 1 - 1 / 10.5])
+    support = descriptor_support(types, (embedding, s_types))
+    assert support == pytest.approx(1.0)
+    across = np.array([0, 1, 0, 1])  # {0, 10} and {1, 11}: a = 10, b = 6, 5, 5, 6
+    s_across = np.mean([(6 - 10) / 10, (5 - 10) / 10, (5 - 10) / 10, (6 - 10) / 10])
+    assert descriptor_support(across, (embedding, s_types)) == pytest.approx(s_across / s_types)
+    assert np.isnan(descriptor_support(types, (embedding, 0.0)))
+
+
+def test_descriptor_support_decides_only_where_a_descriptor_was_measured():
+    rc = two_types({"cluster_silhouette": 0.25, "cluster_descriptor_support": 0.5})
+    rc.previous_assignments = rc.assignments
+    sep = rc.separation()  # random or network first bank: no descriptor, its test dropped
+    assert np.isnan(sep["cluster_descriptor_support"])
+    assert (sep["clustered"], sep["types_test"]) == (True, "all")
+    # the descriptor sees a continuum the network's split does not follow
+    rc.descriptor_embedding = np.tile(np.arange(12.0)[:, None] % 2, (1, 3))
+    rc.first_clustering = {"first_clustering_silhouette": 1.0}
+    sep = rc.separation()
+    assert sep["cluster_descriptor_support"] < 0.5
+    assert (sep["clustered"], sep["types_test"]) == (False, "cluster_descriptor_support")
+    rc.descriptor_embedding = rc.bank.copy()  # the descriptor sees the network's types
+    assert rc.separation()["clustered"]
+
+
+def test_the_warning_says_which_test_failed_and_what_a_failed_descriptor_support_means(caplog):
+    import logging
+
+    from distinct.train import report_separation
+
+    metrics = {"cluster_sizes": [41, 59], "cluster_silhouette": 0.85,
+               "cluster_descriptor_support": -0.07, "clustered": False,
+               "types_test": "cluster_descriptor_support",
+               "types_figures": "cluster_descriptor_support -0.070 (>= 0.50)"}
+    with caplog.at_level(logging.INFO, logger="distinct.train"):
+        report_separation(metrics)
+    assert "descriptor_support -0.070" in caplog.records[0].getMessage()
+    warning = caplog.records[-1].getMessage()
+    assert "cluster_descriptor_support fails" in warning and "continuum" in warning
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="distinct.train"):
+        report_separation({**metrics, "types_test": "cluster_stability"})
+    assert "continuum" not in caplog.records[-1].getMessage()
+    assert "train longer" in caplog.records[-1].getMessage()

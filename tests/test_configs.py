@@ -156,7 +156,8 @@ def test_real_data_defaults(tmp_path):
         "null_spectral_gap_test")
     assert meshes.data.scale_axes is False  # proportions kept: d marks the parts better
     assert list(meshes.callbacks.recluster.clustered_thresholds) == [
-        "cluster_silhouette", "cluster_stability", "cluster_consensus"]
+        "cluster_silhouette", "cluster_stability", "cluster_consensus",
+        "cluster_descriptor_support"]  # the network's types are parts the descriptor sees
     modelnet = compose_config(["preset=modelnet10"], tmp_path)
     assert (modelnet.scoring.reduce, modelnet.scoring.temperature) == ("contrast", 0.07)
     assert modelnet.data.get("scale_axes", False) is False  # proportions kept

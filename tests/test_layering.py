@@ -94,14 +94,15 @@ RANKS: dict[str, int] = {
     "distinct.viewer": 40,
     "distinct.classifier": 41,
     "distinct.detector": 41,
-    # 50-52: training (the LightningModule, its callbacks, the final report): the callbacks'
-    # DDP helpers, the memory bank's callback, then the other callbacks
+    # 50-53: training (the LightningModule, its callbacks, the final report): the callbacks'
+    # DDP helpers, the memory bank pass, its callback, then the other callbacks
+    "distinct.bank": 51,
     "distinct.bank_tensorboard": 50,
-    "distinct.callbacks": 52,
+    "distinct.callbacks": 53,
     "distinct.ddp": 50,
     "distinct.evaluation.report": 50,
     "distinct.module": 50,
-    "distinct.recluster": 51,
+    "distinct.recluster": 52,
     # 60: tools built on a trained network: export, evaluation tasks, applications
     "distinct.apps": 60,
     "distinct.apps.cameras": 60,

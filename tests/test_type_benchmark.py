@@ -96,7 +96,7 @@ def test_the_benchmark_summary_judges_rows_with_the_current_thresholds(tmp_path,
     bench = load_script("type_benchmark")
     thresholds = bench.default_thresholds()
     assert thresholds == {"cluster_silhouette": 0.25, "cluster_stability": 0.9,
-                          "cluster_consensus": 0.9}
+                          "cluster_consensus": 0.9, "cluster_descriptor_support": 0.5}
     base = {"label": "default", "seed": "0", "num_clusters": "2", "cluster_sizes": "[50, 50]",
             "cluster_silhouette": "0.8", "cluster_stability": "1.0", "wall_s": "300"}
     rows = [
@@ -115,6 +115,10 @@ def test_the_benchmark_summary_judges_rows_with_the_current_thresholds(tmp_path,
     held = {**rows[3], "types_figures": "cluster_silhouette 0.800 (>= 0.25), cluster_stability "
             "1.000 (>= 0.90), cluster_consensus nan (>= 0.90)"}  # reported, as NaN
     assert bench.verdict(held, thresholds) == "False (cluster_consensus)"
+    # the descriptor support decides where a run measured it, and is dropped where not
+    assert bench.verdict({**rows[0], "cluster_descriptor_support": "0.1"}, thresholds) == \
+        "False (cluster_descriptor_support)"
+    assert bench.verdict({**rows[0], "cluster_descriptor_support": "0.9"}, thresholds) == "True"
     path = tmp_path / "rows.csv"
     with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -184,3 +188,51 @@ def test_descriptor_rows_test_each_first_clusters_option_as_a_run_would(tmp_path
     assert (row["gap_ratio"] is None) == (option == "occupancy")
     saved = np.load(tmp_path / "first_clusters" / f"{option}_block_knob_place.npz")
     assert saved["embedding"].shape[0] == 12 == len(saved["clusters"]) == len(saved["labels"])
+
+
+def test_support_rows_judge_finished_runs_in_their_saved_descriptor(tmp_path, capsys):
+    """``--support``: a seed-0 run's final clusters measured in the embedding ``--descriptors``
+    saved, against that embedding's own first clusters; a run whose first clusters are not
+    the saved ones, or of another seed, is left out."""
+    import csv
+
+    from distinct.cluster_quality import descriptor_support
+    from distinct.clustering import bank_silhouette
+
+    bench = load_script("type_benchmark")
+    rng = np.random.default_rng(0)
+    labels = np.repeat([0, 1], 10)
+    embedding = np.c_[labels * 4.0, rng.normal(0, 1, 20)]  # types along x, a continuum along y
+    (tmp_path / "first_clusters").mkdir()
+    np.savez(tmp_path / "first_clusters" / "aligned_parts_chair_arms.npz",
+             embedding=embedding, clusters=labels, labels=labels)
+    np.savez(tmp_path / "first_clusters" / "aligned_parts_one_chairs.npz",
+             embedding=embedding, clusters=labels, labels=np.zeros(20, int))
+    continuum = (embedding[:, 1] > 0).astype(int)
+    for folder, clusters in (("chair_arms", labels), ("one_chairs", continuum)):
+        (tmp_path / "runs" / f"default_{folder}_s0").mkdir(parents=True)
+        np.savez(tmp_path / "runs" / f"default_{folder}_s0" / "distinctiveness.npz",
+                 clusters=clusters)
+    base = {"label": "default", "seed": "0", "num_clusters": "2"}
+    rows = [{**base, "folder": "chair_arms", "types": "2", "first_clustering_nmi": "1.0"},
+            {**base, "folder": "one_chairs", "types": "1", "first_clustering_nmi": ""},
+            {**base, "folder": "chair_arms", "types": "2", "first_clustering_nmi": "1.0",
+             "seed": "1"},
+            {**base, "folder": "chair_arms", "types": "2", "first_clustering_nmi": "0.5",
+             "label": "other"}]
+    path = tmp_path / "rows.csv"
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    out = {r["folder"]: r for r in bench.descriptor_support_rows(tmp_path, path, ["default"])}
+    assert set(out) == {"chair_arms", "one_chairs"}
+    assert out["chair_arms"]["cluster_descriptor_support"] == pytest.approx(1.0)
+    reference = bank_silhouette(embedding, labels, metric="euclidean")
+    expected = descriptor_support(continuum, (embedding, reference))
+    assert out["one_chairs"]["cluster_descriptor_support"] == pytest.approx(expected, abs=1e-4)
+    assert expected < bench.default_thresholds()["cluster_descriptor_support"]
+    (tmp_path / "runs" / "other_chair_arms_s0").mkdir()
+    np.savez(tmp_path / "runs" / "other_chair_arms_s0" / "distinctiveness.npz", clusters=labels)
+    assert bench.descriptor_support_rows(tmp_path, path, ["other"]) == []
+    assert "not the run's" in capsys.readouterr().out

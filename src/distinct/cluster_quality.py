@@ -21,8 +21,11 @@ CONSENSUS_EPOCHS = 5
 """Earlier clusterings the final one is compared with
 (:func:`~distinct.cluster_evidence.consensus`)."""
 CLUSTER_FIGURES = ("cluster_silhouette", "cluster_stability", "cluster_consensus",
-                   "cluster_view_agreement")
+                   "cluster_view_agreement", "cluster_descriptor_support")
 """The figures ``callbacks.recluster.clustered_thresholds`` can name."""
+DESCRIPTOR_FIGURE = "cluster_descriptor_support"
+"""The figure only a run with first clusters from a descriptor measures; its threshold is
+dropped in a run without one."""
 
 
 def resolve_thresholds(thresholds: dict[str, float] | None) -> dict[str, float]:
@@ -48,17 +51,36 @@ def cluster_summary(assignments: np.ndarray, num_clusters: int,
     return out
 
 
+def descriptor_support(assignments: np.ndarray, descriptor: tuple[np.ndarray, float],
+                       seed: int = 0) -> float:
+    """How well clusters of the bank separate the training-free descriptor, relative to the
+    descriptor's own first clusters: the Euclidean silhouette of ``assignments`` in the
+    embedding of ``descriptor = (embedding (S, D), silhouette of its first clusters)`` over
+    that silhouette (NaN when it is not positive). Types differ in parts the descriptor
+    measures, so the network's types separate it about as well as its own clusters (near 1
+    or above); a split of a continuum of proportions, which the descriptor aligns away, hardly
+    separates it (near 0)."""
+    embedding, reference = descriptor
+    if not reference > 0:
+        return float("nan")
+    return bank_silhouette(np.asarray(embedding, np.float64), assignments, seed=seed,
+                           metric="euclidean") / float(reference)
+
+
 def separation_figures(bank: np.ndarray, assignments: np.ndarray, num_clusters: int,
                        thresholds: dict[str, float], previous: np.ndarray | None = None,
                        history: Sequence[np.ndarray] = (),
-                       view_assignments: np.ndarray | None = None, seed: int = 0) -> dict:
+                       view_assignments: np.ndarray | None = None, seed: int = 0,
+                       descriptor: tuple[np.ndarray, float] | None = None) -> dict:
     """Whether the clusters ``assignments`` of ``bank`` are types, without labels:
     ``cluster_sizes``, the bank's cosine ``cluster_silhouette``, ``cluster_stability`` (NMI
     with the clustering before it, ``previous``), ``cluster_consensus`` (mean NMI with the
     earlier clusterings ``history``), ``cluster_view_agreement`` (NMI with
-    ``view_assignments``, the clustering of a bank from other point samples), and
-    ``clustered``: every figure named in ``thresholds`` at or above its threshold and no empty
-    cluster; ``types_test`` names the test that decided (``all`` when every one passed)."""
+    ``view_assignments``, the clustering of a bank from other point samples),
+    ``cluster_descriptor_support`` (:func:`descriptor_support` of ``descriptor``; without one
+    its threshold is dropped) and ``clustered``: every figure named in ``thresholds`` at or
+    above its threshold and no empty cluster; ``types_test`` names the test that decided
+    (``all`` when every one passed)."""
     sizes = cluster_sizes(assignments, num_clusters)
     figures = {
         "cluster_silhouette": bank_silhouette(bank, assignments, seed=seed),
@@ -67,7 +89,11 @@ def separation_figures(bank: np.ndarray, assignments: np.ndarray, num_clusters: 
         "cluster_consensus": consensus(assignments, history),
         "cluster_view_agreement": (float("nan") if view_assignments is None else
                                    agreement(assignments, view_assignments)),
+        DESCRIPTOR_FIGURE: (float("nan") if descriptor is None else
+                            descriptor_support(assignments, descriptor, seed)),
     }
+    if descriptor is None:
+        thresholds = {k: v for k, v in thresholds.items() if k != DESCRIPTOR_FIGURE}
     verdict = types_verdict(figures, thresholds, empty_clusters=int((sizes == 0).sum()))
     return {"cluster_sizes": sizes.tolist(), **figures, "clustered": verdict.has_types,
             "types_test": verdict.test, "types_figures": verdict.summary()}

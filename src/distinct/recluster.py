@@ -11,6 +11,7 @@ import numpy as np
 import torch
 from lightning.pytorch.callbacks import Callback
 
+from distinct.bank import compute_bank
 from distinct.bank_tensorboard import log_bank_embedding, log_bank_epoch
 from distinct.cluster_evidence import agreement
 from distinct.cluster_quality import (
@@ -21,8 +22,7 @@ from distinct.cluster_quality import (
 )
 from distinct.clustering import bank_silhouette, unit_centroids
 from distinct.data.triplets import FixedSampleDataset
-from distinct.ddp import distributed, shard_indices, tensorboard
-from distinct.distinctiveness import predict_distinctiveness
+from distinct.ddp import distributed, tensorboard
 from distinct.first_clusters import (
     HOLD,
     RELEASE,
@@ -133,6 +133,7 @@ class ReclusterCallback(Callback):
         self.history: list[dict[str, float]] = []
         self.assignment_history: list[np.ndarray] = []
         self.view_assignments: np.ndarray | None = None
+        self.descriptor_embedding: np.ndarray | None = None  # init_bank=descriptor's
 
     # ---------------------------------------------------------------- helpers
     def check_num_clusters(self, num_shapes: int) -> None:
@@ -143,40 +144,10 @@ class ReclusterCallback(Callback):
             raise ValueError(f"num_clusters={self.num_clusters} is larger than the "
                              f"number of training shapes ({num_shapes})")
 
-    @torch.no_grad()
     def compute_bank(self, trainer: L.Trainer, pl_module: L.LightningModule,
                      clouds: FixedSampleDataset | None = None) -> np.ndarray:
-        """g of every training shape from an eval-mode pass over the fixed clouds (``clouds``:
-        other fixed clouds of the same shapes), (S, M).
-
-        Under DDP each rank embeds its shard and the shards are all-gathered (a collective:
-        every rank must call this). BatchNorm statistics are first taken from rank 0, so the
-        bank is what one process computes from the checkpointed weights. The pass runs in
-        the trainer's precision (``bf16-mixed``: under bf16 autocast, as the training
-        steps, and faster), which Lightning does not apply to callbacks.
-        """
-        dm = trainer.datamodule
-        world, rank = (trainer.world_size, trainer.global_rank) if distributed(trainer) else (1, 0)
-        if world > 1:
-            for buffer in pl_module.net.buffers():  # DDP syncs weights, not BN running stats
-                torch.distributed.broadcast(buffer.data, src=0)
-        mine = shard_indices(dm.num_shapes, world, rank)
-        dim = pl_module.net.feature_dim
-        clouds = clouds or dm.bank_set
-        g = np.zeros((0, dim), np.float32)
-        if len(mine):
-            with trainer.precision_plugin.forward_context():
-                g = predict_distinctiveness(pl_module.net, clouds.points(mine),
-                                            batch_size=self.bank_batch_size,
-                                            device=pl_module.device)["g"].astype(np.float32)
-        if world == 1:
-            return g
-        rows = max(len(shard_indices(dm.num_shapes, world, r)) for r in range(world))
-        padded = torch.zeros(rows, dim, device=pl_module.device)
-        padded[: len(g)] = torch.from_numpy(g)
-        gathered = pl_module.all_gather(padded).cpu().numpy()  # (world, rows, M)
-        return np.concatenate([gathered[r][: len(shard_indices(dm.num_shapes, world, r))]
-                               for r in range(world)]).astype(np.float32)
+        """:func:`~distinct.bank.compute_bank` with ``bank_batch_size`` (a collective)."""
+        return compute_bank(trainer, pl_module, clouds, self.bank_batch_size)
 
     def recluster(self, pl_module: L.LightningModule | None = None,
                   trainer: L.Trainer | None = None) -> None:
@@ -221,6 +192,7 @@ class ReclusterCallback(Callback):
         if distributed(trainer):
             result = trainer.strategy.broadcast(result, src=0)
         self.bank, self.assignments, self.centroids, null = result
+        self.descriptor_embedding = self.bank  # the bank until its first refresh
         self.first_clustering = first_clustering_figures(
             cluster_summary(self.assignments, self.num_clusters, collection.labels), null)
         # trusted only when they also beat the null of a collection without types
@@ -283,7 +255,15 @@ class ReclusterCallback(Callback):
         the verdict ``clustered`` on ``clustered_thresholds``."""
         return separation_figures(self.bank, self.assignments, self.num_clusters,
                                   self.clustered_thresholds, self.previous_assignments,
-                                  self.assignment_history, self.view_assignments, self.seed)
+                                  self.assignment_history, self.view_assignments, self.seed,
+                                  self.descriptor_reference())
+
+    def descriptor_reference(self) -> tuple[np.ndarray, float] | None:
+        """The descriptor embedding of the first clusters and their silhouette in it, which
+        the descriptor support is measured against (None without ``init_bank=descriptor``)."""
+        if self.descriptor_embedding is None:
+            return None
+        return self.descriptor_embedding, self.first_clustering["first_clustering_silhouette"]
 
     def check_types(self, trainer: L.Trainer | None = None,
                     thresholds: dict[str, float] | None = None) -> dict:
@@ -298,7 +278,8 @@ class ReclusterCallback(Callback):
                                                    [self.assignments])][-CONSENSUS_EPOCHS:]
             result = separation_figures(self.bank, assignments, self.num_clusters,
                                         thresholds or self.clustered_thresholds,
-                                        self.assignments, history, seed=self.seed)
+                                        self.assignments, history, seed=self.seed,
+                                        descriptor=self.descriptor_reference())
             result["assignments"] = np.asarray(assignments)
         if distributed(trainer):
             result = trainer.strategy.broadcast(result, src=0)
@@ -379,6 +360,7 @@ class ReclusterCallback(Callback):
                 "hold_epochs": self.hold_epochs,
                 "assignment_history": [as_t(h) for h in self.assignment_history],
                 "own_history": [as_t(h) for h in self.hold_rule.own_history],
+                "descriptor_embedding": as_t(self.descriptor_embedding),
                 "first_clustering": {k: float(v) for k, v in self.first_clustering.items()}}
 
     def load_state_dict(self, state_dict: dict) -> None:
@@ -396,4 +378,5 @@ class ReclusterCallback(Callback):
         self.first_clustering = dict(state_dict.get("first_clustering", {}))
         self.assignment_history = [as_np(h) for h in state_dict.get("assignment_history", [])]
         self.hold_rule.own_history = [as_np(h) for h in state_dict.get("own_history", [])]
+        self.descriptor_embedding = as_np(state_dict.get("descriptor_embedding"))
 

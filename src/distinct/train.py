@@ -27,7 +27,7 @@ from distinct.checkpointing import (
     attach_final_clustering,
     check_resume_checkpoint,
 )
-from distinct.cluster_quality import CLUSTER_FIGURES
+from distinct.cluster_quality import CLUSTER_FIGURES, DESCRIPTOR_FIGURE
 from distinct.config import CONFIG_DIR, command_line
 from distinct.config_schema import TRAIN_SCHEMA, ConfigError, check_read_keys, validate_config
 from distinct.data.sources import ShapeLoadError
@@ -162,10 +162,13 @@ def report_separation(metrics: dict) -> None:
     if metrics.get("clustered"):
         return
     test = metrics.get("types_test", "")
-    log.warning("no types found (%s fails: %s): d is not meaningful. If the collection has "
+    cause = (" The network's clusters hardly separate the shapes' aligned parts: they split a "
+             "continuum (of proportions, most often) rather than types."
+             if test == DESCRIPTOR_FIGURE else "")
+    log.warning("no types found (%s fails: %s): d is not meaningful.%s If the collection has "
                 "types, train longer (trainer.max_epochs) or set num_clusters to their "
                 "number; a collection of one type has no distinctive regions against itself",
-                test, metrics.get("types_figures", ""))
+                test, metrics.get("types_figures", ""), cause)
 
 
 def instantiate_callbacks(cfg: DictConfig | None, logger_on: bool = True) -> list:

@@ -10,6 +10,9 @@ init_bank: descriptor
 trusted_silhouette: -1.0   # the spectral-gap test alone decides
 release_silhouette: 0.9    # the network's own clear types (silhouette, stability, consensus over
                            # 5 epochs) override held first clusters they disagree with
+clustered_thresholds:      # callbacks/recluster.yaml's, and: the network's clusters separate this
+  cluster_descriptor_support: 0.5  # descriptor at least half as well as its own first clusters
+                           # (a split of a continuum, whose proportions the alignment removes: ~0)
 descriptor:
   _target_: distinct.descriptors.aligned_part_embedding
   _partial_: true
