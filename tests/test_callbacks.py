@@ -170,6 +170,38 @@ def test_hold_ends_once_the_bank_reproduces_the_first_clusters_or_they_are_relea
     assert np.array_equal(second["callback_assign"], expected)  # re-clustered from g
 
 
+def test_handed_over_types_are_kept_against_a_re_clustering_the_descriptor_does_not_see():
+    from distinct.first_clusters import keeps_handed_over
+
+    embedding = np.repeat([[0.0], [10.0]], 6, axis=0) + np.arange(12)[:, None] * 0.01
+    types, across = np.repeat([0, 1], 6), np.tile([0, 1], 6)
+    descriptor = (embedding, 0.99)
+    assert keeps_handed_over(across, types, descriptor, 0.5)  # a drift away from the types
+    assert not keeps_handed_over(types, across, descriptor, 0.5)  # towards them: adopted
+    assert not keeps_handed_over(types, types, descriptor, 0.5)
+    assert not keeps_handed_over(across, types, None, 0.5)  # no descriptor, no threshold
+    assert not keeps_handed_over(across, types, descriptor, None)
+
+
+@pytest.mark.parametrize(("guard", "released", "kept"),
+                         [(True, 0.0, True), (True, 1.0, False), (False, 0.0, False)])
+def test_the_guard_keeps_only_clusters_handed_over_from_first_clusters(guard, released, kept):
+    """``guard_hand_over``: a re-clustering after the hand-over that the descriptor does not
+    support is not adopted; after a release (the network's other types) or unguarded it is."""
+    rc = ReclusterCallback(2, lambda bank, c, seed=0: np.tile([0, 1], 6),
+                           guard_hand_over=guard,
+                           clustered_thresholds={"cluster_descriptor_support": 0.5})
+    rc.bank = np.eye(12, 4, dtype=np.float32)
+    rc.assignments = np.repeat([0, 1], 6)
+    rc.descriptor_embedding = np.repeat([[0.0], [10.0]], 6, axis=0)
+    rc.first_clustering = {"first_clustering_silhouette": 1.0,
+                           "first_clustering_released": released}
+    rc.recluster()
+    expected = np.repeat([0, 1], 6) if kept else np.tile([0, 1], 6)
+    assert np.array_equal(rc.assignments, expected)
+    assert np.array_equal(rc.previous_assignments, np.repeat([0, 1], 6))
+
+
 @pytest.mark.parametrize(("silhouette", "p_value", "trusted"),
                          [(-1.0, 1.0, True), (1.0, 1.0, False), (-1.0, 0.0, False)])
 def test_well_separated_first_clusters_are_held_until_the_bank_reproduces_them(

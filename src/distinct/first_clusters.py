@@ -15,7 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from distinct.cluster_evidence import agreement, null_silhouette_test
-from distinct.cluster_quality import CONSENSUS_EPOCHS, STABLE, separation_figures
+from distinct.cluster_quality import (
+    CONSENSUS_EPOCHS,
+    STABLE,
+    descriptor_support,
+    separation_figures,
+)
 from distinct.clustering import bank_silhouette
 
 log = logging.getLogger(__name__)
@@ -107,6 +112,24 @@ def log_hold_decision(epoch: int, decision: str, figures: dict[str, float]) -> N
                  epoch, "reproduce the first clusters" if decision == HAND_OVER else
                  "are other clear types: the first clusters are released",
                  ", ".join(f"{k} {v:.3f}" for k, v in figures.items()))
+
+
+def keeps_handed_over(new: np.ndarray, current: np.ndarray,
+                      descriptor: tuple[np.ndarray, float] | None, threshold: float | None,
+                      seed: int = 0) -> bool:
+    """Whether clusters handed over from first clusters, ``current``, are kept instead of the
+    re-clustering ``new``: they reach the descriptor-support ``threshold``
+    (:func:`~distinct.cluster_quality.descriptor_support` in ``descriptor``) and ``new`` does
+    not. Types the network has learnt are not given up for a split the descriptor does not
+    see (a drift into a continuum); False without a descriptor or a threshold."""
+    if descriptor is None or threshold is None:
+        return False
+    supports = [descriptor_support(a, descriptor, seed) for a in (new, current)]
+    kept = not supports[0] >= threshold and supports[1] >= threshold
+    if kept:
+        log.info("re-clustering not adopted: descriptor support %.3f of the new clusters < "
+                 "%.2f <= %.3f of the handed-over ones", supports[0], threshold, supports[1])
+    return kept
 
 
 @dataclass

@@ -16,6 +16,7 @@ from distinct.bank_tensorboard import log_bank_embedding, log_bank_epoch
 from distinct.cluster_evidence import agreement
 from distinct.cluster_quality import (
     CONSENSUS_EPOCHS,
+    DESCRIPTOR_FIGURE,
     cluster_summary,
     resolve_thresholds,
     separation_figures,
@@ -29,6 +30,7 @@ from distinct.first_clusters import (
     HoldRule,
     descriptor_clusters,
     first_clustering_figures,
+    keeps_handed_over,
     log_first_clustering,
     log_hold_decision,
     trusted,
@@ -72,6 +74,8 @@ class ReclusterCallback(Callback):
             types; a run that ends while they are held reports them. Untrusted first
             clusters are only reported and the run starts from the random bank.
         release_silhouette: :class:`~distinct.first_clusters.HoldRule`'s (None: never).
+        guard_hand_over: keep handed-over first clusters against a re-clustering the
+            descriptor supports less (:meth:`keep_supported`).
         bank_batch_size: clouds per forward pass during the bank refresh.
         embedding_every_n_epochs: period of the bank PCA image in TensorBoard (0 = never).
         seed: seeds the random bank and the clustering.
@@ -98,6 +102,7 @@ class ReclusterCallback(Callback):
         descriptor_null: Callable[..., dict] | None = None,
         trusted_silhouette: float = 1.0,
         release_silhouette: float | None = None,
+        guard_hand_over: bool = False,
         bank_batch_size: int = 64,
         embedding_every_n_epochs: int = 5,
         seed: int = 0,
@@ -115,6 +120,7 @@ class ReclusterCallback(Callback):
         self.descriptor_null = descriptor_null
         self.hold_epochs = 0  # epochs the first clusters are trained (trusted: the run's)
         self.hold_rule = HoldRule(release_silhouette)
+        self.guard_hand_over = bool(guard_hand_over)
         self.trusted_silhouette = float(trusted_silhouette)
         self.first_clustering: dict[str, float] = {}
         self.previous_assignments: np.ndarray | None = None
@@ -158,7 +164,8 @@ class ReclusterCallback(Callback):
         assert self.bank is not None
         result = None
         if not distributed(trainer) or trainer.is_global_zero:
-            assignments = self.method(self.bank, self.num_clusters, seed=self.seed)
+            assignments = self.keep_supported(self.method(self.bank, self.num_clusters,
+                                                          seed=self.seed))
             result = (assignments, unit_centroids(self.bank, assignments, self.num_clusters))
         if distributed(trainer):
             result = trainer.strategy.broadcast(result, src=0)
@@ -169,6 +176,17 @@ class ReclusterCallback(Callback):
         self.assignments, self.centroids = result
         if pl_module is not None:
             pl_module.set_clusters(self.centroids, self.assignments)
+
+    def keep_supported(self, assignments: np.ndarray) -> np.ndarray:
+        """``assignments``, or with ``guard_hand_over`` after a hand-over the current clusters
+        where :func:`~distinct.first_clusters.keeps_handed_over` keeps them."""
+        guarded = (self.guard_hand_over and self.assignments is not None
+                   and self.first_clustering.get("first_clustering_released") == 0.0)
+        threshold = self.clustered_thresholds.get(DESCRIPTOR_FIGURE)
+        if guarded and keeps_handed_over(assignments, self.assignments,
+                                         self.descriptor_reference(), threshold, self.seed):
+            return self.assignments
+        return assignments
 
     def random_bank(self, num_shapes: int, feature_dim: int) -> np.ndarray:
         """(S, M) random unit vectors drawn with ``seed``: the authors' initial bank."""
