@@ -70,7 +70,10 @@ GLOBAL_ALIGNMENT = "first_clusters=aligned_parts_global"  # the default before r
 TYPE_RUNS = [
     ("default", "--split choose", ""),
     ("default", "--split heldout", ""),
+    ("default", "--split heldout", "", "1"),
     ("default", "--split fresh", ""),
+    ("guarded", "--folders block_knob_place table_leg_inset",
+     "--overrides first_clusters=aligned_parts_guarded"),
     ("release", "--split choose", f"--overrides {GLOBAL_ALIGNMENT}"),
     ("release", "--split heldout", f"--overrides {GLOBAL_ALIGNMENT}"),
     ("release", "--split heldout", f"--overrides {GLOBAL_ALIGNMENT}", "1"),
@@ -294,7 +297,8 @@ def steps() -> list[Step]:
              "outputs/own_collection/d_quality_mean_vs_contrast.csv"),
         Step("type_benchmark", "Does a folder have types? the benchmark's figure, first "
              "clusters against the null, the default and the other labels of its tables "
-             "(seed 0, the former default also seed 1; C = 2, 4, 8; about 8 min a run)",
+             "(seed 0, the default and the former default also seed 1; C = 2, 4, 8; about 10 min a "
+             "run)",
              [f"{PY} experiments/type_benchmark.py --figure docs/figures/type_benchmark.png",
               f"{PY} experiments/type_benchmark.py --descriptors "
               "--csv docs/results/type_benchmark_first_clusters.csv"]

@@ -10,7 +10,7 @@ import pytest
 import torch
 from sklearn.metrics import normalized_mutual_info_score
 
-from distinct.cluster_quality import CONSENSUS_EPOCHS
+from distinct.cluster_quality import CONSENSUS_EPOCHS, descriptor_support
 from distinct.clustering import agglomerative, kmeans
 from distinct.data.augment import NoAugmentation
 from distinct.data.datamodule import ShapeDataModule
@@ -170,27 +170,30 @@ def test_hold_ends_once_the_bank_reproduces_the_first_clusters_or_they_are_relea
     assert np.array_equal(second["callback_assign"], expected)  # re-clustered from g
 
 
-def test_handed_over_types_are_kept_against_a_re_clustering_the_descriptor_does_not_see():
+def test_handed_over_types_are_kept_against_a_re_clustering_the_descriptor_sees_less():
     from distinct.first_clusters import keeps_handed_over
 
     embedding = np.repeat([[0.0], [10.0]], 6, axis=0) + np.arange(12)[:, None] * 0.01
     types, across = np.repeat([0, 1], 6), np.tile([0, 1], 6)
+    one_off = types.copy()
+    one_off[0] = 1  # one shape on the other side: a little less support
     descriptor = (embedding, 0.99)
-    assert keeps_handed_over(across, types, descriptor, 0.5)  # a drift away from the types
-    assert not keeps_handed_over(types, across, descriptor, 0.5)  # towards them: adopted
-    assert not keeps_handed_over(types, types, descriptor, 0.5)
-    assert not keeps_handed_over(across, types, None, 0.5)  # no descriptor, no threshold
-    assert not keeps_handed_over(across, types, descriptor, None)
+    assert keeps_handed_over(across, types, descriptor, 0.1)  # a drift away from the types
+    assert not keeps_handed_over(types, across, descriptor, 0.1)  # towards them: adopted
+    assert not keeps_handed_over(types, types, descriptor, 0.1)
+    support = [descriptor_support(a, descriptor) for a in (one_off, types)]
+    assert 0.0 < support[1] - support[0] < 0.5
+    assert keeps_handed_over(one_off, types, descriptor, 0.0)
+    assert not keeps_handed_over(one_off, types, descriptor, 0.5)  # within the margin
+    assert not keeps_handed_over(across, types, None, 0.1)  # no descriptor
 
 
 @pytest.mark.parametrize(("guard", "released", "kept"),
-                         [(True, 0.0, True), (True, 1.0, False), (False, 0.0, False)])
+                         [(0.1, 0.0, True), (0.1, 1.0, False), (None, 0.0, False)])
 def test_the_guard_keeps_only_clusters_handed_over_from_first_clusters(guard, released, kept):
-    """``guard_hand_over``: a re-clustering after the hand-over that the descriptor does not
-    support is not adopted; after a release (the network's other types) or unguarded it is."""
-    rc = ReclusterCallback(2, lambda bank, c, seed=0: np.tile([0, 1], 6),
-                           guard_hand_over=guard,
-                           clustered_thresholds={"cluster_descriptor_support": 0.5})
+    """``guard_hand_over``: a re-clustering after the hand-over that the descriptor supports
+    less is not adopted; after a release (the network's other types) or unguarded it is."""
+    rc = ReclusterCallback(2, lambda bank, c, seed=0: np.tile([0, 1], 6), guard_hand_over=guard)
     rc.bank = np.eye(12, 4, dtype=np.float32)
     rc.assignments = np.repeat([0, 1], 6)
     rc.descriptor_embedding = np.repeat([[0.0], [10.0]], 6, axis=0)

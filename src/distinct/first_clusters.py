@@ -115,20 +115,21 @@ def log_hold_decision(epoch: int, decision: str, figures: dict[str, float]) -> N
 
 
 def keeps_handed_over(new: np.ndarray, current: np.ndarray,
-                      descriptor: tuple[np.ndarray, float] | None, threshold: float | None,
+                      descriptor: tuple[np.ndarray, float] | None, margin: float,
                       seed: int = 0) -> bool:
     """Whether clusters handed over from first clusters, ``current``, are kept instead of the
-    re-clustering ``new``: they reach the descriptor-support ``threshold``
-    (:func:`~distinct.cluster_quality.descriptor_support` in ``descriptor``) and ``new`` does
-    not. Types the network has learnt are not given up for a split the descriptor does not
-    see (a drift into a continuum); False without a descriptor or a threshold."""
-    if descriptor is None or threshold is None:
+    re-clustering ``new``: ``new``'s descriptor support
+    (:func:`~distinct.cluster_quality.descriptor_support` in ``descriptor``) is more than
+    ``margin`` below theirs. Types both the descriptor and the network found are not given up
+    for a split the descriptor sees less (a drift into a continuum); False without a
+    descriptor."""
+    if descriptor is None:
         return False
     supports = [descriptor_support(a, descriptor, seed) for a in (new, current)]
-    kept = not supports[0] >= threshold and supports[1] >= threshold
+    kept = not supports[0] >= supports[1] - margin
     if kept:
-        log.info("re-clustering not adopted: descriptor support %.3f of the new clusters < "
-                 "%.2f <= %.3f of the handed-over ones", supports[0], threshold, supports[1])
+        log.info("re-clustering not adopted: descriptor support %.3f of the new clusters, "
+                 "%.3f of the handed-over ones (margin %.2f)", *supports, margin)
     return kept
 
 

@@ -16,7 +16,6 @@ from distinct.bank_tensorboard import log_bank_embedding, log_bank_epoch
 from distinct.cluster_evidence import agreement
 from distinct.cluster_quality import (
     CONSENSUS_EPOCHS,
-    DESCRIPTOR_FIGURE,
     cluster_summary,
     resolve_thresholds,
     separation_figures,
@@ -74,8 +73,8 @@ class ReclusterCallback(Callback):
             types; a run that ends while they are held reports them. Untrusted first
             clusters are only reported and the run starts from the random bank.
         release_silhouette: :class:`~distinct.first_clusters.HoldRule`'s (None: never).
-        guard_hand_over: keep handed-over first clusters against a re-clustering the
-            descriptor supports less (:meth:`keep_supported`).
+        guard_hand_over: a margin: keep handed-over first clusters against a re-clustering
+            the descriptor supports more than this less (:meth:`keep_supported`; None: never).
         bank_batch_size: clouds per forward pass during the bank refresh.
         embedding_every_n_epochs: period of the bank PCA image in TensorBoard (0 = never).
         seed: seeds the random bank and the clustering.
@@ -102,7 +101,7 @@ class ReclusterCallback(Callback):
         descriptor_null: Callable[..., dict] | None = None,
         trusted_silhouette: float = 1.0,
         release_silhouette: float | None = None,
-        guard_hand_over: bool = False,
+        guard_hand_over: float | None = None,
         bank_batch_size: int = 64,
         embedding_every_n_epochs: int = 5,
         seed: int = 0,
@@ -120,7 +119,7 @@ class ReclusterCallback(Callback):
         self.descriptor_null = descriptor_null
         self.hold_epochs = 0  # epochs the first clusters are trained (trusted: the run's)
         self.hold_rule = HoldRule(release_silhouette)
-        self.guard_hand_over = bool(guard_hand_over)
+        self.guard_hand_over = guard_hand_over
         self.trusted_silhouette = float(trusted_silhouette)
         self.first_clustering: dict[str, float] = {}
         self.previous_assignments: np.ndarray | None = None
@@ -180,11 +179,10 @@ class ReclusterCallback(Callback):
     def keep_supported(self, assignments: np.ndarray) -> np.ndarray:
         """``assignments``, or with ``guard_hand_over`` after a hand-over the current clusters
         where :func:`~distinct.first_clusters.keeps_handed_over` keeps them."""
-        guarded = (self.guard_hand_over and self.assignments is not None
+        guarded = (self.guard_hand_over is not None and self.assignments is not None
                    and self.first_clustering.get("first_clustering_released") == 0.0)
-        threshold = self.clustered_thresholds.get(DESCRIPTOR_FIGURE)
-        if guarded and keeps_handed_over(assignments, self.assignments,
-                                         self.descriptor_reference(), threshold, self.seed):
+        if guarded and keeps_handed_over(assignments, self.assignments, self.descriptor_reference(),
+                                         float(self.guard_hand_over), self.seed):
             return self.assignments
         return assignments
 

@@ -14,8 +14,9 @@ recluster:
                            # are only reported and the run starts from the random bank
   release_silhouette: null # held first clusters are released once the bank's own clusters are
                            # other types this well separated (null: never; first_clusters sets it)
-  guard_hand_over: false    # true: handed-over first clusters stay where a re-clustering the
-                           # descriptor supports less would replace them (first_clusters=aligned_parts_guarded)
+  guard_hand_over: null     # a margin: handed-over first clusters stay where a re-clustering the
+                           # descriptor supports more than it less would replace them (null: never;
+                           # first_clusters=aligned_parts_guarded)
   bank_batch_size: 64
   embedding_every_n_epochs: 5
   seed: ${seed}
