@@ -194,7 +194,7 @@ def descriptor_support_rows(root: Path, path: Path, labels: list[str]) -> list[d
     are not the run's (another NMI against the types) is left out."""
     from sklearn.metrics import normalized_mutual_info_score
 
-    from distinct.cluster_quality import descriptor_support
+    from distinct.cluster_quality import descriptor_silhouette, descriptor_support
 
     with open(path, newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["label"] in labels and r["seed"] == "0"]
@@ -210,17 +210,10 @@ def descriptor_support_rows(root: Path, path: Path, labels: list[str]) -> list[d
                 - float(r["first_clustering_nmi"])) > 1e-6:
             print(f"{r['folder']}: the saved first clusters are not the run's; left out")
             continue
-        reference = silhouette_of(first["embedding"], first["clusters"])
+        reference = descriptor_silhouette(first["embedding"], first["clusters"])
         out.append({**r, "cluster_descriptor_support": round(descriptor_support(
             clusters, (first["embedding"], reference)), 4)})
     return out
-
-
-def silhouette_of(embedding: np.ndarray, clusters: np.ndarray) -> float:
-    """The Euclidean silhouette of first clusters in their descriptor, as a run reports it."""
-    from distinct.clustering import bank_silhouette
-
-    return bank_silhouette(np.asarray(embedding, np.float64), clusters, metric="euclidean")
 
 
 def rebank_row(root: Path, run_name: str, views: list[int]) -> dict:
@@ -335,10 +328,9 @@ def verdict(row: dict, thresholds: dict[str, float]) -> str:
     (a run without first clusters from a descriptor, or made before the figure) is judged
     without it, as such a run judges itself."""
     from distinct.cluster_evidence import types_verdict
-    from distinct.cluster_quality import DESCRIPTOR_FIGURE
+    from distinct.cluster_quality import DESCRIPTOR_FIGURE, measured_thresholds
 
-    if row.get(DESCRIPTOR_FIGURE) in (None, ""):
-        thresholds = {k: v for k, v in thresholds.items() if k != DESCRIPTOR_FIGURE}
+    thresholds = measured_thresholds(thresholds, row.get(DESCRIPTOR_FIGURE) not in (None, ""))
     reported = row.get("types_figures") or ""  # a figure the run reported as NaN is in it
     missing = [k for k in thresholds if row.get(k) in (None, "") and k not in reported]
     if missing:  # a run made before the figure existed

@@ -51,6 +51,19 @@ def cluster_summary(assignments: np.ndarray, num_clusters: int,
     return out
 
 
+def descriptor_silhouette(embedding: np.ndarray, assignments: np.ndarray,
+                          seed: int = 0) -> float:
+    """The Euclidean silhouette of clusters in a descriptor's embedding (S, D)."""
+    return bank_silhouette(np.asarray(embedding, np.float64), assignments, seed=seed,
+                           metric="euclidean")
+
+
+def measured_thresholds(thresholds: dict[str, float], descriptor: bool) -> dict[str, float]:
+    """``thresholds`` without :data:`DESCRIPTOR_FIGURE`'s where no descriptor was measured."""
+    return thresholds if descriptor else {k: v for k, v in thresholds.items()
+                                          if k != DESCRIPTOR_FIGURE}
+
+
 def descriptor_support(assignments: np.ndarray, descriptor: tuple[np.ndarray, float],
                        seed: int = 0) -> float:
     """How well clusters of the bank separate the training-free descriptor, relative to the
@@ -63,8 +76,7 @@ def descriptor_support(assignments: np.ndarray, descriptor: tuple[np.ndarray, fl
     embedding, reference = descriptor
     if not reference > 0:
         return float("nan")
-    return bank_silhouette(np.asarray(embedding, np.float64), assignments, seed=seed,
-                           metric="euclidean") / float(reference)
+    return descriptor_silhouette(embedding, assignments, seed) / float(reference)
 
 
 def separation_figures(bank: np.ndarray, assignments: np.ndarray, num_clusters: int,
@@ -92,8 +104,7 @@ def separation_figures(bank: np.ndarray, assignments: np.ndarray, num_clusters: 
         DESCRIPTOR_FIGURE: (float("nan") if descriptor is None else
                             descriptor_support(assignments, descriptor, seed)),
     }
-    if descriptor is None:
-        thresholds = {k: v for k, v in thresholds.items() if k != DESCRIPTOR_FIGURE}
-    verdict = types_verdict(figures, thresholds, empty_clusters=int((sizes == 0).sum()))
+    verdict = types_verdict(figures, measured_thresholds(thresholds, descriptor is not None),
+                            empty_clusters=int((sizes == 0).sum()))
     return {"cluster_sizes": sizes.tolist(), **figures, "clustered": verdict.has_types,
             "types_test": verdict.test, "types_figures": verdict.summary()}

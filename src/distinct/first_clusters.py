@@ -18,10 +18,10 @@ from distinct.cluster_evidence import agreement, null_silhouette_test
 from distinct.cluster_quality import (
     CONSENSUS_EPOCHS,
     STABLE,
+    descriptor_silhouette,
     descriptor_support,
     separation_figures,
 )
-from distinct.clustering import bank_silhouette
 
 log = logging.getLogger(__name__)
 
@@ -59,8 +59,7 @@ def descriptor_clusters(descriptor: Callable[..., np.ndarray],
     null = dict((null_test or null_silhouette_test)(embedding, num_clusters, cluster=method,
                                                     labels=assignments, seed=seed))
     if "silhouette" not in null:  # a test of another statistic
-        null["silhouette"] = bank_silhouette(np.asarray(embedding, np.float64), assignments,
-                                             seed=seed, metric="euclidean")
+        null["silhouette"] = descriptor_silhouette(embedding, assignments, seed)
     return embedding.astype(np.float32), assignments, centroids.astype(np.float32), null
 
 
