@@ -1,5 +1,6 @@
-"""The memory bank pass: g of every training shape from the network in eval mode, each DDP
-rank embedding its shard (:func:`compute_bank`)."""
+"""The memory bank: the authors' random initial bank (:func:`random_bank`) and the bank pass,
+g of every training shape from the network in eval mode, each DDP rank embedding its shard
+(:func:`compute_bank`)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,12 @@ import torch
 from distinct.data.triplets import FixedSampleDataset
 from distinct.ddp import distributed, shard_indices
 from distinct.distinctiveness import predict_distinctiveness
+
+
+def random_bank(num_shapes: int, feature_dim: int, seed: int) -> np.ndarray:
+    """(S, M) random unit vectors drawn with ``seed``: the authors' initial bank."""
+    bank = np.random.default_rng(seed).normal(size=(num_shapes, feature_dim))
+    return (bank / np.linalg.norm(bank, axis=1, keepdims=True)).astype(np.float32)
 
 
 @torch.no_grad()

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from sklearn.metrics import silhouette_samples
 
 from distinct.cluster_evidence import agreement, null_silhouette_test
 from distinct.cluster_quality import (
@@ -61,6 +62,37 @@ def descriptor_clusters(descriptor: Callable[..., np.ndarray],
     if "silhouette" not in null:  # a test of another statistic
         null["silhouette"] = descriptor_silhouette(embedding, assignments, seed)
     return embedding.astype(np.float32), assignments, centroids.astype(np.float32), null
+
+
+def uncertain_shapes(embedding: np.ndarray, assignments: np.ndarray,
+                     core_silhouette: float) -> np.ndarray:
+    """(S,) bool: the shapes whose silhouette in the descriptor ``embedding`` (Euclidean,
+    :func:`sklearn.metrics.silhouette_samples`) is below ``core_silhouette``, the most certain
+    shape of every cluster excepted. Below 0 a shape is nearer, on average, to another first
+    cluster than to its own: where a descriptor clustering puts shapes on the wrong side,
+    it puts these. Held first clusters give them no cluster target
+    (:func:`place_uncertain`)."""
+    labels = np.asarray(assignments, dtype=np.int64)
+    if len(np.unique(labels)) < 2:
+        return np.zeros(len(labels), dtype=bool)
+    scores = silhouette_samples(np.asarray(embedding, dtype=np.float64), labels)
+    uncertain = scores < float(core_silhouette)
+    for cluster in np.unique(labels):
+        members = np.flatnonzero(labels == cluster)
+        uncertain[members[np.argmax(scores[members])]] = False
+    return uncertain
+
+
+def place_uncertain(bank: np.ndarray, centroids: np.ndarray, assignments: np.ndarray,
+                    uncertain: np.ndarray) -> np.ndarray:
+    """``assignments`` with each ``uncertain`` shape in the cluster of the centroid its g in
+    ``bank`` is nearest (largest dot product; the cluster loss pulls the certain shapes'
+    g towards their centroids), so the network trained on the certain core places them."""
+    placed = np.asarray(assignments, dtype=np.int64).copy()
+    rows = np.flatnonzero(uncertain)
+    if len(rows):
+        placed[rows] = np.argmax(np.asarray(bank)[rows] @ np.asarray(centroids).T, axis=1)
+    return placed
 
 
 def first_clustering_figures(metrics: dict[str, float], null: dict) -> dict[str, float]:

@@ -8,7 +8,8 @@ call contract so the LightningModule never branches on the loss type::
 ``outputs`` holds ``g`` (anchor shape features, (B, M), unit length) and, when the loss lists
 them in its ``clouds`` attribute, ``g_pos`` (positive) and ``g_neg`` (negative); the module only
 runs the network on the clouds a loss asks for. ``batch["index"]`` are the anchors' shape
-indices into ``assignments`` (S,), ``centroids`` is (C, M).
+indices into ``assignments`` (S,), ``centroids`` is (C, M); a shape assigned -1 has no
+cluster target and adds nothing to a cluster term.
 """
 
 from __future__ import annotations
@@ -25,11 +26,13 @@ def cluster_softmax_loss(
     Args:
         g: (B, M) shape features (dropout already applied by the caller, if any).
         centroids: (C, M) unit-length cluster centroids.
-        targets: (B,) long, the current cluster of each shape.
+        targets: (B,) long, the current cluster of each shape (-1: none, skipped).
         tau: softmax temperature (0.07 in the paper).
     """
     logits = g @ centroids.t() / tau
-    return F.cross_entropy(logits, targets)
+    if bool((targets < 0).all()):  # a batch without targets: a zero that keeps the graph
+        return logits.sum() * 0.0
+    return F.cross_entropy(logits, targets, ignore_index=-1)
 
 
 def contrastive_loss(
@@ -52,8 +55,12 @@ def contrastive_loss(
 
 
 def center_loss(g: Tensor, centroids: Tensor, targets: Tensor) -> Tensor:
-    """``1/2 ||g_j - c_q||^2`` averaged over the batch (A-Center-Cont ablation)."""
-    return 0.5 * ((g - centroids[targets]) ** 2).sum(dim=1).mean()
+    """``1/2 ||g_j - c_q||^2`` averaged over the shapes of the batch with a target
+    (A-Center-Cont ablation)."""
+    has = targets >= 0
+    if not bool(has.any()):
+        return g.sum() * 0.0
+    return 0.5 * ((g[has] - centroids[targets[has]]) ** 2).sum(dim=1).mean()
 
 
 def _dropout_cluster_term(

@@ -72,10 +72,16 @@ class DistinctModule(L.LightningModule):
     def clouds(self) -> tuple[str, ...]:
         return tuple(getattr(self.criterion, "clouds", ("anchor", "positive", "negative")))
 
-    def set_clusters(self, centroids: np.ndarray, assignments: np.ndarray) -> None:
-        """Receive unit centroids (C, M) and per-shape assignments (S,) from the callback."""
+    def set_clusters(self, centroids: np.ndarray, assignments: np.ndarray,
+                     untargeted: np.ndarray | None = None) -> None:
+        """Receive unit centroids (C, M) and per-shape assignments (S,) from the callback;
+        the shapes of the (S,) mask ``untargeted`` get no cluster target (assignment -1,
+        which the cluster terms of :mod:`distinct.losses` skip)."""
+        targets = np.asarray(assignments, dtype=np.int64)
+        if untargeted is not None:
+            targets = np.where(np.asarray(untargeted, dtype=bool), -1, targets)
         self.centroids = torch.as_tensor(centroids, dtype=torch.float32, device=self.device)
-        self.assignments = torch.as_tensor(assignments, dtype=torch.long, device=self.device)
+        self.assignments = torch.as_tensor(targets, dtype=torch.long, device=self.device)
 
     def forward(self, points: Tensor) -> dict[str, Tensor]:
         return self.net(points)

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from lightning.pytorch.callbacks import Callback
 
-from distinct.bank import compute_bank
+from distinct.bank import compute_bank, random_bank
 from distinct.bank_tensorboard import log_bank_embedding, log_bank_epoch
 from distinct.cluster_evidence import agreement
 from distinct.cluster_quality import (
@@ -22,7 +22,7 @@ from distinct.cluster_quality import (
 )
 from distinct.clustering import bank_silhouette, unit_centroids
 from distinct.data.triplets import FixedSampleDataset
-from distinct.ddp import distributed, tensorboard
+from distinct.ddp import distributed, rank_zero_result, tensorboard
 from distinct.first_clusters import (
     HOLD,
     RELEASE,
@@ -32,7 +32,9 @@ from distinct.first_clusters import (
     keeps_handed_over,
     log_first_clustering,
     log_hold_decision,
+    place_uncertain,
     trusted,
+    uncertain_shapes,
 )
 
 log = logging.getLogger(__name__)
@@ -73,6 +75,9 @@ class ReclusterCallback(Callback):
             types; a run that ends while they are held reports them. Untrusted first
             clusters are only reported and the run starts from the random bank.
         release_silhouette: :class:`~distinct.first_clusters.HoldRule`'s (None: never).
+        core_silhouette: held first clusters give no cluster target to the shapes
+            :func:`~distinct.first_clusters.uncertain_shapes` finds with it and place them by
+            g every epoch (:func:`~distinct.first_clusters.place_uncertain`; None: none).
         guard_hand_over: a margin: keep handed-over first clusters against a re-clustering
             the descriptor supports more than this less (:meth:`keep_supported`; None: never).
         bank_batch_size: clouds per forward pass during the bank refresh.
@@ -101,6 +106,7 @@ class ReclusterCallback(Callback):
         descriptor_null: Callable[..., dict] | None = None,
         trusted_silhouette: float = 1.0,
         release_silhouette: float | None = None,
+        core_silhouette: float | None = None,
         guard_hand_over: float | None = None,
         bank_batch_size: int = 64,
         embedding_every_n_epochs: int = 5,
@@ -120,6 +126,8 @@ class ReclusterCallback(Callback):
         self.hold_epochs = 0  # epochs the first clusters are trained (trusted: the run's)
         self.hold_rule = HoldRule(release_silhouette)
         self.guard_hand_over = guard_hand_over
+        self.core_silhouette = core_silhouette
+        self.uncertain: np.ndarray | None = None  # held shapes without a cluster target
         self.trusted_silhouette = float(trusted_silhouette)
         self.first_clustering: dict[str, float] = {}
         self.previous_assignments: np.ndarray | None = None
@@ -161,13 +169,12 @@ class ReclusterCallback(Callback):
         Under DDP only rank 0 clusters; the result is broadcast to the other ranks.
         """
         assert self.bank is not None
-        result = None
-        if not distributed(trainer) or trainer.is_global_zero:
+
+        def clustered() -> tuple[np.ndarray, np.ndarray]:
             assignments = self.keep_supported(self.method(self.bank, self.num_clusters,
                                                           seed=self.seed))
-            result = (assignments, unit_centroids(self.bank, assignments, self.num_clusters))
-        if distributed(trainer):
-            result = trainer.strategy.broadcast(result, src=0)
+            return assignments, unit_centroids(self.bank, assignments, self.num_clusters)
+        result = rank_zero_result(trainer, clustered)
         self.previous_assignments = self.assignments
         if self.assignments is not None:
             self.assignment_history = [*self.assignment_history,
@@ -186,11 +193,6 @@ class ReclusterCallback(Callback):
             return self.assignments
         return assignments
 
-    def random_bank(self, num_shapes: int, feature_dim: int) -> np.ndarray:
-        """(S, M) random unit vectors drawn with ``seed``: the authors' initial bank."""
-        bank = np.random.default_rng(self.seed).normal(size=(num_shapes, feature_dim))
-        return (bank / np.linalg.norm(bank, axis=1, keepdims=True)).astype(np.float32)
-
     def cluster_descriptor(self, collection, feature_dim: int, trainer: L.Trainer) -> None:
         """First clusters from the training-free descriptor of the training pools
         (:func:`~distinct.first_clusters.descriptor_clusters`), held until the bank reproduces
@@ -200,14 +202,10 @@ class ReclusterCallback(Callback):
         directions of the g space; the bank holds the descriptor until the first refresh
         replaces it with g.
         """
-        result = None
-        if not distributed(trainer) or trainer.is_global_zero:
-            result = descriptor_clusters(self.descriptor, self.descriptor_method,
-                                         collection.points, self.num_clusters, feature_dim,
-                                         self.seed, self.descriptor_null)
-        if distributed(trainer):
-            result = trainer.strategy.broadcast(result, src=0)
-        self.bank, self.assignments, self.centroids, null = result
+        self.bank, self.assignments, self.centroids, null = rank_zero_result(
+            trainer, lambda: descriptor_clusters(self.descriptor, self.descriptor_method,
+                                                 collection.points, self.num_clusters,
+                                                 feature_dim, self.seed, self.descriptor_null))
         self.descriptor_embedding = self.bank  # the bank until its first refresh
         self.first_clustering = first_clustering_figures(
             cluster_summary(self.assignments, self.num_clusters, collection.labels), null)
@@ -216,6 +214,10 @@ class ReclusterCallback(Callback):
             # clear types: the network is given time to learn them rather than losing
             # them to the clustering of a bank that has not (docs/RESULTS.md)
             self.hold_epochs = trainer.max_epochs
+            if self.core_silhouette is not None:
+                self.uncertain = uncertain_shapes(self.bank, self.assignments,
+                                                  self.core_silhouette)
+                self.first_clustering["first_clustering_uncertain"] = float(self.uncertain.sum())
         log_first_clustering(self.first_clustering, self.hold_epochs, self.trusted_silhouette)
         if self.hold_epochs:  # held: 1 once the network's own clear types release them
             self.first_clustering["first_clustering_released"] = 0.0
@@ -223,23 +225,19 @@ class ReclusterCallback(Callback):
     def hold_decision(self, trainer: L.Trainer | None = None) -> str:
         """Whether held first clusters are handed over to the bank, released or still held
         (:meth:`~distinct.first_clusters.HoldRule.decide` on the bank's own clusters)."""
-        decision = None
-        if not distributed(trainer) or trainer.is_global_zero:
+        def decide() -> str:
             own = np.asarray(self.method(self.bank, self.num_clusters, seed=self.seed))
             decision, figures = self.hold_rule.decide(self.bank, own, self.assignments,
                                                       self.num_clusters, self.seed)
             log_hold_decision(trainer.current_epoch if trainer else -1, decision, figures)
-        if distributed(trainer):
-            decision = trainer.strategy.broadcast(decision, src=0)
-        return decision
+            return decision
+        return rank_zero_result(trainer, decide)
 
     def held_to_the_end(self, trainer: L.Trainer | None = None) -> None:
         """First clusters held to the end are reported; their stability is the NMI with the
         final bank's own clustering: whether the network has learnt them."""
-        own = None if distributed(trainer) and not trainer.is_global_zero else \
-            np.asarray(self.method(self.bank, self.num_clusters, seed=self.seed))
-        if distributed(trainer):
-            own = trainer.strategy.broadcast(own, src=0)
+        own = rank_zero_result(trainer, lambda: np.asarray(
+            self.method(self.bank, self.num_clusters, seed=self.seed)))
         self.previous_assignments = own
         log.info("first clusters held to the end: the final bank's own clusters reproduce "
                  "them at NMI %.3f (cluster_stability)", agreement(own, self.assignments))
@@ -287,8 +285,7 @@ class ReclusterCallback(Callback):
         them (:meth:`separation` of that clustering, against this epoch's and the earlier
         ones, on ``thresholds``, default ``clustered_thresholds``), with that clustering as
         ``assignments``; the bank is unchanged. Rank 0 decides and broadcasts under DDP."""
-        result = None
-        if not distributed(trainer) or trainer.is_global_zero:
+        def verdict() -> dict:
             assignments = self.method(self.bank, self.num_clusters, seed=self.seed)
             history = [*self.assignment_history, *([] if self.assignments is None else
                                                    [self.assignments])][-CONSENSUS_EPOCHS:]
@@ -296,10 +293,8 @@ class ReclusterCallback(Callback):
                                         thresholds or self.clustered_thresholds,
                                         self.assignments, history, seed=self.seed,
                                         descriptor=self.descriptor_reference())
-            result["assignments"] = np.asarray(assignments)
-        if distributed(trainer):
-            result = trainer.strategy.broadcast(result, src=0)
-        return result
+            return {**result, "assignments": np.asarray(assignments)}
+        return rank_zero_result(trainer, verdict)
 
     # ---------------------------------------------------------------- hooks
     def on_fit_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
@@ -310,17 +305,15 @@ class ReclusterCallback(Callback):
             if self.init_bank == "descriptor":
                 self.cluster_descriptor(dm.train_collection, pl_module.net.feature_dim,
                                         trainer)
-                if self.hold_epochs == 0:  # not held: only reported; the run starts as
-                    self.bank = self.random_bank(dm.num_shapes, pl_module.net.feature_dim)
-            elif self.init_bank == "network":
+            if self.init_bank == "network":
                 self.bank = self.compute_bank(trainer, pl_module)
-            else:
-                self.bank = self.random_bank(dm.num_shapes, pl_module.net.feature_dim)
+            elif self.hold_epochs == 0:  # random, or first clusters only reported
+                self.bank = random_bank(dm.num_shapes, pl_module.net.feature_dim, self.seed)
         elif len(self.bank) != dm.num_shapes:
             raise ValueError(f"the checkpoint's memory bank has {len(self.bank)} shapes but the "
                              f"data has {dm.num_shapes}: resume with the same data config")
         if self.assignments is not None:
-            pl_module.set_clusters(self.centroids, self.assignments)
+            pl_module.set_clusters(self.centroids, self.assignments, self.uncertain)
             dm.train_set.set_assignments(self.assignments)
 
     def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
@@ -331,6 +324,12 @@ class ReclusterCallback(Callback):
         if decision != HOLD:
             self.hold_epochs, held = trainer.current_epoch, False
             self.first_clustering["first_clustering_released"] = float(decision == RELEASE)
+            self.uncertain = None
+        elif held and self.uncertain is not None and trainer.current_epoch > 0:
+            self.assignments = place_uncertain(self.bank, self.centroids, self.assignments,
+                                               self.uncertain)
+            pl_module.set_clusters(self.centroids, self.assignments, self.uncertain)
+            dm.train_set.set_assignments(self.assignments)
         if self.assignments is None or (not held and
                                         trainer.current_epoch % self.every_n_epochs == 0):
             self.recluster(pl_module, trainer)
@@ -377,6 +376,7 @@ class ReclusterCallback(Callback):
                 "assignment_history": [as_t(h) for h in self.assignment_history],
                 "own_history": [as_t(h) for h in self.hold_rule.own_history],
                 "descriptor_embedding": as_t(self.descriptor_embedding),
+                "uncertain": as_t(self.uncertain),
                 "first_clustering": {k: float(v) for k, v in self.first_clustering.items()}}
 
     def load_state_dict(self, state_dict: dict) -> None:
@@ -395,4 +395,5 @@ class ReclusterCallback(Callback):
         self.assignment_history = [as_np(h) for h in state_dict.get("assignment_history", [])]
         self.hold_rule.own_history = [as_np(h) for h in state_dict.get("own_history", [])]
         self.descriptor_embedding = as_np(state_dict.get("descriptor_embedding"))
+        self.uncertain = as_np(state_dict.get("uncertain"))
 

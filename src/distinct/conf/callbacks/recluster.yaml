@@ -14,6 +14,9 @@ recluster:
                            # are only reported and the run starts from the random bank
   release_silhouette: null # held first clusters are released once the bank's own clusters are
                            # other types this well separated (null: never; first_clusters sets it)
+  core_silhouette: null    # held first clusters give no cluster target to shapes whose
+                           # descriptor silhouette is below it and place them by g (null: none;
+                           # first_clusters=aligned_parts_core)
   guard_hand_over: null     # a margin: handed-over first clusters stay where a re-clustering the
                            # descriptor supports more than it less would replace them (null: never;
                            # first_clusters=aligned_parts_guarded)
