@@ -45,7 +45,7 @@ METRIC_KEYS = ("epochs", "nmi", "cluster_silhouette", "cluster_stability", "clus
                "clustered", "types_test",
                "types_figures", "first_clustering_nmi", "first_clustering_silhouette",
                "first_clustering_p_value", "first_clustering_held_epochs",
-               "first_clustering_released", "d_rule")
+               "first_clustering_released", "first_clustering_uncertain", "d_rule")
 
 
 def write_folders(root: Path, name: str) -> tuple[Path, Path]:
@@ -364,16 +364,18 @@ def either_rows(rows: list[dict], first: str, second: str,
     return out
 
 
-def fill_rows(rows: list[dict], first: str, fallback: str) -> list[dict]:
-    """Rows labelled ``<first>+<fallback>``: ``first``'s run of each (folder, seed, C), else
-    ``fallback``'s. For a label run only where its first clusters were trusted, whose other
-    runs are those of the random bank (``init_bank=descriptor`` untrusted starts exactly as
-    ``init_bank=random``)."""
-    own = {(r["folder"], r["seed"], r["num_clusters"]): r for r in rows if r["label"] == first}
-    other = {(r["folder"], r["seed"], r["num_clusters"]): r for r in rows
-             if r["label"] == fallback}
-    return [{**(own.get(key) or other[key]), "label": f"{first}+{fallback}"}
-            for key in sorted(set(own) | set(other))]
+def fill_rows(rows: list[dict], first: str, *fallbacks: str) -> list[dict]:
+    """Rows labelled ``<first>+<fallback>...``: ``first``'s run of each (folder, seed, C),
+    else the first of ``fallbacks`` that has one. For a label run only where it differs from
+    another: where its first clusters were trusted (untrusted, ``init_bank=descriptor``
+    starts exactly as ``init_bank=random``), or where they have uncertain shapes (without,
+    ``core_silhouette`` trains as the default)."""
+    labels = (first, *fallbacks)
+    by_label = {label: {(r["folder"], r["seed"], r["num_clusters"]): r for r in rows
+                        if r["label"] == label} for label in labels}
+    keys = sorted(set().union(*by_label.values()))
+    return [{**next(by_label[label][key] for label in labels if key in by_label[label]),
+             "label": "+".join(labels)} for key in keys]
 
 
 def summary(path: Path, either: list[str] | None = None,
@@ -381,8 +383,8 @@ def summary(path: Path, either: list[str] | None = None,
     """Per label, split and seed: share of pairs at NMI >= 0.9 and reported clustered, share of
     one-type folders reported as having no types, AUROC of d where clustered, median wall
     (the verdicts count only runs that report every thresholded figure); ``either``: two
-    labels, also summarised as :func:`either_rows` combines them; ``fill``: two labels,
-    also summarised as :func:`fill_rows` combines them."""
+    labels, also summarised as :func:`either_rows` combines them; ``fill``: labels, also
+    summarised as :func:`fill_rows` combines them."""
     from distinct.data.synthetic.benchmark import TYPE_BENCHMARK
 
     with open(path, newline="") as f:
@@ -467,9 +469,10 @@ def main() -> None:
     parser.add_argument("--either", nargs=2, default=None, metavar=("FIRST", "SECOND"),
                         help="with --summary: also the rule that trains both labels and "
                              "keeps the one that reports types")
-    parser.add_argument("--fill", nargs=2, default=None, metavar=("FIRST", "FALLBACK"),
-                        help="with --summary: also FIRST's runs, FALLBACK's where FIRST has "
-                             "none (a label run only where its first clusters were trusted)")
+    parser.add_argument("--fill", nargs="+", default=None, metavar="LABEL",
+                        help="with --summary: also the first label's runs, the next label's "
+                             "where it has none, and so on (a label run only where it "
+                             "differs from the next)")
     parser.add_argument("--table", type=Path, default=None,
                         help="one markdown row per run of a csv and stop")
     parser.add_argument("--labels", nargs="+", default=None, help="with --table: only these")

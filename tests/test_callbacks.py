@@ -17,7 +17,14 @@ from distinct.data.datamodule import ShapeDataModule
 from distinct.data.sources import load_synthetic
 from distinct.descriptors import occupancy_embedding
 from distinct.evaluation.metrics import hungarian_accuracy
-from distinct.first_clusters import HAND_OVER, HOLD, RELEASE, HoldRule
+from distinct.first_clusters import (
+    HAND_OVER,
+    HOLD,
+    RELEASE,
+    HoldRule,
+    place_uncertain,
+    uncertain_shapes,
+)
 from distinct.losses import JointLoss
 from distinct.models.attention import CBAMAttention
 from distinct.models.backbones import PointNetBackbone
@@ -132,6 +139,86 @@ def test_descriptor_first_clustering_is_held_then_the_bank_takes_over(tmp_path, 
     sep = rc.separation()
     assert sep["cluster_sizes"] == np.bincount(rc.assignments, minlength=2).tolist()
     assert -1.0 <= sep["cluster_silhouette"] <= 1.0 and 0.0 <= sep["cluster_stability"] <= 1.0
+
+
+def test_uncertain_shapes_have_a_negative_silhouette_and_every_cluster_keeps_one():
+    # 1-D: cluster 0 at 0, 0.1, 0.2; cluster 1 at 1.0, 1.1 and a stray at 0.25.
+    # the stray: a = mean(0.75, 0.85) = 0.8, b = mean(0.25, 0.15, 0.05) = 0.15 -> s < 0
+    embedding = np.array([[0.0], [0.1], [0.2], [1.0], [1.1], [0.25]])
+    assignments = np.array([0, 0, 0, 1, 1, 1])
+    assert uncertain_shapes(embedding, assignments, 0.0).tolist() == [False] * 5 + [True]
+    # a threshold above every silhouette: each cluster keeps its most certain shape, 0.1
+    # (a = 0.1, b = mean(0.9, 1.0, 0.15)) and 1.0 (a = mean(0.1, 0.75), b = 0.9; 1.1: 0.525)
+    everything = uncertain_shapes(embedding, assignments, 1.0)
+    assert everything.tolist() == [True, False, True, False, True, True]
+    assert not uncertain_shapes(embedding, np.zeros(6, dtype=int), 0.0).any()
+
+
+def test_uncertain_shapes_join_the_centroid_their_g_is_nearest():
+    bank = np.array([[1.0, 0.0], [0.0, 1.0], [0.6, 0.8], [0.8, 0.6]])
+    centroids = np.array([[1.0, 0.0], [0.0, 1.0]])
+    uncertain = np.array([False, False, True, True])
+    placed = place_uncertain(bank, centroids, np.array([1, 0, 0, 1]), uncertain)
+    assert placed.tolist() == [1, 0, 1, 0]  # certain shapes keep their first cluster
+
+
+def test_held_first_clusters_give_uncertain_shapes_no_cluster_target(tmp_path, monkeypatch):
+    """core_silhouette: while held, the module's targets are -1 for the uncertain shapes and
+    the callback's (and the negatives') clusters place them by g; after the hand-over every
+    shape has a target again; the mask survives a checkpoint."""
+    descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
+    trainer, module, dm, rc, rec = make(tmp_path, epochs=3, init_bank="descriptor",
+                                        num_clusters=2, descriptor=descriptor,
+                                        descriptor_method=agglomerative, core_silhouette=0.99,
+                                        **trust_every_first_clustering(monkeypatch))
+    rc.hold_decision = lambda trainer: HAND_OVER if trainer.current_epoch == 2 else HOLD
+    trainer.fit(module, datamodule=dm)
+    uncertain = uncertain_shapes(rc.descriptor_embedding,
+                                 [s for s in rec.seen if s["epoch"] == 0][0]["callback_assign"],
+                                 0.99)
+    assert 0 < uncertain.sum() < len(uncertain) - 1
+    assert rc.first_clustering["first_clustering_uncertain"] == uncertain.sum()
+    for s in rec.seen:
+        if s["epoch"] < 2:  # held
+            assert (s["module_assign"][uncertain] == -1).all()
+            assert np.array_equal(s["module_assign"][~uncertain],
+                                  s["callback_assign"][~uncertain])
+        else:
+            assert np.array_equal(s["module_assign"], s["callback_assign"])
+        assert np.array_equal(s["dataset_assign"], s["callback_assign"])
+    held = [s for s in rec.seen if s["epoch"] == 1][0]
+    expected = place_uncertain(held["bank"], held["centroids"],
+                               [s for s in rec.seen if s["epoch"] == 0][0]["callback_assign"],
+                               uncertain)
+    assert np.array_equal(held["callback_assign"], expected)  # placed by the epoch-0 g
+    assert rc.uncertain is None  # handed over
+    restored = ReclusterCallback(num_clusters=2, method=kmeans)
+    rc.uncertain = uncertain
+    restored.load_state_dict(rc.state_dict())
+    assert np.array_equal(restored.uncertain, uncertain)
+
+
+def test_a_core_without_uncertain_shapes_trains_as_holding_every_first_cluster(tmp_path,
+                                                                             monkeypatch):
+    """core_silhouette below every silhouette marks no shape: the run is the run without a
+    core, batch for batch (so runs whose first clusters have no uncertain shape stand for
+    both settings)."""
+    descriptor = functools.partial(occupancy_embedding, resolution=8, sigma=0.5, dims=4)
+    seen = {}
+    for core in (None, -2.0):
+        torch.manual_seed(0)
+        trainer, module, dm, rc, rec = make(tmp_path / str(core), epochs=3,
+                                            init_bank="descriptor", num_clusters=2,
+                                            descriptor=descriptor,
+                                            descriptor_method=agglomerative,
+                                            core_silhouette=core,
+                                            **trust_every_first_clustering(monkeypatch))
+        trainer.fit(module, datamodule=dm)
+        seen[core] = rec.seen
+    assert len(seen[None]) == len(seen[-2.0])
+    for a, b in zip(seen[None], seen[-2.0], strict=True):
+        for key in ("module_assign", "callback_assign", "neg_index", "bank", "centroids"):
+            np.testing.assert_array_equal(a[key], b[key])
 
 
 def test_descriptor_without_hold_starts_from_the_random_bank(tmp_path):

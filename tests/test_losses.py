@@ -52,6 +52,22 @@ def test_center_loss_hand_computed():
     assert center_loss(g, C, torch.tensor([0, 1])).item() == pytest.approx(0.5)
 
 
+def test_shapes_without_a_cluster_target_add_nothing():
+    """A target of -1 (a held first cluster's uncertain shape) is skipped: the loss is the
+    mean over the shapes with one; a batch without any gives 0 and a zero gradient."""
+    g = torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]], requires_grad=True)
+    skipped = cluster_softmax_loss(g, C, torch.tensor([0, -1, 1]), tau=1.0)
+    # rows 0 and 2: log(1 + e^-1) and log(e + 1)
+    expected = (math.log(1 + math.exp(-1)) + math.log(math.exp(1) + 1)) / 2
+    assert skipped.item() == pytest.approx(expected, rel=1e-6)
+    none = cluster_softmax_loss(g, C, torch.tensor([-1, -1, -1]), tau=1.0)
+    none.backward()
+    assert none.item() == 0.0 and torch.equal(g.grad, torch.zeros_like(g))
+    # center loss: the second row (sqrt 2 from centroid 1) skipped, the third counts 1
+    assert center_loss(g.detach(), C, torch.tensor([0, -1, 1])).item() == pytest.approx(0.5)
+    assert center_loss(g.detach(), C, torch.tensor([-1, -1, -1])).item() == 0.0
+
+
 def _outputs():
     torch.manual_seed(0)
     g = torch.nn.functional.normalize(torch.randn(4, 2), dim=1)

@@ -169,6 +169,12 @@ def test_fill_takes_the_first_labels_run_and_the_fallbacks_elsewhere():
     assert set(filled) == {"chair_arms", "mug_handle"}  # c is neither
     assert filled["chair_arms"]["nmi"] == "1.0" and filled["mug_handle"]["nmi"] == "0.5"
     assert {r["label"] for r in filled.values()} == {"a+b"}
+    # three labels: a, else b, else c, in that order
+    chained = {r["folder"]: r for r in bench.fill_rows(rows, "a", "b", "c")}
+    assert {f: r["nmi"] for f, r in chained.items()} == {"chair_arms": "1.0",
+                                                          "mug_handle": "0.5",
+                                                          "chair_base": "0.7"}
+    assert {r["label"] for r in chained.values()} == {"a+b+c"}
 
 
 @pytest.mark.parametrize("option", ["occupancy", "aligned_parts"])
