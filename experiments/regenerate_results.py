@@ -67,6 +67,9 @@ OWN = ("--root outputs/own_collection --label final15 "
 SCALED = "data.scale_axes=true"  # every shape scaled per axis to its extent
 RANDOM_BANK = "callbacks.recluster.init_bank=random"  # the rows measured before aligned parts
 GLOBAL_ALIGNMENT = "first_clusters=aligned_parts_global"  # the default before regional shifts
+CORE = "first_clusters=aligned_parts_core"  # held first clusters without their uncertain shapes
+CORE_KEPT = (f"{CORE} callbacks.recluster.release_silhouette=null "
+             "callbacks.recluster.guard_hand_over=0.1")  # and never released, guarded
 TYPE_RUNS = [
     ("default", "--split choose", ""),
     ("default", "--split heldout", ""),
@@ -81,12 +84,18 @@ TYPE_RUNS = [
     ("random_bank", "--split heldout", f"--overrides {RANDOM_BANK}"),
     ("scale_axes", "--split choose", f"--overrides {SCALED} {RANDOM_BANK}"),
     ("scale_axes", "--split heldout", f"--overrides {SCALED} {RANDOM_BANK}"),
-    # C > types with the default (the csv's rows: the global alignment, whose first clusters
-    # of C = 4 / 8 were untrusted on the c4 / c8 folders, so those runs started from the random
-    # bank)
-    ("c4", "--folders air_two_vs_no_engines", "--clusters 4"),
-    ("c8", "--folders air_two_vs_no_engines one_four_engine_planes", "--clusters 8"),
-    ("release_c4", "--folders block_handle", "--clusters 4"),
+    ("default", "--folders chair_arms", "", "2"),
+    ("core", "--split choose", f"--overrides {CORE}"),
+    ("core", "--split heldout", f"--overrides {CORE}"),
+    ("core", "--split heldout", f"--overrides {CORE}", "1"),
+    ("core", "--split fresh", f"--overrides {CORE}"),
+    ("core_kept", "--folders air_engine_span air_wing_vs_rear_engines", f"--overrides {CORE_KEPT}"),
+    ("core_kept", "--folders air_four_vs_two_engines", f"--overrides {CORE_KEPT}", "1"),
+    # C > types: with the default, and with the global alignment (whose 4 first clusters of
+    # block_handle are trusted)
+    ("c4_default", "--folders air_two_vs_no_engines block_handle", "--clusters 4"),
+    ("c8_default", "--folders air_two_vs_no_engines one_four_engine_planes", "--clusters 8"),
+    ("release_c4", "--folders block_handle", f"--clusters 4 --overrides {GLOBAL_ALIGNMENT}"),
     ("e80", "--folders block_knob_and_handle lamp_bulb",
      f"--overrides trainer.max_epochs=80 {RANDOM_BANK}"),
     ("old_default", "--folders air_two_vs_no_engines",
@@ -297,8 +306,8 @@ def steps() -> list[Step]:
              "outputs/own_collection/d_quality_mean_vs_contrast.csv"),
         Step("type_benchmark", "Does a folder have types? the benchmark's figure, first "
              "clusters against the null, the default and the other labels of its tables "
-             "(seed 0, the default and the former default also seed 1; C = 2, 4, 8; about 10 min a "
-             "run)",
+             "(seed 0; the default, the former default and the held core also seed 1; C = 2, 4, 8; "
+             "about 10 min a run)",
              [f"{PY} experiments/type_benchmark.py --figure docs/figures/type_benchmark.png",
               f"{PY} experiments/type_benchmark.py --descriptors "
               "--csv docs/results/type_benchmark_first_clusters.csv"]
@@ -308,6 +317,8 @@ def steps() -> list[Step]:
              + [f"{PY} experiments/type_benchmark.py --rebank 1 2 4 8 --labels random_bank "
                 "--csv docs/results/type_benchmark_rebank.csv",
                 f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV} --fill default random_bank",
+                f"{PY} experiments/type_benchmark.py --summary {TYPE_CSV} "
+                "--fill core default random_bank",
                 f"cp {TYPE_CSV} docs/results/type_benchmark.csv"],
              "docs/results/type_benchmark.csv"),
         Step("shapenet_airplanes", "Real airplanes: ShapeNetPart four- vs two-engine planes, "
