@@ -90,7 +90,8 @@ TYPE_RUNS = [
     ("core", "--split heldout", f"--overrides {CORE}", "1"),
     ("core", "--split fresh", f"--overrides {CORE}"),
     ("core_kept", "--folders air_engine_span air_wing_vs_rear_engines", f"--overrides {CORE_KEPT}"),
-    ("core_kept", "--folders air_four_vs_two_engines", f"--overrides {CORE_KEPT}", "1"),
+    ("core_kept", "--folders air_four_vs_two_engines air_wing_vs_rear_engines air_low_vs_t_tail",
+     f"--overrides {CORE_KEPT}", "1"),
     # C > types: with the default, and with the global alignment (whose 4 first clusters of
     # block_handle are trusted)
     ("c4_default", "--folders air_two_vs_no_engines block_handle", "--clusters 4"),
