@@ -18,6 +18,13 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 
+def _targeted_mean(per_shape: Tensor, targets: Tensor) -> Tensor:
+    """The mean of ``per_shape`` over the shapes with a target (>= 0); 0 (with a zero
+    gradient) for a batch without any. No host sync: the training step's hot path."""
+    has = (targets >= 0).to(per_shape.dtype)
+    return (per_shape * has).sum() / has.sum().clamp(min=1.0)
+
+
 def cluster_softmax_loss(
     g: Tensor, centroids: Tensor, targets: Tensor, tau: float = 0.07
 ) -> Tensor:
@@ -30,9 +37,8 @@ def cluster_softmax_loss(
         tau: softmax temperature (0.07 in the paper).
     """
     logits = g @ centroids.t() / tau
-    if bool((targets < 0).all()):  # a batch without targets: a zero that keeps the graph
-        return logits.sum() * 0.0
-    return F.cross_entropy(logits, targets, ignore_index=-1)
+    return _targeted_mean(F.cross_entropy(logits, targets.clamp(min=0), reduction="none"),
+                          targets)
 
 
 def contrastive_loss(
@@ -57,10 +63,8 @@ def contrastive_loss(
 def center_loss(g: Tensor, centroids: Tensor, targets: Tensor) -> Tensor:
     """``1/2 ||g_j - c_q||^2`` averaged over the shapes of the batch with a target
     (A-Center-Cont ablation)."""
-    has = targets >= 0
-    if not bool(has.any()):
-        return g.sum() * 0.0
-    return 0.5 * ((g[has] - centroids[targets[has]]) ** 2).sum(dim=1).mean()
+    per_shape = 0.5 * ((g - centroids[targets.clamp(min=0)]) ** 2).sum(dim=1)
+    return _targeted_mean(per_shape, targets)
 
 
 def _dropout_cluster_term(
